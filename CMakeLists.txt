@@ -1,0 +1,97 @@
+cmake_minimum_required(VERSION 3.25)
+project(magloc VERSION 0.1.0 LANGUAGES C CXX)
+
+# magloc: magnetic localization of a levitated permanent magnet (see README.md).
+# Layout: include/magloc/<module>/ (public headers), src/<module>/ (one library per module),
+# tests/<module>/ (gtest, mirrors src), firmware/ (Arduino Due core + sketch), lcm/ (bus types).
+
+option(MAGLOC_BUILD_TESTS "Build the ctest suite" ON)
+option(MAGLOC_BUILD_BENCHMARKS "Build Google Benchmark targets" ON)
+option(MAGLOC_BUILD_VIEWER "Build the GLFW/OpenGL viewer" ON)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+# Warnings on and clean. Third-party headers come in as SYSTEM includes.
+add_library(magloc_warnings INTERFACE)
+target_compile_options(magloc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+  -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Woverloaded-virtual
+  -Wno-deprecated-declarations)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Ceres REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(fmt REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
+pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
+find_program(LCM_GEN lcm-gen REQUIRED)
+
+set(MAGLOC_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+set(MAGLOC_MODELS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/models)
+set(MAGLOC_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
+
+# Every module adds `magloc_<module>` with its public headers under include/.
+# Sources are every .cpp in src/<module>/ (so adding a file needs no CMake edit).
+function(magloc_module name)
+  cmake_parse_arguments(M "" "" "DEPS" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+  if(srcs)
+    add_library(magloc_${name} STATIC ${srcs})
+    target_include_directories(magloc_${name} PUBLIC ${MAGLOC_SOURCE_DIR}/include)
+    target_link_libraries(magloc_${name} PUBLIC ${M_DEPS} PRIVATE magloc_warnings)
+    target_compile_definitions(magloc_${name} PUBLIC
+      MAGLOC_MODELS_DIR="${MAGLOC_MODELS_DIR}" MAGLOC_DATA_DIR="${MAGLOC_DATA_DIR}")
+  else()
+    add_library(magloc_${name} INTERFACE)
+    target_include_directories(magloc_${name} INTERFACE ${MAGLOC_SOURCE_DIR}/include)
+    target_link_libraries(magloc_${name} INTERFACE ${M_DEPS})
+  endif()
+endfunction()
+
+if(MAGLOC_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  # magloc_test(name SOURCES ... DEPS ...) -> one gtest executable registered with ctest.
+  function(magloc_test name)
+    cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+    add_executable(${name} ${T_SOURCES})
+    target_link_libraries(${name} PRIVATE ${T_DEPS} GTest::gtest GTest::gtest_main magloc_warnings)
+    set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+    if(NOT T_TIMEOUT)
+      set(T_TIMEOUT 300)
+    endif()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+      PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}")
+  endfunction()
+endif()
+
+if(MAGLOC_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+endif()
+
+add_subdirectory(lcm)
+add_subdirectory(src)
+add_subdirectory(firmware)
+add_subdirectory(tools)
+if(MAGLOC_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()

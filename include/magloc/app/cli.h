@@ -1,0 +1,67 @@
+// Shared pieces of the magloc command line: errors and exit codes, common flags, rig loading.
+//
+// Exit status: 0 success, 1 the run failed (RunError or any runtime failure), 2 bad usage
+// (UsageError, CLI parse errors, bad rig/config files). Every failure prints one line
+// "magloc <command>: <reason>" on stderr.
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "magloc/core/rig.h"
+
+namespace magloc::app {
+
+/// Bad flags, bad files, impossible requests: exit status 2.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+/// The run itself failed (device lost, localization failed, test failed): exit status 1.
+class RunError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Adds `--rig PATH` (default: models/default_rig.yaml) to `cmd`.
+CLI::Option* AddRigOption(CLI::App* cmd, std::string* rig_path);
+/// Adds `--json` (machine-readable output on stdout) to `cmd`.
+CLI::Option* AddJsonOption(CLI::App* cmd, bool* json);
+/// Adds `--seed S` (seeded randomness; default 1) to `cmd`.
+CLI::Option* AddSeedOption(CLI::App* cmd, std::uint64_t* seed);
+/// Adds `--lcm URL` (LCM provider; default udpm://239.255.76.67:7667?ttl=0) to `cmd`.
+CLI::Option* AddLcmOption(CLI::App* cmd, std::string* lcm_url);
+constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+/// Loads the rig at `path` ("" = default). A RigError propagates (main maps it to exit 2).
+Rig LoadRigOrDefault(const std::string& path);
+
+/// True when stdout (fd 1) / stdin (fd 0) is a terminal: progress bars and the wizard use it.
+bool StdoutIsTerminal();
+bool StdinIsTerminal();
+
+/// A one-line progress bar on stderr when it is a terminal; silent otherwise.
+class Progress {
+ public:
+  Progress(std::string label, long total);
+  ~Progress();
+  void Update(long done);
+  void Finish();
+
+ private:
+  std::string label_;
+  long total_;
+  long last_percent_ = -1;
+  bool enabled_;
+  bool finished_ = false;
+};
+
+/// Parses "x,y,z" (or "x,y,z,ux,uy,uz" with n = 6) into numbers; throws UsageError naming
+/// `flag` when it is malformed.
+std::vector<double> ParseNumberList(const std::string& text, std::size_t n,
+                                    const std::string& flag);
+
+}  // namespace magloc::app

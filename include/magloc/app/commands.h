@@ -1,0 +1,39 @@
+// Registration of every magloc subcommand. Each Register* lives in src/app/cmd_<name>.cpp,
+// adds its subcommand (with flags, --help text and an example) and sets its callback.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace magloc::app {
+
+// Physics core (issue 2).
+void RegisterRig(CLI::App& root);
+void RegisterField(CLI::App& root);
+void RegisterBenchField(CLI::App& bench);
+// Localizers (issue 3).
+void RegisterSimLocalize(CLI::App& sim);
+void RegisterLocalize(CLI::App& root);
+void RegisterBenchLocalize(CLI::App& bench);
+// Levitation loop (issue 4).
+void RegisterSimLevitate(CLI::App& sim);
+void RegisterSimStudy(CLI::App& sim);
+void RegisterBenchControl(CLI::App& bench);
+void RegisterDemo(CLI::App& root);
+// Recording, replay, calibration (issue 5).
+void RegisterRecord(CLI::App& root);
+void RegisterReplay(CLI::App& root);
+void RegisterExport(CLI::App& root);
+void RegisterCalibrate(CLI::App& root);
+void RegisterError(CLI::App& root);
+void RegisterCoilTest(CLI::App& root);
+// Sensor hardware path (issue 6).
+void RegisterSensors(CLI::App& root);
+void RegisterVirtualBoard(CLI::App& root);
+// Viewer (issue 7).
+void RegisterViewer(CLI::App& root);
+// Front end (issue 8).
+void RegisterWizard(CLI::App& root);
+/// Runs the startup wizard on stdin/stdout; returns the exit status.
+int RunWizard();
+
+}  // namespace magloc::app

@@ -1,0 +1,12 @@
+# One library per module, in data-flow order (DESIGN.md, "Architecture").
+add_subdirectory(core)      # units, poses, rig model and its loader
+add_subdirectory(physics)   # dipole, loop, thick coil, cylinder, coil table, G, A(pose)
+add_subdirectory(sensors)   # SensorArray interface, sensor specs, simulated array
+add_subdirectory(localize)  # Localizer interface, LM localizers, cold start
+add_subdirectory(control)   # PD controller, allocation, plant, coil dynamics, watchdog
+add_subdirectory(bus)       # LCM interface, message conversions, recording
+add_subdirectory(hw)        # frame codec, serial and libusb transports, hardware array
+if(MAGLOC_BUILD_VIEWER)
+  add_subdirectory(viewer)  # GLFW/OpenGL projections
+endif()
+add_subdirectory(app)       # the magloc binary: subcommands, wizard, threads

@@ -1,0 +1,85 @@
+#include "magloc/app/cli.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace magloc::app {
+
+CLI::Option* AddRigOption(CLI::App* cmd, std::string* rig_path) {
+  return cmd->add_option("--rig", *rig_path,
+                         "Rig description (YAML; default models/default_rig.yaml)");
+}
+CLI::Option* AddJsonOption(CLI::App* cmd, bool* json) {
+  return cmd->add_flag("--json", *json, "Print machine-readable JSON on stdout");
+}
+CLI::Option* AddSeedOption(CLI::App* cmd, std::uint64_t* seed) {
+  return cmd->add_option("--seed", *seed, "Seed of every random draw (runs are reproducible)")
+      ->capture_default_str();
+}
+CLI::Option* AddLcmOption(CLI::App* cmd, std::string* lcm_url) {
+  if (lcm_url->empty()) *lcm_url = kDefaultLcmUrl;
+  return cmd->add_option("--lcm", *lcm_url, "LCM provider URL (udpm://..., file://..., memq://)")
+      ->capture_default_str();
+}
+
+Rig LoadRigOrDefault(const std::string& path) {
+  return LoadRig(path.empty() ? DefaultRigPath() : path);
+}
+
+bool StdoutIsTerminal() { return isatty(STDOUT_FILENO) == 1; }
+bool StdinIsTerminal() { return isatty(STDIN_FILENO) == 1; }
+
+Progress::Progress(std::string label, long total)
+    : label_(std::move(label)), total_(total > 0 ? total : 1), enabled_(isatty(STDERR_FILENO) == 1) {}
+
+Progress::~Progress() { Finish(); }
+
+void Progress::Update(long done) {
+  if (!enabled_ || finished_) return;
+  const long percent = std::min(100L, 100 * done / total_);
+  if (percent == last_percent_) return;
+  last_percent_ = percent;
+  const int width = 30;
+  const int filled = static_cast<int>(percent * width / 100);
+  std::fprintf(stderr, "\r%s [%.*s%*s] %3ld%%", label_.c_str(), filled,
+               "##############################", width - filled, "", percent);
+  std::fflush(stderr);
+}
+
+void Progress::Finish() {
+  if (!enabled_ || finished_) return;
+  finished_ = true;
+  if (last_percent_ >= 0) std::fprintf(stderr, "\n");
+}
+
+std::vector<double> ParseNumberList(const std::string& text, std::size_t n,
+                                    const std::string& flag) {
+  std::vector<double> out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    std::size_t used = 0;
+    double v = 0.0;
+    try {
+      v = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    while (used < item.size() && std::isspace(static_cast<unsigned char>(item[used]))) ++used;
+    if (used == 0 || used != item.size() || !std::isfinite(v)) {
+      throw UsageError(flag + ": '" + item + "' is not a number (expected " + std::to_string(n) +
+                       " comma-separated numbers)");
+    }
+    out.push_back(v);
+  }
+  if (out.size() != n) {
+    throw UsageError(flag + ": expected " + std::to_string(n) + " comma-separated numbers, got " +
+                     std::to_string(out.size()) + " in '" + text + "'");
+  }
+  return out;
+}
+
+}  // namespace magloc::app

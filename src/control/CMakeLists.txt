@@ -1,0 +1,1 @@
+magloc_module(control DEPS magloc_localize)

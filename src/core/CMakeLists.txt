@@ -1,0 +1,1 @@
+magloc_module(core DEPS Eigen3::Eigen yaml-cpp)

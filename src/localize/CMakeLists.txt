@@ -1,0 +1,1 @@
+magloc_module(localize DEPS magloc_sensors Ceres::ceres)

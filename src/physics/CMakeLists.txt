@@ -1,0 +1,1 @@
+magloc_module(physics DEPS magloc_core)

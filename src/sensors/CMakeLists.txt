@@ -1,0 +1,1 @@
+magloc_module(sensors DEPS magloc_physics)

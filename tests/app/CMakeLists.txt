@@ -1,0 +1,1 @@
+# Tests for src/app (added by the issue that builds it).

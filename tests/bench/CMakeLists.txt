@@ -1,0 +1,1 @@
+# Tests for src/bench (added by the issue that builds it).

@@ -1,0 +1,1 @@
+# Tests for src/bus (added by the issue that builds it).

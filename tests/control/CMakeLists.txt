@@ -1,0 +1,1 @@
+# Tests for src/control (added by the issue that builds it).

@@ -1,0 +1,1 @@
+magloc_test(core_test SOURCES rig_test.cpp DEPS magloc_core)

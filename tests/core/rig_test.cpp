@@ -1,0 +1,129 @@
+// Rig loading: the default rig matches DESIGN.md's numbers (computed here independently),
+// and malformed files give "file: key: what is wrong".
+#include <cmath>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "magloc/core/pose.h"
+#include "magloc/core/rig.h"
+#include "magloc/core/units.h"
+
+namespace magloc {
+namespace {
+
+TEST(Rig, DefaultRigHasThesisLayout) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  ASSERT_EQ(rig.num_sensors(), 16);
+  ASSERT_EQ(rig.num_coils(), 27);
+  // Column-major numbering, 38 mm pitch (Table 3-4): index 4c + r.
+  for (int c = 0; c < 4; ++c) {
+    for (int r = 0; r < 4; ++r) {
+      const Eigen::Vector3d p = rig.sensors[static_cast<std::size_t>(4 * c + r)].position_m;
+      EXPECT_NEAR(p.x(), (c - 1.5) * 0.038, 1e-12);
+      EXPECT_NEAR(p.y(), (1.5 - r) * 0.038, 1e-12);
+      EXPECT_EQ(p.z(), 0.0);
+    }
+  }
+  // Every coil has a neighbour exactly 35 mm away, and none closer.
+  for (const CoilSpec& a : rig.coils) {
+    double nearest = 1e9;
+    for (const CoilSpec& b : rig.coils) {
+      if (&a == &b) continue;
+      nearest = std::min(nearest, (a.centre_m - b.centre_m).norm());
+    }
+    EXPECT_NEAR(nearest, 0.035, 1e-6);
+    EXPECT_NEAR(a.centre_m.z() - 0.5 * a.height_m, 0.015, 1e-12) << "coil bottoms at 15 mm";
+    EXPECT_EQ(a.turns, 1000);
+  }
+  EXPECT_NEAR(rig.coil_top_z_m(), 0.042, 1e-12);
+  EXPECT_NEAR(rig.workspace.z_min_m, 0.062, 1e-12);
+  EXPECT_NEAR(rig.workspace.z_max_m, 0.102, 1e-12);
+}
+
+TEST(Rig, MagnetMomentAndMassFromDimensions) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  // V = pi (3.175 mm)^2 (6.35 mm) = 2.0110e-7 m^3; M_T = Br V / mu0; m = rho V.
+  const double volume = 3.14159265358979 * 3.175e-3 * 3.175e-3 * 6.35e-3;
+  EXPECT_NEAR(rig.magnet.Volume_m3(), volume, 1e-15);
+  EXPECT_NEAR(rig.magnet.Moment_Am2(), 1.3 * volume / (4e-7 * 3.14159265358979), 1e-9);
+  EXPECT_NEAR(rig.magnet.Moment_Am2(), 0.2080, 5e-4);
+  EXPECT_NEAR(rig.magnet.Mass_kg(), 7500 * volume, 1e-12);
+}
+
+TEST(Rig, SixtyFourSensorRig) {
+  const Rig rig = LoadRig(ModelsDir() + "/rig_64_sensors.yaml");
+  EXPECT_EQ(rig.num_sensors(), 64);
+  EXPECT_NEAR((rig.sensors[1].position_m - rig.sensors[0].position_m).norm(), 0.009, 1e-12);
+}
+
+std::string ErrorOf(const std::string& yaml) {
+  try {
+    ParseRig(yaml, "bad.yaml");
+  } catch (const RigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+const char* kGood = R"(
+name: t
+sensors: [{position_mm: [0, 0, 0]}, {position_mm: [38, 0, 0]}]
+coils:
+  defaults: {inner_diameter_mm: 12.5, outer_diameter_mm: 25, height_mm: 27, turns: 1000}
+  list: [{centre_mm: [0, 0, 28.5]}]
+magnet: {shape: cylinder, diameter_mm: 6.35, length_mm: 6.35, remanence_T: 1.3, density_kgpm3: 7500}
+)";
+
+TEST(Rig, GoodMinimalFileParses) {
+  EXPECT_EQ(ErrorOf(kGood), "");
+  const Rig rig = ParseRig(kGood, "x");
+  EXPECT_EQ(rig.num_coils(), 1);
+  EXPECT_DOUBLE_EQ(rig.coils[0].outer_radius_m, 0.0125);
+}
+
+TEST(Rig, ErrorsNameFileKeyAndProblem) {
+  auto replace = [](std::string s, const std::string& from, const std::string& to) {
+    const auto pos = s.find(from);
+    EXPECT_NE(pos, std::string::npos) << from;
+    return s.replace(pos, from.size(), to);
+  };
+  const std::string good = kGood;
+  EXPECT_EQ(ErrorOf(replace(good, "remanence_T: 1.3", "remanence_T: -1")),
+            "bad.yaml: magnet.remanence_T: must be positive, got -1");
+  EXPECT_EQ(ErrorOf(replace(good, "[38, 0, 0]", "[38, 0]")),
+            "bad.yaml: sensors[1].position_mm: expected a list of 3 numbers [x, y, z]");
+  EXPECT_EQ(ErrorOf(replace(good, "[38, 0, 0]", "[0, 0, 0]")),
+            "bad.yaml: sensors[1].position_mm: coincides with sensors[0]");
+  EXPECT_EQ(ErrorOf(replace(good, "outer_diameter_mm: 25", "outer_diameter_mm: 10")),
+            "bad.yaml: coils.defaults.outer_diameter_mm: must be larger than inner_diameter_mm");
+  EXPECT_EQ(ErrorOf(replace(good, "turns: 1000", "turns: abc")),
+            "bad.yaml: coils.defaults.turns: expected a number, got 'abc'");
+  EXPECT_EQ(ErrorOf(replace(good, "name: t", "nme: t")).rfind("bad.yaml: nme: unknown key", 0), 0u);
+  EXPECT_EQ(ErrorOf(replace(good, "magnet:", "magnt:")).rfind("bad.yaml: magnt: unknown key", 0), 0u);
+  EXPECT_EQ(ErrorOf("sensors: [{position_mm: [0, 0, 0]}"),
+            ErrorOf("sensors: [{position_mm: [0, 0, 0]}"));  // deterministic
+  EXPECT_NE(ErrorOf("sensors: [{position_mm: [0, 0, 0]}").find("YAML syntax error"),
+            std::string::npos);
+  EXPECT_EQ(ErrorOf(replace(good, "list: [{centre_mm: [0, 0, 28.5]}]",
+                            "list: [{centre_mm: [0, 0, 28.5]}, {centre_mm: [20, 0, 28.5]}]")),
+            "bad.yaml: coils.list[1].centre_mm: overlaps coils.list[0] (centres 20 mm apart)");
+}
+
+TEST(Rig, MissingFile) {
+  try {
+    LoadRig("/nonexistent/rig.yaml");
+    FAIL() << "expected RigError";
+  } catch (const RigError& e) {
+    EXPECT_STREQ(e.what(), "/nonexistent/rig.yaml: (file): cannot open for reading");
+  }
+}
+
+TEST(Pose, AngleBetween) {
+  EXPECT_NEAR(AngleBetween(Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY()), kPi / 2, 1e-15);
+  EXPECT_NEAR(AngleBetween(Eigen::Vector3d(1, 1e-9, 0), Eigen::Vector3d::UnitX()), 1e-9, 1e-20);
+  EXPECT_NEAR(AngleBetween(Eigen::Vector3d::UnitZ(), -Eigen::Vector3d::UnitZ()), kPi, 1e-15);
+}
+
+}  // namespace
+}  // namespace magloc

@@ -1,0 +1,1 @@
+# Tests for src/hw (added by the issue that builds it).

@@ -1,0 +1,1 @@
+# Tests for src/localize (added by the issue that builds it).

@@ -1,0 +1,1 @@
+# Tests for src/physics (added by the issue that builds it).

@@ -1,0 +1,1 @@
+# Tests for src/sensors (added by the issue that builds it).

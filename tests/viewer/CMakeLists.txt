@@ -1,0 +1,1 @@
+# Tests for src/viewer (added by the issue that builds it).

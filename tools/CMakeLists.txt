@@ -1,0 +1,1 @@
+# Host tools (e.g. the coil table generator) are added here.

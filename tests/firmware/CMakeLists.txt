@@ -1,0 +1,1 @@
+# Firmware core tests (host build, cross-compile check).

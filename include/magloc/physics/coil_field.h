@@ -31,6 +31,20 @@ struct FieldRZ {
 /// on-axis closed form). Precondition: the point is not on the filament itself.
 FieldRZ LoopFieldRZ(double radius_m, double current_A, double r_m, double z_m);
 
+/// Exact field of an ideal thin solenoid (a cylindrical current sheet) of radius `radius_m`,
+/// extending over z in [-half_length_m, half_length_m], with azimuthal sheet current density
+/// `sheet_current_Apm` (A per metre of length, = n I), at cylindrical point (r >= 0, z).
+/// Closed form of Derby & Olbert (Am. J. Phys. 78, 229 (2010)) with Bulirsch's cel; valid
+/// everywhere except on the two rims. Precondition: not on a rim.
+FieldRZ SolenoidFieldRZ(double radius_m, double half_length_m, double sheet_current_Apm,
+                        double r_m, double z_m);
+
+/// Bulirsch's general complete elliptic integral
+///   cel(kc, p, a, b) = int_0^{pi/2} (a cos^2 t + b sin^2 t) /
+///                      ((cos^2 t + p sin^2 t) sqrt(cos^2 t + kc^2 sin^2 t)) dt,
+/// kc != 0. K(k) = cel(kc, 1, 1, 1), E(k) = cel(kc, 1, 1, kc^2) with kc = sqrt(1 - k^2).
+double Cel(double kc, double p, double a, double b);
+
 /// The winding of one coil type: a rectangular cross-section [inner, outer] x [-h/2, h/2]
 /// filled uniformly with `turns` turns.
 struct CoilGeometry {
@@ -39,6 +53,18 @@ struct CoilGeometry {
   double height_m = 27e-3;
   int turns = 1000;
   static CoilGeometry From(const CoilSpec& spec);
+
+  /// Uniform current density of the winding per ampere of coil current (A/m^2 per A).
+  double TurnDensity_pm2() const;
+  /// Far-field dipole moment per ampere: turns * mean(pi r^2) over the cross-section,
+  /// N pi (R1^2 + R1 R2 + R2^2) / 3 (A m^2 per A).
+  double MomentPerAmp_Am2() const;
+  /// True when local (r, z) is inside the winding cross-section (or on its boundary).
+  bool InWinding(double r_m, double z_m) const;
+  /// Distance (m) from local (r, z) to the winding cross-section (0 inside).
+  double DistanceToWinding(double r_m, double z_m) const;
+  /// Same winding within `tol_m` (and same number of turns).
+  bool SameAs(const CoilGeometry& other, double tol_m = 1e-9) const;
 };
 
 /// Per-ampere axisymmetric field of one coil type, with its (r, z) gradient.
@@ -53,12 +79,21 @@ class CoilFieldModel {
   virtual std::string Describe() const = 0;
 };
 
-/// The exact thick-coil field: Gauss-Legendre quadrature of LoopFieldRZ over the cross-section,
-/// with enough nodes for the stated relative accuracy outside the winding.
+/// The exact thick-coil field. The winding is a stack of thin solenoids (radius R' in
+/// [R1, R2], each with the closed-form SolenoidFieldRZ, so the axial integral is exact); the
+/// radial integral is composite Gauss-Legendre with `radial_nodes` nodes per panel and panels
+/// no longer than the distance d from the point to the winding (1 panel when d >= R2 - R1, at
+/// most 64). The z-derivatives are exact too: d/dz of the stack is the difference of the two
+/// end-face annuli (LoopFieldRZ integrated over R'); the r-derivatives follow from div B = 0 and
+/// (curl B)_phi = mu0 J. Accuracy outside the winding: better than 1e-12 relative wherever
+/// d >= 0.1 mm (checked against 64-node panels in the tests); inside or touching the winding the
+/// quadrature converges only algebraically (kink of the integrand at R' = r) — about 1e-6 with the
+/// 64-panel cap. `axial_nodes` is unused (kept for API compatibility: the axial integral is
+/// closed-form).
 class ThickCoilExact final : public CoilFieldModel {
  public:
   explicit ThickCoilExact(const CoilGeometry& geometry, int radial_nodes = 16,
-                          int axial_nodes = 32);
+                          int axial_nodes = 0);
   FieldRZ FieldPerAmp(double r_m, double z_m) const override;
   FieldRZ FieldPerAmpWithGradient(double r_m, double z_m, Eigen::Matrix2d* J) const override;
   std::string Describe() const override;
@@ -69,6 +104,22 @@ class ThickCoilExact final : public CoilFieldModel {
   std::vector<double> r_nodes_, r_weights_, z_nodes_, z_weights_;
 };
 
+/// Grid of a generated coil table: r in [0, r_max], z in [0, z_max] (the table stores z >= 0
+/// and mirrors: b_r odd, b_z even in z), uniform spacing `step_m`.
+struct CoilTableGrid {
+  double r_max_m = 0.220;
+  double z_max_m = 0.120;
+  double step_m = 1e-3;
+};
+
+/// Version string written into generated tables.
+constexpr const char* kCoilTableGeneratorVersion = "magloc-gen_coil_table 1";
+
+/// Generates the text of a coil table for `geometry` on `grid` from ThickCoilExact: per node
+/// b_r, db_r/dr, db_r/dz, d2b_r/drdz, b_z, db_z/dr, db_z/dz, d2b_z/drdz (T/A, T/(A m),
+/// T/(A m^2)), 10 significant digits, deterministic (byte-identical on every run).
+std::string GenerateCoilTableText(const CoilGeometry& geometry, const CoilTableGrid& grid);
+
 /// The generated coil table (models/coil_table.txt by default), interpolated with a C1 scheme
 /// (value and gradient continuous). Outside the grid it falls back to a far-field dipole.
 class CoilFieldTable final : public CoilFieldModel {
@@ -77,6 +128,16 @@ class CoilFieldTable final : public CoilFieldModel {
   static std::shared_ptr<const CoilFieldTable> Load(const std::string& path);
   /// Path of the shipped table for the default coil, honouring $MAGLOC_MODELS_DIR.
   static std::string DefaultPath();
+  /// Parses table text; `origin` names it in error messages.
+  static std::shared_ptr<const CoilFieldTable> Parse(const std::string& text,
+                                                      const std::string& origin);
+
+  /// The winding the table was generated for.
+  const CoilGeometry& geometry() const;
+  const CoilTableGrid& grid() const;
+  /// True when local (r, z) is inside the tabulated grid (else the exact evaluator is used up
+  /// to 1 m from the coil, and a dipole of the coil's moment beyond).
+  bool InGrid(double r_m, double z_m) const;
 
   FieldRZ FieldPerAmp(double r_m, double z_m) const override;
   FieldRZ FieldPerAmpWithGradient(double r_m, double z_m, Eigen::Matrix2d* J) const override;
@@ -114,8 +175,16 @@ class CoilArrayField {
 
 /// Which per-ampere model a CoilArrayField uses.
 enum class CoilModelKind { kTable, kExact };
-/// Builds the coil array of `rig` with the shipped table or the exact evaluator.
+/// Builds the coil array of `rig` with the shipped table or the exact evaluator. Models are
+/// cached (one per coil geometry / table path), so this is cheap to call repeatedly. kTable
+/// falls back to the exact evaluator when the shipped table is missing or was generated for a
+/// different coil geometry. @throws std::runtime_error when the rig's coils do not share one
+/// geometry, or the table file is malformed.
 CoilArrayField MakeCoilArray(const Rig& rig, CoilModelKind kind = CoilModelKind::kTable);
+
+/// The shared per-ampere model MakeCoilArray would use for coils of `geometry`.
+std::shared_ptr<const CoilFieldModel> SharedCoilModel(const CoilGeometry& geometry,
+                                                      CoilModelKind kind);
 
 /// The sensor gain matrix G (3S x N): G(3s + a, i) = field of coil i at 1 A at sensor s,
 /// projected on that sensor's axis a (rows sensor-major x, y, z). Constant per rig.
@@ -133,5 +202,11 @@ Eigen::Matrix<double, 6, Eigen::Dynamic> WrenchMatrix(const CoilArrayField& coil
 /// pose.direction, centred at pose.position_m. Accurate to 1e-6 relative outside the magnet.
 Eigen::Vector3d CylinderMagnetField(const MagnetSpec& magnet, const MagnetPose& pose,
                                     const Eigen::Vector3d& at_m);
+
+/// True when `at_m` is inside (or on the surface of) the cylinder magnet at `pose`.
+bool InsideCylinderMagnet(const MagnetSpec& magnet, const MagnetPose& pose,
+                          const Eigen::Vector3d& at_m);
+/// True when board point `at_m` is inside (or on) the winding of `coil`.
+bool InsideCoilWinding(const CoilSpec& coil, const Eigen::Vector3d& at_m);
 
 }  // namespace magloc::physics

@@ -1,0 +1,156 @@
+#include "magloc/hw/hardware_sensor_array.h"
+
+#include <algorithm>
+#include <chrono>
+#include <thread>
+
+#include <fmt/format.h>
+
+namespace magloc::hw {
+
+namespace {
+double NowS() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+std::int64_t WallUtime() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+constexpr double kWriteTimeout_s = 0.5;
+}  // namespace
+
+HardwareSensorArray::HardwareSensorArray(std::unique_ptr<Transport> transport,
+                                         HardwareArrayOptions options)
+    : transport_(std::move(transport)), options_(options), status_("not connected") {
+  backoff_s_ = options_.backoff_initial_s;
+  line_accumulator_.reserve(256);
+}
+
+HardwareSensorArray::~HardwareSensorArray() { transport_->Close(); }
+
+bool HardwareSensorArray::Connect(std::string* error) {
+  if (!transport_->Open(error)) {
+    ++counters_.connect_failures;
+    status_ = *error;
+    return false;
+  }
+  ++counters_.connects;
+  decoder_.Reset();
+  buffer_pos_ = buffer_len_ = 0;
+  line_accumulator_.clear();
+  last_frame_s_ = NowS();
+  backoff_s_ = options_.backoff_initial_s;
+  status_ = "connected";
+  if (options_.stream && !SendCommand(18, error)) {
+    Lose(*error, false);
+    return false;
+  }
+  return true;
+}
+
+bool HardwareSensorArray::SendCommand(int command, std::string* error) {
+  const std::string text = std::to_string(command) + "\n";
+  const IoStatus s = transport_->Write(reinterpret_cast<const std::uint8_t*>(text.data()),
+                                       text.size(), kWriteTimeout_s, error);
+  if (s == IoStatus::kOk) return true;
+  if (s == IoStatus::kTimeout) *error = transport_->Describe() + ": write timed out";
+  return false;
+}
+
+void HardwareSensorArray::Lose(const std::string& why, bool stall) {
+  transport_->Close();
+  ++counters_.losses;
+  if (stall) ++counters_.stalls;
+  next_attempt_s_ = NowS() + backoff_s_;
+  status_ = fmt::format("device lost ({}); reconnecting in {:.1f} s", why, backoff_s_);
+}
+
+bool HardwareSensorArray::Reconnect() {
+  const double now = NowS();
+  if (now < next_attempt_s_) return false;
+  std::string error;
+  if (Connect(&error)) return true;
+  next_attempt_s_ = now + backoff_s_;
+  status_ = fmt::format("{}; retrying in {:.1f} s", error, backoff_s_);
+  backoff_s_ = std::min(options_.backoff_max_s, 2.0 * backoff_s_);
+  return false;
+}
+
+sensors::ReadStatus HardwareSensorArray::Pump(Want want, RawFrame* raw, std::string* line,
+                                              double timeout_s) {
+  const double deadline = NowS() + timeout_s;
+  for (;;) {
+    if (!transport_->is_open() && !Reconnect()) {
+      // Down: wait for the next attempt or the deadline, whichever comes first.
+      const double now = NowS();
+      if (now >= deadline) return sensors::ReadStatus::kFault;
+      const double wait = std::max(1e-3, std::min(deadline, next_attempt_s_) - now);
+      std::this_thread::sleep_for(std::chrono::duration<double>(wait));
+      continue;
+    }
+    // Consume what is buffered first.
+    while (buffer_pos_ < buffer_len_) {
+      const std::uint8_t b = buffer_[buffer_pos_++];
+      if (want == Want::kFrame) {
+        if (decoder_.Push(b, raw)) {
+          last_frame_s_ = NowS();
+          return sensors::ReadStatus::kOk;
+        }
+      } else {
+        if (b == '\n') {
+          *line = line_accumulator_;
+          line_accumulator_.clear();
+          return sensors::ReadStatus::kOk;
+        }
+        if (b != '\r' && line_accumulator_.size() < 1024) line_accumulator_.push_back(static_cast<char>(b));
+      }
+    }
+    const double now = NowS();
+    if (want == Want::kFrame && options_.stream && now - last_frame_s_ > options_.stall_timeout_s) {
+      Lose(fmt::format("no frame for {:.1f} s", now - last_frame_s_), true);
+      return sensors::ReadStatus::kFault;
+    }
+    const double left = deadline - now;
+    if (left <= 0) return sensors::ReadStatus::kTimeout;
+    std::size_t n = 0;
+    std::string error;
+    const IoStatus s = transport_->Read(buffer_.data(), buffer_.size(), std::min(left, 0.1), &n, &error);
+    if (s == IoStatus::kLost) {
+      Lose(error, false);
+      return sensors::ReadStatus::kFault;
+    }
+    buffer_pos_ = 0;
+    buffer_len_ = n;
+  }
+}
+
+sensors::ReadStatus HardwareSensorArray::ReadRawFrame(RawFrame* raw, double timeout_s) {
+  return Pump(Want::kFrame, raw, nullptr, timeout_s);
+}
+
+sensors::ReadStatus HardwareSensorArray::ReadLine(std::string* line, double timeout_s) {
+  return Pump(Want::kLine, nullptr, line, timeout_s);
+}
+
+sensors::ReadStatus HardwareSensorArray::Read(sensors::SensorFrame* frame, double timeout_s) {
+  RawFrame raw;
+  const sensors::ReadStatus s = Pump(Want::kFrame, &raw, nullptr, timeout_s);
+  if (s != sensors::ReadStatus::kOk) return s;
+  ConvertFrame(raw, options_.lsb_per_gauss, frame, &conversion_);
+  frame->utime_sample = WallUtime();
+  frame->sequence = sequence_++;
+  status_ = "streaming";
+  return s;
+}
+
+std::string HardwareSensorArray::Describe() const {
+  const DecoderCounters& d = decoder_.counters();
+  return fmt::format(
+      "hmc5983 x16 via {}: {}; frames {}, faults: garbage {} B, truncated {}, bad stop {}, "
+      "bad terminator {}, overflow axes {}, losses {}",
+      transport_->Describe(), status_, d.frames, d.garbage_bytes, d.truncated_frames, d.bad_stop,
+      d.bad_terminator, conversion_.overflow_axes, counters_.losses);
+}
+
+}  // namespace magloc::hw

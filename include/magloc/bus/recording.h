@@ -1,0 +1,173 @@
+// Recording: runs as LCM log files (lcm-logger compatible), written with lcm::LogFile and read
+// back offline; conversions between the in-process types and the lcmt_* messages.
+//
+// What a recording holds (one channel per stream, DESIGN.md "Bus"):
+//   MAGLOC_FRAME_RAW        lcmt_sensor_frame  as read, before the array calibration
+//   MAGLOC_FRAME            lcmt_sensor_frame  calibrated
+//   MAGLOC_CURRENTS         lcmt_coil_currents coil currents in force
+//   MAGLOC_TRUTH            lcmt_magnet_pose   the simulation's true pose
+//   MAGLOC_POSE_<NAME>      lcmt_magnet_pose   estimates (DIPOLE, MAGLEV, ...) and trackers
+//                                              (OPTOTRAK, VELMEX)
+// LogWriter flushes the file at least once per second of wall time, so a crash loses at most
+// the last second. LogReader reads the valid part of a truncated or corrupt file and reports
+// where it stopped (byte offset, events skipped) instead of failing.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "magloc/core/pose.h"
+#include "magloc/localize/localizer.h"
+#include "magloc/sensors/sensor_array.h"
+
+namespace lcm {
+class LogFile;
+}
+
+namespace magloc {
+class lcmt_sensor_frame;
+class lcmt_magnet_pose;
+class lcmt_coil_currents;
+}  // namespace magloc
+
+namespace magloc::bus {
+
+inline constexpr const char* kChannelFrameRaw = "MAGLOC_FRAME_RAW";
+inline constexpr const char* kChannelFrame = "MAGLOC_FRAME";
+inline constexpr const char* kChannelCurrents = "MAGLOC_CURRENTS";
+inline constexpr const char* kChannelTruth = "MAGLOC_TRUTH";
+inline constexpr const char* kChannelPosePrefix = "MAGLOC_POSE_";
+/// "MAGLOC_POSE_" + upper-case name with '-' -> '_' ("given-orientation" -> GIVEN_ORIENTATION).
+std::string PoseChannel(const std::string& source_name);
+
+// ---- Conversions (no allocation beyond the message's own vectors) ----
+void FrameToLcm(const sensors::SensorFrame& frame, std::int64_t utime, const std::string& source,
+                std::int32_t faults_total, lcmt_sensor_frame* msg);
+/// False (frame untouched) when the message is inconsistent (num_axes < 0, not a multiple of 3,
+/// above kMaxAxes, or arrays of the wrong size).
+bool FrameFromLcm(const lcmt_sensor_frame& msg, sensors::SensorFrame* frame);
+void PoseToLcm(const MagnetPose& pose, std::int64_t utime, std::int64_t utime_sample,
+               const std::string& source, lcmt_magnet_pose* msg);
+void EstimateToLcm(const localize::PoseEstimate& estimate, std::int64_t utime,
+                   const std::string& source, double rate_hz, lcmt_magnet_pose* msg);
+localize::PoseEstimate EstimateFromLcm(const lcmt_magnet_pose& msg);
+void CurrentsToLcm(const Eigen::VectorXd& currents_A, std::int64_t utime, bool feasible,
+                   lcmt_coil_currents* msg);
+Eigen::VectorXd CurrentsFromLcm(const lcmt_coil_currents& msg);
+
+// ---- Writing ----
+class LogWriter {
+ public:
+  /// Opens `path` for writing (truncates). @throws std::runtime_error "path: why".
+  explicit LogWriter(const std::string& path, double flush_interval_s = 1.0);
+  ~LogWriter();
+  LogWriter(const LogWriter&) = delete;
+  LogWriter& operator=(const LogWriter&) = delete;
+
+  void Write(const std::string& channel, std::int64_t utime, const lcmt_sensor_frame& msg);
+  void Write(const std::string& channel, std::int64_t utime, const lcmt_magnet_pose& msg);
+  void Write(const std::string& channel, std::int64_t utime, const lcmt_coil_currents& msg);
+  /// Raw bytes (already encoded).
+  void WriteRaw(const std::string& channel, std::int64_t utime, const void* data, int size);
+  void Flush();
+  void Close();
+  std::int64_t events_written() const { return events_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  std::unique_ptr<lcm::LogFile> log_;
+  std::vector<std::uint8_t> buffer_;
+  std::chrono::steady_clock::time_point last_flush_;
+  double flush_interval_s_;
+  std::int64_t events_ = 0;
+};
+
+// ---- Reading ----
+/// How far a log could be read.
+struct LogReadReport {
+  std::string path;
+  std::int64_t file_size = 0;
+  std::int64_t bytes_read = 0;      ///< Offset after the last good event.
+  std::int64_t events_read = 0;     ///< Events returned by the log reader.
+  std::int64_t events_skipped = 0;  ///< Gaps in event numbers (a corrupt header was skipped).
+  std::int64_t decode_failures = 0; ///< Events on a known channel whose payload did not decode.
+  std::int64_t resyncs = 0;         ///< Times reading resumed at a later sync word.
+  std::int64_t bytes_skipped = 0;   ///< Bytes passed over by those resyncs.
+  bool complete = true;             ///< False: the file did not end on an event boundary.
+  /// "" when complete; else "stopped at byte N of M (truncated or corrupt event)".
+  std::string Describe() const;
+};
+
+struct LogEventView {
+  std::int64_t utime = 0;
+  std::int64_t eventnum = 0;
+  std::string channel;
+  const void* data = nullptr;
+  int size = 0;
+};
+
+class LogReader {
+ public:
+  /// @throws std::runtime_error "path: why" when the file cannot be opened.
+  explicit LogReader(const std::string& path);
+  ~LogReader();
+  LogReader(const LogReader&) = delete;
+  LogReader& operator=(const LogReader&) = delete;
+  /// Next event (valid until the next call); false at the end or where the file stops making
+  /// sense (see report()).
+  bool Next(LogEventView* event);
+  /// Call after a decode failure on the current event.
+  void CountDecodeFailure() { ++report_.decode_failures; }
+  const LogReadReport& report() const { return report_; }
+
+ private:
+  bool Resync();
+  std::unique_ptr<lcm::LogFile> log_;
+  LogReadReport report_;
+  std::int64_t last_eventnum_ = -1;
+  std::int64_t resync_from_ = -1;
+};
+
+// ---- A recording loaded into memory ----
+/// One sensor frame with what was in force when it was sampled.
+struct RecordedSample {
+  std::int64_t utime = 0;           ///< Log time of the frame event.
+  sensors::SensorFrame frame;       ///< Raw frame (MAGLOC_FRAME_RAW; MAGLOC_FRAME if no raw).
+  bool has_truth = false;
+  MagnetPose truth;                 ///< Reference pose (tracker if present, else sim truth).
+  Eigen::VectorXd currents_A;       ///< Empty when no currents were recorded.
+};
+
+struct Recording {
+  std::vector<RecordedSample> samples;
+  /// Estimates recorded live, per channel (MAGLOC_POSE_DIPOLE, ...), in log order.
+  std::map<std::string, std::vector<localize::PoseEstimate>> estimates;
+  std::string frame_channel;        ///< Channel the frames came from.
+  std::string truth_channel;        ///< Channel the reference poses came from ("" none).
+  std::string source;               ///< lcmt_sensor_frame::source of the first frame.
+  std::int64_t frames_total = 0;
+  LogReadReport report;
+  bool has_currents() const;
+  bool has_truth() const;
+};
+
+/// Reads a whole log. Reference poses: MAGLOC_POSE_OPTOTRAK, else MAGLOC_POSE_VELMEX, else
+/// MAGLOC_TRUTH; each frame gets the latest reference pose and currents with
+/// utime_sample <= its own. A truncated/corrupt file yields its valid part (see report).
+/// @throws std::runtime_error when the file cannot be opened.
+Recording LoadRecording(const std::string& path);
+
+/// Writes a tidy CSV: one row per frame, columns t_s, sequence, num_valid, truth (mm, unit
+/// vector), each recorded estimate (mm, unit vector, status), every axis in gauss (empty when
+/// invalid) and every coil current (A). Returns the number of rows.
+/// @throws std::runtime_error when the file cannot be written.
+std::int64_t ExportCsv(const Recording& recording, const std::string& csv_path);
+
+}  // namespace magloc::bus

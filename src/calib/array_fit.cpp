@@ -1,0 +1,282 @@
+#include "magloc/calib/array_fit.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <stdexcept>
+
+#include <ceres/ceres.h>
+#include <fmt/format.h>
+
+#include "magloc/calib/pose_fit.h"
+#include "magloc/core/units.h"
+#include "magloc/physics/coil_field.h"
+#include "magloc/physics/dipole.h"
+
+namespace magloc::calib {
+
+DataKind DataKindByName(const std::string& name) {
+  if (name == "velmex" || name == "v") return DataKind::kVelmex;
+  if (name == "optotrak" || name == "o") return DataKind::kOptotrak;
+  if (name == "maglev" || name == "m") return DataKind::kMaglev;
+  throw std::invalid_argument("unknown --data '" + name + "' (velmex, optotrak or maglev)");
+}
+
+namespace {
+
+// One frame's residual for one sensor. Parameters: w (3), dp (3), offset (3), g1 (3),
+// g2 (3), g3 (3).
+struct FrameResidual {
+  FrameResidual(const Eigen::Matrix3d& axes, const Eigen::Vector3d& site, const MagnetPose& truth,
+                double moment, const Eigen::Vector3d& coil, const Eigen::Matrix3d& coil_grad,
+                const Eigen::Vector3d& meas, const std::array<bool, 3>& valid, double sigma)
+      : axes_(axes), site_(site), truth_(truth), moment_(moment), coil_(coil),
+        coil_grad_(coil_grad), meas_(meas), valid_(valid), sigma_(sigma) {}
+
+  template <typename T>
+  bool operator()(const T* w, const T* dp, const T* off, const T* g1, const T* g2, const T* g3,
+                  T* r) const {
+    using V3 = Eigen::Matrix<T, 3, 1>;
+    const V3 dpv(dp[0], dp[1], dp[2]);
+    const V3 at = site_.cast<T>() + dpv;
+    V3 b = physics::DipoleFieldT<T>((moment_ * truth_.direction).cast<T>(),
+                                    truth_.position_m.cast<T>(), at);
+    b += coil_.cast<T>() + coil_grad_.cast<T>() * dpv;
+    const V3 x = AngleAxisMatrix<T>(V3(w[0], w[1], w[2])) * (axes_.cast<T>() * b);
+    for (int a = 0; a < 3; ++a) {
+      if (!valid_[static_cast<std::size_t>(a)]) {
+        r[a] = T(0);
+        continue;
+      }
+      const T pred = AxisForward<T>(x(a), off[a], g1[a], g2[a], g3[a]);
+      r[a] = (pred - T(meas_(a))) / T(sigma_);
+    }
+    return true;
+  }
+
+  Eigen::Matrix3d axes_;
+  Eigen::Vector3d site_;
+  MagnetPose truth_;
+  double moment_;
+  Eigen::Vector3d coil_;
+  Eigen::Matrix3d coil_grad_;
+  Eigen::Vector3d meas_;
+  std::array<bool, 3> valid_;
+  double sigma_;
+};
+
+// r = (x - mean) / sigma for a 3-vector block.
+struct Prior3 {
+  Prior3(const Eigen::Vector3d& mean, double sigma) : mean_(mean), sigma_(sigma) {}
+  template <typename T>
+  bool operator()(const T* x, T* r) const {
+    for (int k = 0; k < 3; ++k) r[k] = (x[k] - T(mean_(k))) / T(sigma_);
+    return true;
+  }
+  Eigen::Vector3d mean_;
+  double sigma_;
+};
+
+void CoilAtSite(const physics::CoilArrayField& coils, const Eigen::VectorXd& currents,
+                const Eigen::Vector3d& at, Eigen::Vector3d* b, Eigen::Matrix3d* grad) {
+  b->setZero();
+  grad->setZero();
+  const int n = std::min<int>(coils.num_coils(), static_cast<int>(currents.size()));
+  for (int i = 0; i < n; ++i) {
+    if (currents(i) == 0.0) continue;
+    Eigen::Matrix3d g;
+    *b += currents(i) * coils.FieldPerAmpWithGradient(i, at, &g);
+    *grad += currents(i) * g;
+  }
+}
+
+}  // namespace
+
+ArrayCalibration FitArrayCalibration(const Rig& rig, const std::vector<bus::RecordedSample>& train,
+                                     const FitOptions& options,
+                                     std::vector<SensorFitReport>* reports,
+                                     const std::function<void(int, int)>& progress) {
+  int with_truth = 0;
+  for (const auto& s : train) with_truth += s.has_truth ? 1 : 0;
+  if (with_truth < 20) {
+    throw std::invalid_argument(fmt::format(
+        "calibration needs at least 20 frames with ground truth, got {}", with_truth));
+  }
+  const int ns = rig.num_sensors();
+  ArrayCalibration cal = ArrayCalibration::Identity(ns);
+  if (reports != nullptr) reports->assign(static_cast<std::size_t>(ns), SensorFitReport{});
+  const double moment = rig.magnet.Moment_Am2();
+
+  for (int s = 0; s < ns; ++s) {
+    const SensorSite& site = rig.sensors[static_cast<std::size_t>(s)];
+    double w[3] = {0, 0, 0}, dp[3] = {0, 0, 0}, off[3] = {0, 0, 0};
+    double g1[3] = {1, 1, 1}, g2[3] = {0, 0, 0}, g3[3] = {0, 0, 0};
+    ceres::Problem problem;
+    int frames = 0;
+    for (const bus::RecordedSample& smp : train) {
+      if (!smp.has_truth || s >= smp.frame.num_sensors) continue;
+      std::array<bool, 3> valid{};
+      int nv = 0;
+      for (int a = 0; a < 3; ++a) {
+        valid[static_cast<std::size_t>(a)] = smp.frame.valid[static_cast<std::size_t>(3 * s + a)];
+        nv += valid[static_cast<std::size_t>(a)] ? 1 : 0;
+      }
+      if (nv == 0) continue;
+      Eigen::Vector3d coil = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d coil_grad = Eigen::Matrix3d::Zero();
+      if (options.coils != nullptr && smp.currents_A.size() > 0) {
+        CoilAtSite(*options.coils, smp.currents_A, site.position_m, &coil, &coil_grad);
+      }
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<FrameResidual, 3, 3, 3, 3, 3, 3, 3>(new FrameResidual(
+              site.axes, site.position_m, smp.truth, moment, coil, coil_grad,
+              smp.frame.field_T.segment<3>(3 * s), valid, options.noise_T)),
+          nullptr, w, dp, off, g1, g2, g3);
+      ++frames;
+    }
+    if (frames == 0) {
+      if (progress) progress(s + 1, ns);
+      continue;
+    }
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
+                                 new Prior3(Eigen::Vector3d::Zero(), 0.05)),
+                             nullptr, g2);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
+                                 new Prior3(Eigen::Vector3d::Zero(), 0.05)),
+                             nullptr, g3);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
+                                 new Prior3(Eigen::Vector3d::Zero(), 0.2)),
+                             nullptr, w);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
+                                 new Prior3(Eigen::Vector3d::Zero(), 5e-3)),
+                             nullptr, dp);
+    if (!options.fit_rotation) problem.SetParameterBlockConstant(w);
+    if (!options.fit_position) problem.SetParameterBlockConstant(dp);
+    if (!options.fit_polynomial) {
+      problem.SetParameterBlockConstant(g2);
+      problem.SetParameterBlockConstant(g3);
+    }
+    ceres::Solver::Options opt;
+    opt.linear_solver_type = ceres::DENSE_QR;
+    opt.max_num_iterations = options.max_iterations;
+    opt.function_tolerance = 1e-10;
+    opt.parameter_tolerance = 1e-12;
+    opt.num_threads = 1;
+    opt.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(opt, &problem, &summary);
+
+    SensorCalibration& sc = cal.sensors[static_cast<std::size_t>(s)];
+    sc.rotation = Eigen::Vector3d(w[0], w[1], w[2]);
+    sc.position_offset_m = Eigen::Vector3d(dp[0], dp[1], dp[2]);
+    for (int a = 0; a < 3; ++a) sc.axes[static_cast<std::size_t>(a)] = {off[a], g1[a], g2[a], g3[a]};
+    if (reports != nullptr) {
+      SensorFitReport& r = (*reports)[static_cast<std::size_t>(s)];
+      r.frames = frames;
+      r.iterations = static_cast<int>(summary.iterations.size());
+      const double m = 3.0 * frames;
+      r.rms_before_T = options.noise_T * std::sqrt(2.0 * summary.initial_cost / m);
+      r.rms_after_T = options.noise_T * std::sqrt(2.0 * summary.final_cost / m);
+      r.converged = summary.termination_type == ceres::CONVERGENCE;
+    }
+    if (progress) progress(s + 1, ns);
+  }
+  cal.description = fmt::format("fit from {} frames with ground truth", with_truth);
+  return cal;
+}
+
+void SplitHeldOut(const std::vector<bus::RecordedSample>& all, int block, int every,
+                  std::vector<bus::RecordedSample>* train, std::vector<bus::RecordedSample>* held) {
+  train->clear();
+  held->clear();
+  block = std::max(1, block);
+  every = std::max(2, every);
+  for (std::size_t k = 0; k < all.size(); ++k) {
+    const bool out = (static_cast<int>(k) / block) % every == every - 1;
+    (out ? held : train)->push_back(all[k]);
+  }
+}
+
+std::vector<FrameError> LocalizeAndCompare(const Rig& rig_in, const std::vector<bus::RecordedSample>& samples,
+                                           const ArrayCalibration* calibration,
+                                           const Eigen::MatrixXd* gain_matrix, bool given_orientation,
+                                           const std::function<void(int, int)>& progress) {
+  Rig rig = rig_in;
+  if (calibration != nullptr) ApplyCalibration(*calibration, &rig);
+  ChainedPoseFit fit(rig);
+  std::vector<FrameError> out;
+  sensors::SensorFrame frame;
+  Eigen::VectorXd coil;
+  const int total = static_cast<int>(samples.size());
+  int done = 0;
+  for (const bus::RecordedSample& s : samples) {
+    ++done;
+    if (progress && done % 50 == 0) progress(done, total);
+    if (!s.has_truth) continue;
+    frame = s.frame;
+    if (calibration != nullptr) ApplyCalibration(*calibration, &frame);
+    const Eigen::VectorXd* coil_ptr = nullptr;
+    if (gain_matrix != nullptr && s.currents_A.size() == gain_matrix->cols()) {
+      coil = (*gain_matrix) * s.currents_A;
+      coil_ptr = &coil;
+    }
+    const PoseFitResult r =
+        fit.Solve(frame, coil_ptr, given_orientation ? &s.truth.direction : nullptr);
+    FrameError e;
+    e.utime_sample = s.frame.utime_sample;
+    e.truth = s.truth;
+    e.estimate = r.pose;
+    e.ok = r.converged;
+    e.num_valid = r.num_valid;
+    e.position_error_m = (r.pose.position_m - s.truth.position_m).norm();
+    e.orientation_error_rad = AngleBetween(r.pose.direction, s.truth.direction);
+    out.push_back(e);
+  }
+  if (progress) progress(total, total);
+  return out;
+}
+
+ErrorSummary Summarize(const std::vector<FrameError>& errors) {
+  ErrorSummary s;
+  std::vector<double> pos;
+  double sum_p = 0.0, sum_o = 0.0;
+  for (const FrameError& e : errors) {
+    ++s.frames;
+    if (!e.ok) {
+      ++s.failed;
+      continue;
+    }
+    pos.push_back(e.position_error_m);
+    sum_p += e.position_error_m;
+    sum_o += e.orientation_error_rad;
+  }
+  if (!pos.empty()) {
+    const double n = static_cast<double>(pos.size());
+    s.mean_position_error_m = sum_p / n;
+    s.mean_orientation_error_rad = sum_o / n;
+    std::sort(pos.begin(), pos.end());
+    s.median_position_error_m = pos[pos.size() / 2];
+    s.p95_position_error_m = pos[std::min(pos.size() - 1, static_cast<std::size_t>(0.95 * n))];
+    s.max_position_error_m = pos.back();
+  }
+  return s;
+}
+
+void WriteErrorCsv(const std::vector<FrameError>& errors, const std::string& path) {
+  std::ofstream out(path);
+  if (!out) throw std::runtime_error(path + ": cannot open for writing");
+  out << "t_s,ok,num_valid,truth_x_mm,truth_y_mm,truth_z_mm,est_x_mm,est_y_mm,est_z_mm,"
+         "position_error_mm,orientation_error_rad\n";
+  const std::int64_t t0 = errors.empty() ? 0 : errors.front().utime_sample;
+  for (const FrameError& e : errors) {
+    out << fmt::format("{:.6f},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.5f},{:.6f}\n",
+                       1e-6 * static_cast<double>(e.utime_sample - t0), e.ok ? 1 : 0, e.num_valid,
+                       kMmPerM * e.truth.position_m(0), kMmPerM * e.truth.position_m(1),
+                       kMmPerM * e.truth.position_m(2), kMmPerM * e.estimate.position_m(0),
+                       kMmPerM * e.estimate.position_m(1), kMmPerM * e.estimate.position_m(2),
+                       kMmPerM * e.position_error_m, e.orientation_error_rad);
+  }
+  if (!out) throw std::runtime_error(path + ": write failed");
+}
+
+}  // namespace magloc::calib

@@ -1,1 +1,17 @@
-# Tests for src/physics (added by the issue that builds it).
+# Tests for src/physics: field models against closed forms, brute-force Biot-Savart, limits,
+# symmetry, Maxwell's equations, Ceres autodiff, and the shipped coil table against the exact
+# evaluator.
+magloc_test(physics_test
+  SOURCES field_test.cpp dipole_wrench_test.cpp coil_table_test.cpp
+  DEPS magloc_physics magloc_core Ceres::ceres
+  LABELS physics TIMEOUT 120)
+
+if(MAGLOC_BUILD_BENCHMARKS)
+  add_executable(physics_benchmark physics_benchmark.cpp)
+  target_link_libraries(physics_benchmark PRIVATE magloc_physics magloc_core
+    benchmark::benchmark magloc_warnings)
+  # A tiny smoke run keeps the benchmark building and running in ctest.
+  add_test(NAME physics_benchmark_smoke
+    COMMAND physics_benchmark --benchmark_min_time=0.001 --benchmark_filter=Dipole|Loop)
+  set_tests_properties(physics_benchmark_smoke PROPERTIES LABELS "physics;bench" TIMEOUT 60)
+endif()

@@ -15,3 +15,9 @@ if(MAGLOC_BUILD_BENCHMARKS)
     COMMAND physics_benchmark --benchmark_min_time=0.001 --benchmark_filter=Dipole|Loop)
   set_tests_properties(physics_benchmark_smoke PROPERTIES LABELS "physics;bench" TIMEOUT 60)
 endif()
+
+# `magloc field` end to end (runs the built binary).
+magloc_test(physics_field_cli_test SOURCES field_cli_test.cpp
+  DEPS nlohmann_json::nlohmann_json LABELS "physics;cli" TIMEOUT 120)
+target_compile_definitions(physics_field_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(physics_field_cli_test magloc)

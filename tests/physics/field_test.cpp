@@ -1,6 +1,8 @@
 // Field models against independent truths: closed forms, brute-force Biot-Savart, limits,
 // superposition, symmetry and Maxwell's equations.
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <vector>
 
@@ -406,6 +408,36 @@ TEST(Cylinder, FarFieldIsDipole) {
   }
   // An equal-aspect cylinder (L = D) has a vanishing octupole only for L/D = sqrt(3)/2; for
   // L = D the correction is small: DESIGN.md quotes <= 0.25% at the sensors.
+}
+
+TEST(Cylinder, DipoleModelErrorAtSensorsOverWorkspace) {
+  // DESIGN.md: for the default magnet the dipole model's error at the sensors is a median
+  // ~0.04%, at most ~0.25% over the workspace.
+  const Rig rig = LoadRig(DefaultRigPath());
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> U(-1, 1),
+      Z(rig.workspace.z_min_m, rig.workspace.z_max_m);
+  std::vector<double> errs;
+  while (errs.size() < 16 * 400) {
+    MagnetPose pose;
+    Eigen::Vector3d p(U(rng), U(rng), 0);
+    if (p.squaredNorm() > 1) continue;
+    pose.position_m = rig.workspace.xy_radius_m * p + Eigen::Vector3d(0, 0, Z(rng));
+    pose.direction = Eigen::Vector3d(U(rng), U(rng), U(rng)).normalized();
+    for (const SensorSite& s : rig.sensors) {
+      const Eigen::Vector3d bc = CylinderMagnetField(rig.magnet, pose, s.position_m);
+      const Eigen::Vector3d bd =
+          DipoleField(rig.magnet.Moment_Am2() * pose.direction, pose.position_m, s.position_m);
+      errs.push_back((bc - bd).norm() / bc.norm());
+    }
+  }
+  std::sort(errs.begin(), errs.end());
+  const double median = errs[errs.size() / 2], p95 = errs[errs.size() * 95 / 100],
+               worst = errs.back();
+  std::printf("[ cylinder vs dipole at the sensors, %zu pairs ] median %.4f%%, p95 %.4f%%, "
+              "max %.4f%%\n", errs.size(), 100 * median, 100 * p95, 100 * worst);
+  EXPECT_LT(median, 1e-3);
+  EXPECT_LT(worst, 5e-3);
 }
 
 TEST(Rig, DesignNumbers) {

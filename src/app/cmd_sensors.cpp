@@ -1,20 +1,435 @@
-// Placeholder registrations: these subcommands exist in the CLI but are not built yet.
-// The issue that builds each one replaces this file.
+// `magloc sensors` (read the sensor array: serial, USB, or the in-process virtual board) and
+// `magloc virtual-board` (the firmware core on simulated chips, on a pty).
+#include <signal.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <sstream>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "magloc/core/units.h"
+#include "magloc/hw/hardware_sensor_array.h"
+#include "magloc/hw/virtual_board.h"
 
 namespace magloc::app {
 
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+void OnSignal(int) { g_stop.store(true); }
+
+/// SIGINT/SIGTERM set g_stop while this is alive.
+class StopOnSignals {
+ public:
+  StopOnSignals() {
+    g_stop.store(false);
+    struct sigaction sa {};
+    sa.sa_handler = OnSignal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = 0;
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopOnSignals() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
+double NowS() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+/// The virtual board's scene flags, shared by `virtual-board` and `sensors --source sim`.
+struct SceneFlags {
+  std::string rig_path;
+  std::string magnet = "0,0,80,0,0,1";
+  std::string circle;
+  std::string background = "0,0,0";
+  std::string absent;
+  int garbage_every = 0;
+  int truncate_every = 0;
+  std::uint64_t seed = 1;
+  bool no_self_test = false;
+
+  void Add(CLI::App* cmd) {
+    AddRigOption(cmd, &rig_path);
+    cmd->add_option("--magnet", magnet,
+                    "Magnet pose X,Y,Z,UX,UY,UZ: position in mm (board frame), direction of the "
+                    "north pole")
+        ->capture_default_str();
+    cmd->add_option("--circle", circle,
+                    "Move the magnet on a horizontal circle around --magnet: RADIUS_MM,PERIOD_S");
+    cmd->add_option("--background-gauss", background, "Uniform background field BX,BY,BZ (G)")
+        ->capture_default_str();
+    cmd->add_option("--absent", absent, "Sensors not fitted, e.g. 3,7 (their axes read -4096)");
+    cmd->add_option("--inject-garbage", garbage_every,
+                    "Insert random bytes before every Nth frame (fault injection)");
+    cmd->add_option("--inject-truncate", truncate_every, "Cut every Nth frame short");
+    AddSeedOption(cmd, &seed);
+    cmd->add_flag("--no-self-test", no_self_test, "Skip the bias-strap self-test at start-up");
+  }
+
+  hw::MagnetScene Scene(const Rig& rig) const {
+    hw::MagnetScene scene;
+    const std::vector<double> m = ParseNumberList(magnet, 6, "--magnet");
+    scene.pose.position_m = Eigen::Vector3d(m[0], m[1], m[2]) * kMPerMm;
+    const Eigen::Vector3d u(m[3], m[4], m[5]);
+    if (u.norm() < 1e-9) throw UsageError("--magnet: the direction UX,UY,UZ must not be zero");
+    scene.pose.direction = u.normalized();
+    scene.moment_Am2 = rig.magnet.Moment_Am2();
+    if (!circle.empty()) {
+      const std::vector<double> c = ParseNumberList(circle, 2, "--circle");
+      if (c[0] < 0 || c[1] <= 0) throw UsageError("--circle: want RADIUS_MM >= 0, PERIOD_S > 0");
+      scene.circle_radius_m = c[0] * kMPerMm;
+      scene.circle_period_s = c[1];
+    }
+    const std::vector<double> b = ParseNumberList(background, 3, "--background-gauss");
+    scene.background_T = Eigen::Vector3d(b[0], b[1], b[2]) * kTeslaPerGauss;
+    for (const SensorSite& s : rig.sensors) {
+      if ((s.position_m - scene.pose.position_m).norm() < 1e-3) {
+        throw UsageError("--magnet: the magnet sits on a sensor");
+      }
+    }
+    return scene;
+  }
+
+  hw::VirtualBoardOptions Options() const {
+    hw::VirtualBoardOptions o;
+    o.self_test = !no_self_test;
+    o.faults.garbage_every_frames = garbage_every;
+    o.faults.truncate_every_frames = truncate_every;
+    o.faults.seed = seed;
+    if (!absent.empty()) {
+      std::stringstream ss(absent);
+      std::string item;
+      while (std::getline(ss, item, ',')) {
+        char* end = nullptr;
+        const long v = std::strtol(item.c_str(), &end, 10);
+        if (item.empty() || *end != '\0' || v < 0 || v > 15) {
+          throw UsageError("--absent: '" + item + "' is not a sensor index 0..15");
+        }
+        o.absent.push_back(static_cast<int>(v));
+      }
+    }
+    return o;
+  }
+};
+
+/// A virtual board running on its own pty in a thread (for `--source sim`).
+class InProcessBoard {
+ public:
+  InProcessBoard(hw::BoardFieldFn field, hw::VirtualBoardOptions options)
+      : board_(std::move(field), std::move(options)) {
+    thread_ = std::thread([this] { board_.Run(&pty_, stop_); });
+  }
+  ~InProcessBoard() {
+    stop_.store(true);
+    thread_.join();
+  }
+  const std::string& path() const { return pty_.slave_path(); }
+
+ private:
+  hw::Pty pty_;
+  hw::VirtualBoard board_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+nlohmann::ordered_json FaultsJson(const hw::HardwareSensorArray& array) {
+  const hw::DecoderCounters& d = array.decoder_counters();
+  const hw::ConversionCounters& c = array.conversion_counters();
+  const hw::HardwareCounters& h = array.counters();
+  nlohmann::ordered_json j;
+  j["garbage_bytes"] = d.garbage_bytes;
+  j["truncated_frames"] = d.truncated_frames;
+  j["bad_stop"] = d.bad_stop;
+  j["bad_terminator"] = d.bad_terminator;
+  j["overflow_axes"] = c.overflow_axes;
+  j["out_of_range_axes"] = c.out_of_range_axes;
+  j["device_losses"] = h.losses;
+  j["stalls"] = h.stalls;
+  j["connects"] = h.connects;
+  j["connect_failures"] = h.connect_failures;
+  j["preamble_bytes"] = d.preamble_bytes;
+  return j;
+}
+
+double Round6(double v) { return std::round(v * 1e6) / 1e6; }
+
+nlohmann::ordered_json FrameJson(std::uint64_t n, const sensors::SensorFrame& f,
+                         const hw::HardwareSensorArray& array) {
+  nlohmann::ordered_json sensors = nlohmann::ordered_json::array();
+  for (int s = 0; s < f.num_sensors; ++s) {
+    nlohmann::ordered_json g = nlohmann::ordered_json::array();
+    for (int a = 0; a < 3; ++a) {
+      const int k = 3 * s + a;
+      if (f.valid[static_cast<std::size_t>(k)]) {
+        g.push_back(Round6(f.field_T[k] * kGaussPerTesla));
+      } else {
+        g.push_back(nullptr);
+      }
+    }
+    nlohmann::ordered_json entry;
+    entry["index"] = s;
+    entry["field_gauss"] = g;
+    sensors.push_back(entry);
+  }
+  nlohmann::ordered_json out;
+  out["frame"] = n;
+  out["utime"] = f.utime_sample;
+  out["sensors"] = sensors;
+  out["faults"] = FaultsJson(array);
+  return out;
+}
+
+std::string Cell(const sensors::SensorFrame& f, int k) {
+  if (!f.valid[static_cast<std::size_t>(k)]) return fmt::format("{:>10}", "saturated");
+  return fmt::format("{:>10.4f}", f.field_T[k] * kGaussPerTesla);
+}
+
+void PrintTable(const sensors::SensorFrame& f, const std::string& title) {
+  fmt::print("{}\n{:>6} {:>10} {:>10} {:>10}   (gauss, board axes)\n", title, "sensor", "x", "y",
+             "z");
+  for (int s = 0; s < f.num_sensors; ++s) {
+    fmt::print("{:>6} {} {} {}\n", s, Cell(f, 3 * s), Cell(f, 3 * s + 1), Cell(f, 3 * s + 2));
+  }
+  std::fflush(stdout);
+}
+
+struct SensorsFlags {
+  std::string source;
+  bool once = false;
+  bool stream = false;
+  int sensor = -1;
+  bool timing = false;
+  bool json = false;
+  long frames = 0;
+  double duration_s = 0.0;
+  SceneFlags scene;
+};
+
+void RunSensors(const SensorsFlags& flags) {
+  const int modes = (flags.once ? 1 : 0) + (flags.stream ? 1 : 0) + (flags.sensor >= 0 ? 1 : 0) +
+                    (flags.timing ? 1 : 0);
+  if (modes > 1) throw UsageError("sensors: choose one of --once, --stream, --sensor, --timing");
+  const bool stream = flags.stream;
+  std::unique_ptr<InProcessBoard> sim;
+  std::unique_ptr<hw::Transport> transport;
+  if (flags.source == "sim") {
+    const Rig rig = LoadRigOrDefault(flags.scene.rig_path);
+    sim = std::make_unique<InProcessBoard>(
+        hw::MakeMagnetSceneField(rig, flags.scene.Scene(rig)), flags.scene.Options());
+    transport = hw::MakeSerialTransport(sim->path());
+  } else {
+    std::string error;
+    transport = hw::MakeTransport(flags.source, &error);
+    if (!transport) throw UsageError("sensors: --source: " + error);
+  }
+  hw::HardwareArrayOptions options;
+  options.stream = stream;
+  hw::HardwareSensorArray array(std::move(transport), options);
+  std::string error;
+  if (!array.Connect(&error)) throw RunError("sensors: " + error);
+  StopOnSignals signals;
+
+  if (flags.sensor >= 0 || flags.timing) {
+    const int command = flags.timing ? fw::kCommandTimingTest : flags.sensor;
+    if (!array.SendCommand(command, &error)) throw RunError("sensors: " + error);
+    const std::string want = flags.timing ? "timing test" : fmt::format("sensor {}:", flags.sensor);
+    std::vector<std::string> lines;
+    bool started = false;
+    const double deadline = NowS() + (flags.timing ? 10.0 : 3.0);
+    while (NowS() < deadline && !g_stop.load()) {
+      std::string line;
+      const sensors::ReadStatus s = array.ReadLine(&line, 0.2);
+      if (s == sensors::ReadStatus::kFault) throw RunError("sensors: " + array.status());
+      if (s != sensors::ReadStatus::kOk) continue;
+      if (!started && line.rfind(want, 0) != 0) continue;  // greeting, earlier replies
+      started = true;
+      lines.push_back(line);
+      if (!flags.timing || line == "timing test done") break;
+    }
+    if (lines.empty() || (flags.timing && lines.back() != "timing test done")) {
+      throw RunError("sensors: no reply from the board (is it streaming? reset it)");
+    }
+    if (flags.timing) {
+      double rate = 0.0;
+      for (const std::string& l : lines) {
+        const auto eq = l.find(" = ");
+        if (l.rfind("pipelined snapshots:", 0) == 0 && eq != std::string::npos) {
+          rate = std::atof(l.c_str() + eq + 3);
+        }
+      }
+      if (flags.json) {
+        fmt::print("{}\n", nlohmann::json({{"rate_hz", rate}, {"lines", lines}}).dump());
+      } else {
+        for (const std::string& l : lines) fmt::print("{}\n", l);
+      }
+      return;
+    }
+    int x = 0, y = 0, z = 0;
+    if (std::sscanf(lines[0].c_str(), "sensor %*d: x %d y %d z %d", &x, &y, &z) != 3) {
+      throw RunError("sensors: " + lines[0]);
+    }
+    hw::RawFrame raw;
+    raw.counts[static_cast<std::size_t>(flags.sensor)] = {static_cast<std::int16_t>(x),
+                                                          static_cast<std::int16_t>(y),
+                                                          static_cast<std::int16_t>(z)};
+    double g[3];
+    bool v[3];
+    hw::RawToBoardGauss(raw, flags.sensor, options.lsb_per_gauss, g, v);
+    if (flags.json) {
+      nlohmann::json field = nlohmann::json::array();
+      for (int a = 0; a < 3; ++a) field.push_back(v[a] ? nlohmann::json(Round6(g[a])) : nlohmann::json());
+      fmt::print("{}\n", nlohmann::json({{"index", flags.sensor},
+                                         {"counts_sensor_axes", {x, y, z}},
+                                         {"field_gauss", field}})
+                             .dump());
+    } else {
+      fmt::print("{}\nboard axes (gauss): x {} y {} z {}\n", lines[0],
+                 v[0] ? fmt::format("{:.4f}", g[0]) : "saturated",
+                 v[1] ? fmt::format("{:.4f}", g[1]) : "saturated",
+                 v[2] ? fmt::format("{:.4f}", g[2]) : "saturated");
+    }
+    return;
+  }
+
+  if (!stream) {  // --once (the default): command 17
+    if (!array.SendCommand(fw::kCommandSnapshot, &error)) throw RunError("sensors: " + error);
+    sensors::SensorFrame frame;
+    const double deadline = NowS() + 3.0;
+    sensors::ReadStatus s = sensors::ReadStatus::kTimeout;
+    while (NowS() < deadline && !g_stop.load()) {
+      s = array.Read(&frame, 0.2);
+      if (s != sensors::ReadStatus::kTimeout) break;
+    }
+    if (s != sensors::ReadStatus::kOk) throw RunError("sensors: no snapshot: " + array.status());
+    if (flags.json) {
+      fmt::print("{}\n", FrameJson(0, frame, array).dump());
+    } else {
+      PrintTable(frame, "snapshot from " + array.Describe());
+    }
+    return;
+  }
+
+  // --stream: command 18, until --frames/--duration/SIGINT.
+  const double t0 = NowS();
+  double last_table = 0.0;
+  std::uint64_t n = 0;
+  std::string last_status;
+  sensors::SensorFrame frame;
+  while (!g_stop.load()) {
+    if (flags.frames > 0 && static_cast<long>(n) >= flags.frames) break;
+    if (flags.duration_s > 0 && NowS() - t0 >= flags.duration_s) break;
+    const sensors::ReadStatus s = array.Read(&frame, 0.25);
+    if (s == sensors::ReadStatus::kFault) {
+      if (array.status() != last_status) {
+        fmt::print(stderr, "magloc sensors: {}\n", array.status());
+        last_status = array.status();
+      }
+      continue;
+    }
+    if (s != sensors::ReadStatus::kOk) continue;
+    if (!last_status.empty()) {
+      fmt::print(stderr, "magloc sensors: streaming again\n");
+      last_status.clear();
+    }
+    if (flags.json) {
+      const std::string line = FrameJson(n, frame, array).dump();
+      std::fwrite(line.data(), 1, line.size(), stdout);
+      std::fputc('\n', stdout);
+      std::fflush(stdout);
+    } else if (NowS() - last_table >= 0.5) {
+      last_table = NowS();
+      const double el = last_table - t0;
+      PrintTable(frame, fmt::format("frame {}  ({:.1f} Hz average)", n,
+                                    el > 0 ? static_cast<double>(n + 1) / el : 0.0));
+    }
+    ++n;
+  }
+  const double elapsed = NowS() - t0;
+  fmt::print(stderr, "magloc sensors: {} frames in {:.2f} s ({:.1f} Hz); {}\n", n, elapsed,
+             elapsed > 0 ? static_cast<double>(n) / elapsed : 0.0, array.Describe());
+}
+
+}  // namespace
+
 void RegisterSensors(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("sensors", "Read the sensor array (serial, USB or simulated) [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("sensors: not implemented yet (issue 6)"); });
+  CLI::App* cmd = root.add_subcommand(
+      "sensors", "Read the 16-sensor HMC5983 array (serial, USB, or the simulated board)");
+  auto flags = std::make_shared<SensorsFlags>();
+  cmd->add_option("--source", flags->source,
+                  "serial:PATH (a tty such as /dev/ttyACM0, or a virtual board's link), usb, "
+                  "usb:BUS.ADDR (libusb, Due native port 2341:003e), or sim (an in-process "
+                  "virtual board)")
+      ->required();
+  cmd->add_flag("--once", flags->once, "One snapshot (command 17); the default");
+  cmd->add_flag("--stream", flags->stream, "Continuous snapshots (command 18), ~160 Hz");
+  cmd->add_option("--sensor", flags->sensor, "Read one sensor (command 0..15)")
+      ->check(CLI::Range(0, 15));
+  cmd->add_flag("--timing", flags->timing, "Run the board's timing test (command 16)");
+  AddJsonOption(cmd, &flags->json);
+  cmd->add_option("--frames", flags->frames, "Stop streaming after N frames");
+  cmd->add_option("--duration", flags->duration_s, "Stop streaming after S seconds");
+  flags->scene.Add(cmd);
+  cmd->footer(
+      "Frames are shown in gauss on board axes (eq. 3-3); a saturated axis (-4096) is null in "
+      "JSON.\nWith --stream --json: one object per line,\n"
+      "  {\"frame\": N, \"utime\": T, \"sensors\": [{\"index\": i, \"field_gauss\": [x, y, z]}, "
+      "...], \"faults\": {...}}\nThe scene flags (--magnet, --circle, ...) apply to --source sim.\n"
+      "Example:\n  magloc virtual-board --link /tmp/due &\n"
+      "  magloc sensors --source serial:/tmp/due --stream --json --frames 160\n"
+      "  magloc sensors --source usb --once");
+  cmd->callback([flags] { RunSensors(*flags); });
 }
 
 void RegisterVirtualBoard(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("virtual-board", "Emulate the Arduino Due board on a pty [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("virtual-board: not implemented yet (issue 6)"); });
+  CLI::App* cmd = root.add_subcommand(
+      "virtual-board",
+      "Emulate the Arduino Due sensor board on a pty: the firmware core on 16 simulated HMC5983");
+  auto link = std::make_shared<std::string>();
+  auto scene = std::make_shared<SceneFlags>();
+  cmd->add_option("--link", *link, "Make PATH a symlink to the pty (removed on exit)")->required();
+  scene->Add(cmd);
+  cmd->footer(
+      "Runs until SIGINT/SIGTERM. A host closing the port counts as an unplug (the next host "
+      "is greeted again).\nExample:\n  magloc virtual-board --link /tmp/due --magnet 10,0,80,0,0,1 "
+      "--circle 15,4\n  magloc sensors --source serial:/tmp/due --stream --json");
+  cmd->callback([link, scene] {
+    const Rig rig = LoadRigOrDefault(scene->rig_path);
+    const hw::MagnetScene s = scene->Scene(rig);
+    hw::VirtualBoard board(hw::MakeMagnetSceneField(rig, s), scene->Options());
+    hw::Pty pty;
+    try {
+      hw::CreateLink(pty.slave_path(), *link);
+    } catch (const std::exception& e) {
+      throw RunError(std::string("virtual-board: ") + e.what());
+    }
+    StopOnSignals signals;
+    fmt::print(stderr,
+               "magloc virtual-board: {} -> {}; magnet at ({:.1f}, {:.1f}, {:.1f}) mm; Ctrl-C "
+               "to stop\n",
+               *link, pty.slave_path(), s.pose.position_m.x() * kMmPerM,
+               s.pose.position_m.y() * kMmPerM, s.pose.position_m.z() * kMmPerM);
+    board.Run(&pty, g_stop);
+    hw::RemoveLink(pty.slave_path(), *link);
+    fmt::print(stderr, "magloc virtual-board: stopped after {} frames; {} removed\n",
+               board.frames_sent(), *link);
+  });
 }
 
 }  // namespace magloc::app

@@ -54,6 +54,8 @@ class FrameDecoder {
   /// Forgets any partial frame and the sync state (a new connection); keeps the counters.
   void Reset();
   const DecoderCounters& counters() const { return counters_; }
+  /// Bytes held in a partial match or a partial frame (not yet counted anywhere).
+  std::size_t pending_bytes() const { return in_body_ ? fw::kFrameStartBytes + body_len_ : match_; }
 
  private:
   static constexpr std::size_t kBodyBytes = fw::kFrameBytes - fw::kFrameStartBytes;  // 102

@@ -42,7 +42,7 @@ struct VirtualBoardOptions {
   SimChipOptions chip;
   std::vector<int> absent;  ///< Sensors not fitted (their axes read -4096).
   bool self_test = true;
-  std::uint32_t poll_interval_us = 200;
+  std::uint32_t poll_interval_us = 100;
   FaultInjection faults;
 };
 

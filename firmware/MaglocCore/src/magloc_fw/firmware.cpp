@@ -76,6 +76,7 @@ void Firmware::Poll() {
     hal_.clock->DelayMicros(1000);
     return;
   }
+  bool handled_line = false;
   int b;
   while ((b = hal_.serial->ReadByte()) >= 0) {
     const char c = static_cast<char>(b);
@@ -83,9 +84,10 @@ void Firmware::Poll() {
       if (line_length_ == 0 && !line_overflow_) continue;
       line_[line_length_] = '\0';
       const int cmd = line_overflow_ ? -1 : ParseCommand(line_, line_length_);
-      Handle(cmd >= 0 ? Event::kCommand : Event::kBadCommand, cmd);
+      const Action done = Handle(cmd >= 0 ? Event::kCommand : Event::kBadCommand, cmd);
       line_length_ = 0;
       line_overflow_ = false;
+      handled_line = handled_line || done != Action::kNone;
       if (state_ != State::kIdle) break;
     } else if (line_length_ < kMaxLineLength) {
       line_[line_length_++] = c;
@@ -93,14 +95,16 @@ void Firmware::Poll() {
       line_overflow_ = true;
     }
   }
-  Handle(Event::kTick, -1);
+  // One unit of work per call: a handled command or a tick.
+  if (!handled_line) Handle(Event::kTick, -1);
   if (state_ == State::kIdle) hal_.clock->DelayMicros(config_.board.poll_interval_us);
 }
 
-void Firmware::Handle(Event event, int command) {
+Action Firmware::Handle(Event event, int command) {
   const Transition t = Step(state_, event, command);
   state_ = t.next;
   Do(t.action, command);
+  return t.action;
 }
 
 void Firmware::Do(Action action, int command) {

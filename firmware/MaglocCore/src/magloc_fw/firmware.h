@@ -90,7 +90,7 @@ class Firmware {
   uint32_t bytes_dropped() const { return bytes_dropped_; }
 
  private:
-  void Handle(Event event, int command);
+  Action Handle(Event event, int command);
   void Do(Action action, int command);
   void SendGreeting();
   void SendSensor(int i);

@@ -1,44 +1,869 @@
-// Placeholder registrations: these subcommands exist in the CLI but are not built yet.
-// The issue that builds each one replaces this file.
+// magloc record | replay | export | calibrate | error | coil-test (issue 5: sections 3.8.2,
+// 4.2.1, 4.2.2 and Table 3-5 items 0-17).
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <random>
+#include <thread>
+
+#include <fmt/format.h>
+#include <lcm/lcm-cpp.hpp>
+#include <nlohmann/json.hpp>
+
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "magloc/bus/recording.h"
+#include "magloc/calib/array_fit.h"
+#include "magloc/calib/calibration.h"
+#include "magloc/calib/coil_test.h"
+#include "magloc/calib/pose_fit.h"
+#include "magloc/calib/sim_session.h"
+#include "magloc/core/units.h"
+#include "magloc/hw/hardware_sensor_array.h"
+#include "magloc/hw/transport.h"
+#include "magloc/lcmt_coil_currents.hpp"
+#include "magloc/lcmt_magnet_pose.hpp"
+#include "magloc/lcmt_sensor_frame.hpp"
+#include "magloc/physics/coil_field.h"
 
 namespace magloc::app {
 
+namespace {
+
+using nlohmann::json;
+
+physics::CoilArrayField MakeCoils(const Rig& rig) {
+  try {
+    return physics::MakeCoilArray(rig, physics::CoilModelKind::kTable);
+  } catch (const std::exception&) {
+    return physics::MakeCoilArray(rig, physics::CoilModelKind::kExact);
+  }
+}
+
+Eigen::MatrixXd ModelGainMatrix(const Rig& rig, const std::string& coil_model_path) {
+  if (!coil_model_path.empty()) {
+    Eigen::MatrixXd G;
+    try {
+      G = calib::LoadCoilModel(coil_model_path);
+    } catch (const std::runtime_error& e) {
+      throw UsageError(e.what());
+    }
+    if (G.rows() != rig.num_axes() || G.cols() != rig.num_coils()) {
+      throw UsageError(fmt::format("{}: coil model is {}x{}, the rig needs {}x{}", coil_model_path,
+                                   G.rows(), G.cols(), rig.num_axes(), rig.num_coils()));
+    }
+    return G;
+  }
+  return physics::GainMatrix(rig, MakeCoils(rig));
+}
+
+bus::Recording LoadLog(const std::string& path, bool quiet) {
+  bus::Recording rec;
+  try {
+    rec = bus::LoadRecording(path);
+  } catch (const std::runtime_error& e) {
+    throw UsageError(e.what());
+  }
+  const std::string why = rec.report.Describe();
+  if (!why.empty() && !quiet) std::cerr << "warning: " << why << " - using the valid part\n";
+  if (rec.samples.empty()) {
+    throw RunError(path + ": no sensor frames in the log" + (why.empty() ? "" : " (" + why + ")"));
+  }
+  return rec;
+}
+
+calib::ArrayCalibration LoadCal(const std::string& path) {
+  try {
+    return calib::LoadCalibration(path);
+  } catch (const std::runtime_error& e) {
+    throw UsageError(e.what());
+  }
+}
+
+json ReportJson(const bus::LogReadReport& r) {
+  return {{"complete", r.complete},         {"bytes_read", r.bytes_read},
+          {"file_size", r.file_size},       {"events_read", r.events_read},
+          {"events_skipped", r.events_skipped}, {"decode_failures", r.decode_failures},
+          {"message", r.Describe()}};
+}
+
+json SummaryJson(const calib::ErrorSummary& s) {
+  return {{"frames", s.frames},
+          {"failed", s.failed},
+          {"position_error_mm", kMmPerM * s.mean_position_error_m},
+          {"median_position_error_mm", kMmPerM * s.median_position_error_m},
+          {"p95_position_error_mm", kMmPerM * s.p95_position_error_m},
+          {"max_position_error_mm", kMmPerM * s.max_position_error_m},
+          {"orientation_error_rad", s.mean_orientation_error_rad}};
+}
+
+std::function<void(int, int)> ProgressFn(Progress* p) {
+  return [p](int done, int total) {
+    (void)total;
+    p->Update(done);
+  };
+}
+
+// Smooth, seeded coil currents for a simulated "maglev" session: each coil a sum of two slow
+// sinusoids, amplitude `amp_A`.
+std::function<Eigen::VectorXd(double)> WanderingCurrents(int n, double amp_A, std::uint64_t seed) {
+  std::mt19937_64 rng(seed ^ 0xC0115ULL);
+  std::uniform_real_distribution<double> ph(0.0, 2.0 * kPi), fr(0.1, 0.6);
+  std::vector<double> p1(static_cast<std::size_t>(n)), p2(p1), f1(p1), f2(p1);
+  for (int i = 0; i < n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    p1[k] = ph(rng);
+    p2[k] = ph(rng);
+    f1[k] = fr(rng);
+    f2[k] = fr(rng);
+  }
+  return [=](double t) {
+    Eigen::VectorXd I(n);
+    for (int i = 0; i < n; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      I(i) = amp_A * (0.6 * std::sin(2 * kPi * f1[k] * t + p1[k]) + 0.4 * std::sin(2 * kPi * f2[k] * t + p2[k]));
+    }
+    return I;
+  };
+}
+
+// ---------------------------------------------------------------------------------------------
+struct RecordFlags {
+  std::string source = "sim", out, path = "optotrak", rig, localizer, calibration, currents = "off";
+  double duration_s = 10.0, rate_hz = 160.0, noise_gauss = 0.002, current_amp_A = 0.2;
+  std::uint64_t sensor_errors = 0, seed = 1;
+  bool json = false;
+};
+
+void RunRecordHardware(const RecordFlags& f) {
+  std::string error;
+  std::unique_ptr<hw::Transport> transport = hw::MakeTransport(f.source, &error);
+  if (!transport) throw UsageError("--source " + f.source + ": " + error);
+  hw::HardwareSensorArray array(std::move(transport));
+  if (!array.Connect(&error)) throw RunError(f.source + ": " + error);
+  bus::LogWriter writer(f.out);
+  lcmt_sensor_frame msg;
+  sensors::SensorFrame frame;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::int64_t frames = 0, faults = 0;
+  Progress progress("recording", static_cast<long>(f.duration_s * 10));
+  for (;;) {
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (elapsed >= f.duration_s) break;
+    progress.Update(static_cast<long>(elapsed * 10));
+    const sensors::ReadStatus st = array.Read(&frame, 0.1);
+    if (st == sensors::ReadStatus::kOk) {
+      const auto utime = std::chrono::duration_cast<std::chrono::microseconds>(
+                             std::chrono::system_clock::now().time_since_epoch())
+                             .count();
+      bus::FrameToLcm(frame, utime, f.source, static_cast<std::int32_t>(faults), &msg);
+      writer.Write(bus::kChannelFrameRaw, utime, msg);
+      ++frames;
+    } else if (st == sensors::ReadStatus::kFault) {
+      ++faults;
+    }
+  }
+  progress.Finish();
+  writer.Close();
+  if (f.json) {
+    std::cout << json{{"out", f.out}, {"frames", frames}, {"faults", faults}, {"source", array.Describe()}}.dump(2)
+              << "\n";
+  } else {
+    std::cout << fmt::format("recorded {} frames from {} to {} ({} faults)\n", frames, f.source, f.out, faults);
+  }
+}
+
+void RunRecord(const RecordFlags& f) {
+  if (f.out.empty()) throw UsageError("--out LOG is required");
+  if (f.source.rfind("serial:", 0) == 0 || f.source.rfind("usb", 0) == 0) return RunRecordHardware(f);
+  if (f.source != "sim") throw UsageError("--source: expected sim, serial:PATH or usb, got '" + f.source + "'");
+  if (!(f.duration_s > 0.0) || f.duration_s > 3600.0) throw UsageError("--duration: expected 0 < S <= 3600");
+  if (!(f.rate_hz > 0.0) || f.rate_hz > 5000.0) throw UsageError("--rate: expected 0 < Hz <= 5000");
+  const Rig rig = LoadRigOrDefault(f.rig);
+  calib::SessionOptions o;
+  try {
+    o.path = calib::SessionPathByName(f.path);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--path: ") + e.what());
+  }
+  o.duration_s = f.duration_s;
+  o.rate_hz = f.rate_hz;
+  o.seed = f.seed;
+  o.noise_T = f.noise_gauss * kTeslaPerGauss;
+  const calib::ArrayCalibration errors = f.sensor_errors != 0
+                                             ? calib::DrawSensorErrors(rig.num_sensors(), f.sensor_errors)
+                                             : calib::ArrayCalibration::Identity(rig.num_sensors());
+  calib::CoilFieldFn coil_fn;
+  std::function<Eigen::VectorXd(double)> currents_fn;
+  std::shared_ptr<physics::CoilArrayField> coils;
+  if (f.currents == "wander") {
+    coils = std::make_shared<physics::CoilArrayField>(MakeCoils(rig));
+    coil_fn = [coils](const Eigen::VectorXd& I, const Eigen::Vector3d& at) { return coils->Field(I, at); };
+    currents_fn = WanderingCurrents(rig.num_coils(), f.current_amp_A, f.seed);
+  } else if (f.currents != "off") {
+    throw UsageError("--currents: expected off or wander, got '" + f.currents + "'");
+  }
+  std::unique_ptr<calib::ArrayCalibration> cal;
+  if (!f.calibration.empty()) cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration));
+
+  const std::vector<bus::RecordedSample> samples = calib::SimulateSession(rig, o, errors, coil_fn, currents_fn);
+  bus::LogWriter writer(f.out);
+  const std::string tracker = o.path == calib::SessionPath::kVelmex ? "velmex" : "optotrak";
+  calib::WriteSession(samples, "sim", tracker, cal.get(), &writer);
+  // Live estimates, as the pipeline would record them.
+  int solved = 0;
+  if (!f.localizer.empty()) {
+    if (f.localizer != "dipole" && f.localizer != "maglev" && f.localizer != "given-orientation") {
+      throw UsageError("--localizer: expected dipole, maglev or given-orientation");
+    }
+    Rig lrig = rig;
+    if (cal) calib::ApplyCalibration(*cal, &lrig);
+    calib::ChainedPoseFit fit(lrig);
+    Eigen::MatrixXd G;
+    if (f.localizer == "maglev" && coils) G = physics::GainMatrix(lrig, *coils);
+    lcmt_magnet_pose pmsg;
+    sensors::SensorFrame frame;
+    Eigen::VectorXd coil;
+    for (const bus::RecordedSample& s : samples) {
+      frame = s.frame;
+      if (cal) calib::ApplyCalibration(*cal, &frame);
+      const Eigen::VectorXd* cp = nullptr;
+      if (G.size() > 0 && s.currents_A.size() == G.cols()) {
+        coil = G * s.currents_A;
+        cp = &coil;
+      }
+      const calib::PoseFitResult r =
+          fit.Solve(frame, cp, f.localizer == "given-orientation" ? &s.truth.direction : nullptr);
+      localize::PoseEstimate e;
+      e.utime_sample = s.frame.utime_sample;
+      e.pose = r.pose;
+      e.status = r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
+      e.iterations = r.iterations;
+      bus::EstimateToLcm(e, s.frame.utime_sample, f.localizer, f.rate_hz, &pmsg);
+      writer.Write(bus::PoseChannel(f.localizer), s.frame.utime_sample, pmsg);
+      solved += r.converged ? 1 : 0;
+    }
+  }
+  writer.Close();
+  std::string injected;
+  if (f.sensor_errors != 0) {
+    injected = f.out + ".injected.yaml";
+    calib::SaveCalibration(errors, injected);
+  }
+  if (f.json) {
+    json j{{"out", f.out}, {"frames", samples.size()}, {"events", writer.events_written()},
+           {"path", calib::ToString(o.path)}, {"tracker", tracker}, {"seed", f.seed},
+           {"sensor_errors_seed", f.sensor_errors}, {"injected", injected}};
+    if (!f.localizer.empty()) j["estimates"] = {{"localizer", f.localizer}, {"converged", solved}};
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << fmt::format("recorded {} simulated frames ({} path, {} truth, {:.1f} s at {} Hz) to {}\n",
+                             samples.size(), calib::ToString(o.path), tracker, f.duration_s, f.rate_hz, f.out);
+    if (!injected.empty()) std::cout << "injected sensor errors (seed " << f.sensor_errors << "): " << injected << "\n";
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+struct ReplayFlags {
+  std::string log, algo = "auto", rig, calibration, coil_model, lcm_url, out;
+  double speed = 1.0, noise_gauss = 0.0;
+  bool fast = false, simulated = false, json = false;
+  std::uint64_t seed = 1;
+};
+
+void RunReplay(const ReplayFlags& f) {
+  if (!f.fast && !(f.speed > 0.0)) throw UsageError("--speed: expected a positive factor");
+  const bus::Recording rec = LoadLog(f.log, f.json);
+  Rig rig = LoadRigOrDefault(f.rig);
+  std::unique_ptr<calib::ArrayCalibration> cal;
+  if (!f.calibration.empty()) cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration));
+  std::string algo = f.algo;
+  if (algo == "auto") algo = rec.has_currents() ? "maglev" : "dipole";
+  if (algo != "dipole" && algo != "maglev" && algo != "given-orientation") {
+    throw UsageError("--algo: expected dipole, maglev or given-orientation (or auto)");
+  }
+  if (algo == "given-orientation" && !rec.has_truth()) {
+    throw UsageError("--algo given-orientation needs recorded orientations (a tracker channel)");
+  }
+  Rig lrig = rig;
+  if (cal && !f.simulated) calib::ApplyCalibration(*cal, &lrig);
+  Eigen::MatrixXd G;
+  if (algo == "maglev" || (f.simulated && rec.has_currents())) G = ModelGainMatrix(lrig, f.coil_model);
+  std::unique_ptr<lcm::LCM> lcm;
+  if (!f.lcm_url.empty()) {
+    lcm = std::make_unique<lcm::LCM>(f.lcm_url);
+    if (!lcm->good()) throw RunError("--lcm " + f.lcm_url + ": cannot open the LCM provider");
+  }
+  std::unique_ptr<bus::LogWriter> out;
+  if (!f.out.empty()) out = std::make_unique<bus::LogWriter>(f.out);
+
+  calib::ChainedPoseFit fit(lrig);
+  std::mt19937_64 rng(f.seed);
+  sensors::SensorFrame frame;
+  Eigen::VectorXd coil;
+  lcmt_sensor_frame fmsg;
+  lcmt_magnet_pose pmsg;
+  std::vector<calib::FrameError> errors;
+  const auto wall0 = std::chrono::steady_clock::now();
+  const std::int64_t t0 = rec.samples.front().frame.utime_sample;
+  Progress progress("replay", static_cast<long>(rec.samples.size()));
+  int solved = 0, n = 0;
+  double solve_s = 0.0;
+  for (const bus::RecordedSample& s : rec.samples) {
+    ++n;
+    progress.Update(n);
+    if (!f.fast) {
+      const double due_s = 1e-6 * static_cast<double>(s.frame.utime_sample - t0) / f.speed;
+      const double now_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+      if (due_s > now_s) std::this_thread::sleep_for(std::chrono::duration<double>(due_s - now_s));
+    }
+    if (f.simulated) {
+      // Table 3-5 #16: readings regenerated from the recorded pose and currents.
+      if (!s.has_truth) continue;
+      frame.utime_sample = s.frame.utime_sample;
+      calib::SimulateFrame(rig, calib::ArrayCalibration::Identity(rig.num_sensors()), &s.truth,
+                           Eigen::VectorXd(), nullptr, f.noise_gauss * kTeslaPerGauss, 0.0, 0, &rng, &frame);
+      if (G.size() > 0 && s.currents_A.size() == G.cols()) frame.field_T.head(G.rows()) += G * s.currents_A;
+    } else {
+      frame = s.frame;
+      if (cal) calib::ApplyCalibration(*cal, &frame);
+    }
+    const Eigen::VectorXd* cp = nullptr;
+    if (algo == "maglev" && s.currents_A.size() == G.cols()) {
+      coil = G * s.currents_A;
+      cp = &coil;
+    }
+    const auto a = std::chrono::steady_clock::now();
+    const calib::PoseFitResult r =
+        fit.Solve(frame, cp, algo == "given-orientation" && s.has_truth ? &s.truth.direction : nullptr);
+    solve_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+    solved += r.converged ? 1 : 0;
+    localize::PoseEstimate e;
+    e.utime_sample = s.frame.utime_sample;
+    e.pose = r.pose;
+    e.status = r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
+    e.iterations = r.iterations;
+    const std::int64_t utime = s.frame.utime_sample;
+    if (lcm || out) {
+      bus::FrameToLcm(frame, utime, "replay:" + f.log, 0, &fmsg);
+      bus::EstimateToLcm(e, utime, algo, 0.0, &pmsg);
+    }
+    if (lcm) {
+      lcm->publish(bus::kChannelFrame, &fmsg);
+      lcm->publish(bus::PoseChannel(algo), &pmsg);
+    }
+    if (out) {
+      out->Write(bus::kChannelFrame, utime, fmsg);
+      out->Write(bus::PoseChannel(algo), utime, pmsg);
+    }
+    if (s.has_truth) {
+      calib::FrameError fe;
+      fe.utime_sample = utime;
+      fe.truth = s.truth;
+      fe.estimate = r.pose;
+      fe.ok = r.converged;
+      fe.position_error_m = (r.pose.position_m - s.truth.position_m).norm();
+      fe.orientation_error_rad = AngleBetween(r.pose.direction, s.truth.direction);
+      errors.push_back(fe);
+    }
+  }
+  progress.Finish();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  const calib::ErrorSummary sum = calib::Summarize(errors);
+  if (f.json) {
+    json j{{"log", f.log}, {"frames", n}, {"converged", solved}, {"algo", algo},
+           {"simulated_sensors", f.simulated}, {"calibration", f.calibration},
+           {"wall_s", wall}, {"solve_rate_hz", solve_s > 0 ? n / solve_s : 0.0},
+           {"cold_starts", fit.cold_starts()}, {"log_report", ReportJson(rec.report)}};
+    if (!errors.empty()) j["error"] = SummaryJson(sum);
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << fmt::format("replayed {} frames of {} with {}{} in {:.2f} s ({} converged, {:.0f} solves/s)\n", n,
+                             f.log, algo, f.simulated ? " on simulated sensors" : "", wall, solved,
+                             solve_s > 0 ? n / solve_s : 0.0);
+    if (!errors.empty()) {
+      std::cout << fmt::format("error vs {}: position {:.3f} mm mean ({:.3f} median, {:.3f} p95), orientation {:.4f} rad\n",
+                               rec.truth_channel, kMmPerM * sum.mean_position_error_m,
+                               kMmPerM * sum.median_position_error_m, kMmPerM * sum.p95_position_error_m,
+                               sum.mean_orientation_error_rad);
+    }
+    if (!rec.report.Describe().empty()) std::cout << "note: " << rec.report.Describe() << "\n";
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+struct CalibrateFlags {
+  std::string data = "optotrak", in, out, rig, injected, coil_model;
+  int block = 10, every = 5;
+  bool json = false, no_position = false, no_polynomial = false;
+};
+
+std::vector<bus::RecordedSample> WithTruth(const bus::Recording& rec, const std::string& what) {
+  std::vector<bus::RecordedSample> out;
+  for (const auto& s : rec.samples) {
+    if (s.has_truth) out.push_back(s);
+  }
+  if (out.empty()) {
+    throw RunError(what + ": the log has no ground-truth poses (MAGLOC_POSE_OPTOTRAK, "
+                          "MAGLOC_POSE_VELMEX or MAGLOC_TRUTH)");
+  }
+  return out;
+}
+
+void CheckDataKind(calib::DataKind kind, const bus::Recording& rec, const std::string& path) {
+  if (kind == calib::DataKind::kMaglev && !rec.has_currents()) {
+    throw UsageError(path + ": --data maglev needs coil currents in the log (MAGLOC_CURRENTS)");
+  }
+  if (kind == calib::DataKind::kVelmex && rec.truth_channel == "MAGLOC_POSE_OPTOTRAK") {
+    std::cerr << "note: " << path << " carries Optotrak truth; treating it as Velmex data as asked\n";
+  }
+}
+
+void RunCalibrate(const CalibrateFlags& f) {
+  calib::DataKind kind;
+  try {
+    kind = calib::DataKindByName(f.data);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--data: ") + e.what());
+  }
+  if (f.out.empty()) throw UsageError("--out CAL.yaml is required");
+  const Rig rig = LoadRigOrDefault(f.rig);
+  const bus::Recording rec = LoadLog(f.in, f.json);
+  CheckDataKind(kind, rec, f.in);
+  const std::vector<bus::RecordedSample> all = WithTruth(rec, f.in);
+  std::vector<bus::RecordedSample> train, held;
+  calib::SplitHeldOut(all, f.block, f.every, &train, &held);
+  if (held.empty() || train.size() < 20) {
+    throw RunError(fmt::format("{}: {} frames with truth are too few to calibrate with held-out validation", f.in,
+                               all.size()));
+  }
+  calib::FitOptions fo;
+  fo.fit_position = !f.no_position;
+  fo.fit_polynomial = !f.no_polynomial;
+  std::unique_ptr<physics::CoilArrayField> coils;
+  Eigen::MatrixXd G;
+  const Eigen::MatrixXd* Gp = nullptr;
+  if (kind == calib::DataKind::kMaglev) {
+    coils = std::make_unique<physics::CoilArrayField>(MakeCoils(rig));
+    fo.coils = coils.get();
+    G = ModelGainMatrix(rig, f.coil_model);
+    Gp = &G;
+  }
+  Progress pfit("calibrate: fitting sensors", rig.num_sensors());
+  std::vector<calib::SensorFitReport> reports;
+  calib::ArrayCalibration cal;
+  try {
+    cal = calib::FitArrayCalibration(rig, train, fo, &reports, ProgressFn(&pfit));
+  } catch (const std::invalid_argument& e) {
+    throw RunError(e.what());
+  }
+  pfit.Finish();
+  cal.description = fmt::format("fit from {} ({} data, {} training frames, {} held out)", f.in, f.data,
+                                train.size(), held.size());
+  Progress pval("calibrate: held-out validation", static_cast<long>(2 * held.size()));
+  const calib::ErrorSummary before = calib::Summarize(calib::LocalizeAndCompare(
+      rig, held, nullptr, Gp, false, [&](int d, int) { pval.Update(d); }));
+  // With a calibration the coil model sees the sensors where they are.
+  Eigen::MatrixXd G_after;
+  if (Gp != nullptr && f.coil_model.empty()) {
+    Rig moved = rig;
+    calib::ApplyCalibration(cal, &moved);
+    G_after = physics::GainMatrix(moved, *coils);
+  } else if (Gp != nullptr) {
+    G_after = G;
+  }
+  const calib::ErrorSummary after = calib::Summarize(calib::LocalizeAndCompare(
+      rig, held, &cal, Gp != nullptr ? &G_after : nullptr, false,
+      [&](int d, int) { pval.Update(static_cast<long>(held.size()) + d); }));
+  pval.Finish();
+  try {
+    calib::SaveCalibration(cal, f.out);
+  } catch (const std::runtime_error& e) {
+    throw RunError(e.what());
+  }
+  double rms_before = 0, rms_after = 0;
+  for (const auto& r : reports) {
+    rms_before += r.rms_before_T * r.rms_before_T;
+    rms_after += r.rms_after_T * r.rms_after_T;
+  }
+  rms_before = std::sqrt(rms_before / std::max<std::size_t>(1, reports.size()));
+  rms_after = std::sqrt(rms_after / std::max<std::size_t>(1, reports.size()));
+
+  json j{{"before", SummaryJson(before)},
+         {"after", SummaryJson(after)},
+         {"data", f.data},
+         {"in", f.in},
+         {"out", f.out},
+         {"training_frames", train.size()},
+         {"held_out_frames", held.size()},
+         {"fit_residual_rms_gauss", {{"before", kGaussPerTesla * rms_before}, {"after", kGaussPerTesla * rms_after}}}};
+  if (!f.injected.empty()) {
+    const calib::ArrayCalibration inj = LoadCal(f.injected);
+    double rot = 0, pos = 0, gain = 0, off = 0, rot0 = 0, pos0 = 0, gain0 = 0, off0 = 0;
+    int ns = std::min(inj.num_sensors(), cal.num_sensors());
+    for (int s = 0; s < ns; ++s) {
+      const auto& a = inj.sensors[static_cast<std::size_t>(s)];
+      const auto& b = cal.sensors[static_cast<std::size_t>(s)];
+      rot += (a.rotation - b.rotation).squaredNorm();
+      rot0 += a.rotation.squaredNorm();
+      pos += (a.position_offset_m - b.position_offset_m).squaredNorm();
+      pos0 += a.position_offset_m.squaredNorm();
+      for (int k = 0; k < 3; ++k) {
+        const auto& x = a.axes[static_cast<std::size_t>(k)];
+        const auto& y = b.axes[static_cast<std::size_t>(k)];
+        gain += (x.gain - y.gain) * (x.gain - y.gain);
+        gain0 += (x.gain - 1) * (x.gain - 1);
+        off += (x.offset_T - y.offset_T) * (x.offset_T - y.offset_T);
+        off0 += x.offset_T * x.offset_T;
+      }
+    }
+    const double m = 3.0 * ns;
+    j["recovered_vs_injected_rms"] = {
+        {"rotation_deg", {{"injected", std::sqrt(rot0 / m) * 180 / kPi}, {"residual", std::sqrt(rot / m) * 180 / kPi}}},
+        {"position_mm", {{"injected", kMmPerM * std::sqrt(pos0 / m)}, {"residual", kMmPerM * std::sqrt(pos / m)}}},
+        {"gain", {{"injected", std::sqrt(gain0 / m)}, {"residual", std::sqrt(gain / m)}}},
+        {"offset_gauss",
+         {{"injected", kGaussPerTesla * std::sqrt(off0 / m)}, {"residual", kGaussPerTesla * std::sqrt(off / m)}}}};
+  }
+  if (f.json) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << fmt::format("calibrated {} sensors from {} ({} frames, {} held out) -> {}\n", rig.num_sensors(),
+                             f.in, train.size(), held.size(), f.out);
+    std::cout << fmt::format("                      before      after\n");
+    std::cout << fmt::format("position error (mm)  {:9.4f}  {:9.4f}\n", kMmPerM * before.mean_position_error_m,
+                             kMmPerM * after.mean_position_error_m);
+    std::cout << fmt::format("orientation (rad)    {:9.5f}  {:9.5f}\n", before.mean_orientation_error_rad,
+                             after.mean_orientation_error_rad);
+    std::cout << fmt::format("fit residual (G)     {:9.5f}  {:9.5f}\n", kGaussPerTesla * rms_before,
+                             kGaussPerTesla * rms_after);
+    if (j.contains("recovered_vs_injected_rms")) {
+      std::cout << "recovered vs injected (rms): " << j["recovered_vs_injected_rms"].dump() << "\n";
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+struct ErrorFlags {
+  std::string data = "optotrak", in, out = "error.csv", rig, calibration, coil_model;
+  bool json = false, given = false;
+};
+
+void RunErrorReport(const ErrorFlags& f) {
+  calib::DataKind kind;
+  try {
+    kind = calib::DataKindByName(f.data);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--data: ") + e.what());
+  }
+  Rig rig = LoadRigOrDefault(f.rig);
+  const bus::Recording rec = LoadLog(f.in, f.json);
+  CheckDataKind(kind, rec, f.in);
+  const std::vector<bus::RecordedSample> all = WithTruth(rec, f.in);
+  std::unique_ptr<calib::ArrayCalibration> cal;
+  if (!f.calibration.empty()) cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration));
+  Eigen::MatrixXd G;
+  if (kind == calib::DataKind::kMaglev) {
+    Rig moved = rig;
+    if (cal) calib::ApplyCalibration(*cal, &moved);
+    G = ModelGainMatrix(moved, f.coil_model);
+  }
+  Progress p("error", static_cast<long>(all.size()));
+  const std::vector<calib::FrameError> errors = calib::LocalizeAndCompare(
+      rig, all, cal.get(), G.size() > 0 ? &G : nullptr, f.given, [&](int d, int) { p.Update(d); });
+  p.Finish();
+  try {
+    calib::WriteErrorCsv(errors, f.out);
+  } catch (const std::runtime_error& e) {
+    throw RunError(e.what());
+  }
+  const calib::ErrorSummary s = calib::Summarize(errors);
+  if (f.json) {
+    json j = SummaryJson(s);
+    j["in"] = f.in;
+    j["out"] = f.out;
+    j["data"] = f.data;
+    j["calibration"] = f.calibration;
+    j["given_orientation"] = f.given;
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << fmt::format(
+        "{} frames of {} ({}{}{}): position error {:.4f} mm mean, {:.4f} median, {:.4f} p95, {:.4f} max; "
+        "orientation {:.5f} rad; {} failed -> {}\n",
+        s.frames, f.in, f.data, cal ? ", calibrated" : ", raw", f.given ? ", given orientation" : "",
+        kMmPerM * s.mean_position_error_m, kMmPerM * s.median_position_error_m, kMmPerM * s.p95_position_error_m,
+        kMmPerM * s.max_position_error_m, s.mean_orientation_error_rad, s.failed, f.out);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+struct CoilTestFlags {
+  std::string source, out, analyze, rig, save_model, coil_model;
+  double gain_error = 0.03, position_error_mm = 0.5;
+  int frames_per_step = 8;
+  std::uint64_t seed = 1;
+  bool json = false;
+};
+
+json RelJson(const calib::RelativeError& r) {
+  return {{"x", r.per_axis(0)},          {"y", r.per_axis(1)}, {"z", r.per_axis(2)}, {"overall", r.overall},
+          {"coil_part_overall", r.coil_part_overall}, {"samples", r.samples}};
+}
+json LocJson(const calib::LocalizationDuringTest& l) {
+  return {{"steps", l.steps},
+          {"failed", l.failed},
+          {"mean_estimate_mm", {kMmPerM * l.mean_estimate_m(0), kMmPerM * l.mean_estimate_m(1), kMmPerM * l.mean_estimate_m(2)}},
+          {"truth_mm", {kMmPerM * l.truth_m(0), kMmPerM * l.truth_m(1), kMmPerM * l.truth_m(2)}},
+          {"mean_position_error_mm", kMmPerM * l.mean_position_error_m},
+          {"median_position_error_mm", kMmPerM * l.median_position_error_m}};
+}
+
+void PrintAnalysis(const calib::CoilTestAnalysis& A, json* j, double true_err_phys, double true_err_emp) {
+  (*j)["steps"] = {{"without_magnet", A.num_steps_without}, {"with_magnet", A.num_steps_with}};
+  (*j)["relative_error"] = {
+      {"physical", {{"without_magnet", RelJson(A.physical_without)}, {"with_magnet", RelJson(A.physical_with)}}},
+      {"empirical", {{"without_magnet", RelJson(A.empirical_without)}, {"with_magnet", RelJson(A.empirical_with)}}}};
+  (*j)["localization"] = {{"physical", LocJson(A.localize_physical)}, {"empirical", LocJson(A.localize_empirical)}};
+  (*j)["limits"] = {{"frame_noise_gauss", kGaussPerTesla * A.frame_noise_T},
+                    {"predicted_gain_sigma_gauss_per_A", kGaussPerTesla * A.predicted_gain_sigma_TpA},
+                    {"saturated_fraction_single_steps", A.saturated_fraction},
+                    {"fallback_entries", A.fallback_entries}};
+  if (true_err_phys >= 0) {
+    (*j)["gain_matrix_error_vs_truth"] = {{"physical", true_err_phys}, {"empirical", true_err_emp}};
+  }
+}
+
+void PrintAnalysisText(const calib::CoilTestAnalysis& A, double true_err_phys, double true_err_emp) {
+  std::cout << "Relative error of coil models on the pair steps (Table 4-11), sum|meas-exp|/sum|meas|:\n";
+  std::cout << "                        without magnet (x / y / z / all)           with magnet (x / y / z / all)\n";
+  auto row = [](const char* name, const calib::RelativeError& a, const calib::RelativeError& b) {
+    std::cout << fmt::format("{:<22}  {:.2e} {:.2e} {:.2e} {:.2e}   {:.2e} {:.2e} {:.2e} {:.2e}\n", name, a.per_axis(0),
+                             a.per_axis(1), a.per_axis(2), a.overall, b.per_axis(0), b.per_axis(1), b.per_axis(2),
+                             b.overall);
+  };
+  row("physical model", A.physical_without, A.physical_with);
+  row("empirical model", A.empirical_without, A.empirical_with);
+  std::cout << fmt::format("relative to the coil field alone: physical {:.2e}, empirical {:.2e} (target 1e-4)\n",
+                           A.physical_without.coil_part_overall, A.empirical_without.coil_part_overall);
+  if (true_err_phys >= 0) {
+    std::cout << fmt::format("gain matrix vs the simulated truth (sum|dG|/sum|G|, unsaturated entries): physical "
+                             "{:.2e}, empirical {:.2e}\n",
+                             true_err_phys, true_err_emp);
+  }
+  std::cout << fmt::format("limits: frame noise {:.2e} G rms, predicted gain sigma {:.2e} G/A, {:.1f}% of single-step "
+                           "axis readings saturated, {} entries fell back to the model\n",
+                           kGaussPerTesla * A.frame_noise_T, kGaussPerTesla * A.predicted_gain_sigma_TpA,
+                           100 * A.saturated_fraction, A.fallback_entries);
+  std::cout << "Average estimate of magnet position during the pair steps (Table 4-12), maglev localizer:\n";
+  auto loc = [](const char* name, const calib::LocalizationDuringTest& l) {
+    std::cout << fmt::format("{:<16} estimate ({:8.3f}, {:8.3f}, {:8.3f}) mm  truth ({:.3f}, {:.3f}, {:.3f}) mm  "
+                             "mean error {:.3f} mm, median {:.3f} mm, {} of {} failed\n",
+                             name, kMmPerM * l.mean_estimate_m(0), kMmPerM * l.mean_estimate_m(1),
+                             kMmPerM * l.mean_estimate_m(2), kMmPerM * l.truth_m(0), kMmPerM * l.truth_m(1),
+                             kMmPerM * l.truth_m(2), kMmPerM * l.mean_position_error_m,
+                             kMmPerM * l.median_position_error_m, l.failed, l.steps);
+  };
+  loc("physical model", A.localize_physical);
+  loc("empirical model", A.localize_empirical);
+}
+
+void RunCoilTest(const CoilTestFlags& f) {
+  const Rig rig = LoadRigOrDefault(f.rig);
+  std::string log = f.analyze;
+  double true_err_phys = -1, true_err_emp = -1;
+  Eigen::MatrixXd true_G;
+  const Eigen::MatrixXd model_G = ModelGainMatrix(rig, f.coil_model);
+  if (f.analyze.empty()) {
+    if (f.source.empty()) throw UsageError("give --source sim|serial:PATH|usb with --out LOG, or --analyze LOG");
+    if (f.out.empty()) throw UsageError("--out LOG is required with --source");
+    if (f.source != "sim") {
+      throw RunError("coil-test --source " + f.source +
+                     ": driving real coils is not available yet (no maglev driver); use --source sim");
+    }
+    if (f.frames_per_step < 1 || f.frames_per_step > 1000) throw UsageError("--frames-per-step: expected 1..1000");
+    const Rig truth_rig = calib::PerturbCoils(rig, f.gain_error, f.position_error_mm * kMPerMm, f.seed);
+    true_G = physics::GainMatrix(truth_rig, physics::MakeCoilArray(truth_rig, physics::CoilModelKind::kExact));
+    calib::CoilTestSimOptions o;
+    o.frames_per_step = f.frames_per_step;
+    o.seed = f.seed;
+    bus::LogWriter writer(f.out);
+    Progress p("coil-test: simulating", 2 * 2 * 17 * rig.num_coils());
+    const std::int64_t frames = calib::SimulateCoilTest(rig, true_G, o, &writer, [&](int d, int) { p.Update(d); });
+    p.Finish();
+    writer.Close();
+    if (!f.json) std::cout << fmt::format("recorded the coil test ({} frames) to {}\n", frames, f.out);
+    log = f.out;
+  }
+  const bus::Recording rec = LoadLog(log, f.json);
+  Progress pa("coil-test: analysing", 3);
+  calib::CoilTestAnalysis A;
+  try {
+    A = calib::AnalyzeCoilTest(rig, rec, model_G, [&](int d, int) { pa.Update(d); });
+  } catch (const std::invalid_argument& e) {
+    throw RunError(e.what());
+  }
+  pa.Finish();
+  if (true_G.size() > 0) {
+    true_err_phys = calib::GainMatrixRelativeError(model_G, true_G);
+    true_err_emp = calib::GainMatrixRelativeError(A.empirical_G, true_G);
+  }
+  if (!f.save_model.empty()) {
+    calib::SaveCoilModel(A.empirical_G, A.baseline_T, "empirical coil model from " + log, f.save_model);
+  }
+  if (f.json) {
+    json j{{"log", log}};
+    PrintAnalysis(A, &j, true_err_phys, true_err_emp);
+    if (!f.save_model.empty()) j["saved_model"] = f.save_model;
+    std::cout << j.dump(2) << "\n";
+  } else {
+    PrintAnalysisText(A, true_err_phys, true_err_emp);
+    if (!f.save_model.empty()) std::cout << "empirical coil model saved to " << f.save_model << "\n";
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
 void RegisterRecord(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("record", "Record a run as an LCM log [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("record: not implemented yet (issue 5)"); });
+  auto f = std::make_shared<RecordFlags>();
+  CLI::App* cmd = root.add_subcommand("record", "Record a run as an LCM log (lcm-logger compatible)");
+  cmd->add_option("--source", f->source, "sim | serial:PATH | usb[:BUS.ADDR]")->capture_default_str();
+  cmd->add_option("--duration", f->duration_s, "Seconds to record")->capture_default_str();
+  cmd->add_option("--out", f->out, "Output LCM log file")->required();
+  cmd->add_option("--path", f->path, "sim: optotrak (hand motion) | velmex (grid) | circle")->capture_default_str();
+  cmd->add_option("--rate", f->rate_hz, "sim: frame rate (Hz)")->capture_default_str();
+  cmd->add_option("--sensor-errors", f->sensor_errors,
+                  "sim: inject seeded sensor errors (offsets, ~3 deg rotations, 5% gains, cubic, ~1 mm "
+                  "positions); 0 = ideal sensors. Writes LOG.injected.yaml")
+      ->capture_default_str();
+  cmd->add_option("--noise-gauss", f->noise_gauss, "sim: noise floor per axis, 1 sigma (G)")->capture_default_str();
+  cmd->add_option("--currents", f->currents, "sim: off | wander (slowly varying coil currents: maglev data)")
+      ->capture_default_str();
+  cmd->add_option("--current-amplitude", f->current_amp_A, "sim: amplitude of --currents wander (A)")
+      ->capture_default_str();
+  cmd->add_option("--localizer", f->localizer, "Also record estimates: dipole | maglev | given-orientation");
+  cmd->add_option("--calibration", f->calibration, "Also record calibrated frames (MAGLOC_FRAME) with CAL.yaml");
+  AddRigOption(cmd, &f->rig);
+  AddSeedOption(cmd, &f->seed);
+  AddJsonOption(cmd, &f->json);
+  cmd->footer(
+      "Example:\n  magloc record --source sim --path optotrak --sensor-errors 5 --duration 20 --out run.lcmlog\n"
+      "Channels: MAGLOC_FRAME_RAW, MAGLOC_POSE_OPTOTRAK|VELMEX (truth), MAGLOC_CURRENTS, MAGLOC_POSE_<LOCALIZER>.\n"
+      "The log is flushed every second: a crash loses at most the last second.");
+  cmd->callback([f] { RunRecord(*f); });
 }
 
 void RegisterReplay(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("replay", "Replay a recorded LCM log through a localizer [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("replay: not implemented yet (issue 5)"); });
+  auto f = std::make_shared<ReplayFlags>();
+  CLI::App* cmd = root.add_subcommand("replay", "Replay a recorded LCM log through a localizer");
+  cmd->add_option("log", f->log, "LCM log file")->required();
+  cmd->add_option("--speed", f->speed, "Replay speed factor (1 = recorded speed)")->capture_default_str();
+  cmd->add_flag("--fast", f->fast, "As fast as possible");
+  cmd->add_flag("--simulated-sensors", f->simulated,
+                "Regenerate readings from the recorded poses and currents (Table 3-5 #16)");
+  cmd->add_option("--noise-gauss", f->noise_gauss, "Noise of --simulated-sensors (G)")->capture_default_str();
+  cmd->add_option("--algo", f->algo, "auto | dipole | maglev | given-orientation")->capture_default_str();
+  cmd->add_option("--calibration", f->calibration, "Apply this array calibration (CAL.yaml)");
+  cmd->add_option("--coil-model", f->coil_model, "Empirical coil model (from coil-test --save-model)");
+  cmd->add_option("--lcm", f->lcm_url, "Publish frames and estimates on this LCM URL (e.g. for the viewer)");
+  cmd->add_option("--out", f->out, "Record the replayed frames and estimates to this log");
+  AddRigOption(cmd, &f->rig);
+  AddSeedOption(cmd, &f->seed);
+  AddJsonOption(cmd, &f->json);
+  cmd->footer("Example:\n  magloc replay run.lcmlog --fast --calibration cal.yaml --json\n"
+              "A truncated or corrupt log replays its valid part and says where it stopped.");
+  cmd->callback([f] { RunReplay(*f); });
 }
 
 void RegisterExport(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("export", "Export an LCM log to CSV [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("export: not implemented yet (issue 5)"); });
+  auto log = std::make_shared<std::string>();
+  auto csv = std::make_shared<std::string>();
+  auto json_flag = std::make_shared<bool>(false);
+  CLI::App* cmd = root.add_subcommand("export", "Export an LCM log to a tidy CSV");
+  cmd->add_option("log", *log, "LCM log file")->required();
+  cmd->add_option("--csv", *csv, "Output CSV (one row per frame)")->required();
+  AddJsonOption(cmd, json_flag.get());
+  cmd->footer("Example:\n  magloc export run.lcmlog --csv run.csv\n"
+              "Columns: t_s, sequence, num_valid, truth_* (mm), <localizer>_* (mm), b<s><axis>_gauss, i<c>_A.");
+  cmd->callback([log, csv, json_flag] {
+    const bus::Recording rec = LoadLog(*log, *json_flag);
+    std::int64_t rows = 0;
+    try {
+      rows = bus::ExportCsv(rec, *csv);
+    } catch (const std::runtime_error& e) {
+      throw RunError(e.what());
+    }
+    if (*json_flag) {
+      std::cout << json{{"log", *log}, {"csv", *csv}, {"rows", rows}, {"log_report", ReportJson(rec.report)}}.dump(2)
+                << "\n";
+    } else {
+      std::cout << fmt::format("wrote {} rows to {}\n", rows, *csv);
+    }
+  });
 }
 
 void RegisterCalibrate(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("calibrate", "Calibrate the sensor array from a recording [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("calibrate: not implemented yet (issue 5)"); });
+  auto f = std::make_shared<CalibrateFlags>();
+  CLI::App* cmd = root.add_subcommand("calibrate", "Calibrate the sensor array from a recording (section 4.2.1)");
+  cmd->add_option("--data", f->data, "velmex | optotrak | maglev")->capture_default_str();
+  cmd->add_option("--in", f->in, "LCM log with frames and ground truth")->required();
+  cmd->add_option("--out", f->out, "Output calibration (YAML)")->required();
+  cmd->add_option("--injected", f->injected, "Compare the fit with these injected errors (LOG.injected.yaml)");
+  cmd->add_option("--coil-model", f->coil_model, "maglev data: empirical coil model instead of the physical one");
+  cmd->add_option("--block", f->block, "Held-out split: frames per block")->capture_default_str();
+  cmd->add_option("--every", f->every, "Held-out split: every Nth block is held out")->capture_default_str();
+  cmd->add_flag("--no-position", f->no_position, "Do not fit sensor position offsets");
+  cmd->add_flag("--no-polynomial", f->no_polynomial, "Fit only offset, gain and rotation");
+  AddRigOption(cmd, &f->rig);
+  AddJsonOption(cmd, &f->json);
+  cmd->footer(
+      "Example:\n  magloc calibrate --data optotrak --in run.lcmlog --out cal.yaml --json\n"
+      "Fits per sensor a rotation and position offset, per axis an offset and a cubic (Ceres LM) on 80% of\n"
+      "the frames; --json prints {\"before\": {...}, \"after\": {...}} on the held-out 20%.");
+  cmd->callback([f] { RunCalibrate(*f); });
 }
 
 void RegisterError(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("error", "Localization error against ground truth [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("error: not implemented yet (issue 5)"); });
+  auto f = std::make_shared<ErrorFlags>();
+  CLI::App* cmd = root.add_subcommand("error", "Localization error against ground truth (Table 3-5 #9-13)");
+  cmd->add_option("--data", f->data, "velmex | optotrak | maglev")->capture_default_str();
+  cmd->add_option("--in", f->in, "LCM log with frames and ground truth")->required();
+  cmd->add_option("--calibration", f->calibration, "Apply this array calibration first");
+  cmd->add_option("--coil-model", f->coil_model, "maglev data: empirical coil model");
+  cmd->add_option("--out", f->out, "Per-frame errors (CSV)")->capture_default_str();
+  cmd->add_flag("--given-orientation", f->given, "Position only, orientation from the tracker (Table 4-10)");
+  AddRigOption(cmd, &f->rig);
+  AddJsonOption(cmd, &f->json);
+  cmd->footer("Example:\n  magloc error --data optotrak --in run.lcmlog --calibration cal.yaml --out error.csv --json");
+  cmd->callback([f] { RunErrorReport(*f); });
 }
 
 void RegisterCoilTest(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("coil-test", "Coil calibration test (section 4.2.2) [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("coil-test: not implemented yet (issue 5)"); });
+  auto f = std::make_shared<CoilTestFlags>();
+  CLI::App* cmd = root.add_subcommand("coil-test", "Coil calibration test (section 4.2.2, Tables 4-11/4-12)");
+  cmd->add_option("--source", f->source, "sim (serial:/usb need a maglev driver: not available yet)");
+  cmd->add_option("--out", f->out, "Record the test to this LCM log");
+  cmd->add_option("--analyze", f->analyze, "Analyse a recorded coil test");
+  cmd->add_option("--gain-error", f->gain_error, "sim: coil gain error, 1 sigma (fraction)")->capture_default_str();
+  cmd->add_option("--position-error-mm", f->position_error_mm, "sim: coil position error, 1 sigma per axis (mm)")
+      ->capture_default_str();
+  cmd->add_option("--frames-per-step", f->frames_per_step, "sim: frames recorded after each step")
+      ->capture_default_str();
+  cmd->add_option("--save-model", f->save_model, "Save the empirical coil model (YAML)");
+  cmd->add_option("--coil-model", f->coil_model, "Use this coil model as the 'physical' one");
+  AddRigOption(cmd, &f->rig);
+  AddSeedOption(cmd, &f->seed);
+  AddJsonOption(cmd, &f->json);
+  cmd->footer(
+      "Example:\n  magloc coil-test --source sim --out coil.lcmlog\n  magloc coil-test --analyze coil.lcmlog "
+      "--save-model coils.yaml --json\n"
+      "Steps each coil -0.8..+0.8 A by 0.1 A, then adjacent pairs, without and with the magnet.");
+  cmd->callback([f] {
+    if (!f->analyze.empty() && !f->source.empty()) throw UsageError("give either --source or --analyze, not both");
+    RunCoilTest(*f);
+  });
 }
 
 }  // namespace magloc::app

@@ -4,3 +4,8 @@ magloc_test(hw_decoder_fuzz_test SOURCES decoder_fuzz_test.cpp DEPS magloc_hw TI
 magloc_test(hw_sim_hmc5983_test SOURCES sim_hmc5983_test.cpp DEPS magloc_hw TIMEOUT 60)
 magloc_test(hw_firmware_in_the_loop_test SOURCES firmware_in_the_loop_test.cpp
   DEPS magloc_hw magloc_core magloc_physics TIMEOUT 120 LABELS hil)
+# Localize the magnet from the virtual board's stream once the LM localizer exists.
+if(EXISTS ${MAGLOC_SOURCE_DIR}/include/magloc/localize/lm_localizer.h)
+  target_link_libraries(hw_firmware_in_the_loop_test PRIVATE magloc_localize)
+  target_compile_definitions(hw_firmware_in_the_loop_test PRIVATE MAGLOC_HW_TEST_LOCALIZE=1)
+endif()

@@ -228,34 +228,50 @@ FieldRZ ThickCoilExact::FieldPerAmpWithGradient(double r_m, double z_m,
   const double r1 = geometry_.inner_radius_m;
   const double r2 = geometry_.outer_radius_m;
   const double b = 0.5 * geometry_.height_m;
-  const double width = r2 - r1;
   const double density = geometry_.TurnDensity_pm2();  // A/m^2 per A
-  const double d = geometry_.DistanceToWinding(r, z_m);
-  int panels = 1;
-  if (d < width) {
-    panels = d > 0.0 ? static_cast<int>(std::ceil(width / d)) : kMaxPanels;
-    panels = std::min(panels, kMaxPanels);
+  // Radial breakpoints: [R1, R2], split at R' = r when the point lies inside the winding (the
+  // integrand jumps there: the point crosses the solenoid sheet of radius r). Each piece is cut
+  // into uniform panels no longer than the distance to the nearest singularity of the integrand
+  // (the winding when outside it; the end-face rims at R' = r when inside).
+  const bool inside = geometry_.InWinding(r, z_m);
+  double breaks[3] = {r1, r2, r2};
+  int pieces = 1;
+  double d = geometry_.DistanceToWinding(r, z_m);
+  if (inside) {
+    if (r > r1 && r < r2) {
+      breaks[1] = r;
+      pieces = 2;
+    }
+    d = b - std::abs(z_m);
   }
-  const double h = width / panels;
   double br = 0.0;
   double bz = 0.0;
   double dbr_dz = 0.0;
   double dbz_dz = 0.0;
   const std::size_t n = r_nodes_.size();
-  for (int p = 0; p < panels; ++p) {
-    const double lo = r1 + p * h;
-    const double mid = lo + 0.5 * h;
-    for (std::size_t i = 0; i < n; ++i) {
-      const double rr = mid + 0.5 * h * r_nodes_[i];
-      const double w = 0.5 * h * r_weights_[i] * density;
-      const FieldRZ s = SolenoidFieldRZ(rr, b, w, r, z_m);
-      br += s.b_r;
-      bz += s.b_z;
-      if (J != nullptr) {
-        const FieldRZ top = LoopFieldRZ(rr, w, r, z_m - b);     // face z' = +b
-        const FieldRZ bottom = LoopFieldRZ(rr, w, r, z_m + b);  // face z' = -b
-        dbr_dz += bottom.b_r - top.b_r;
-        dbz_dz += bottom.b_z - top.b_z;
+  for (int piece = 0; piece < pieces; ++piece) {
+    const double lo_piece = breaks[piece];
+    const double len = breaks[piece + 1] - lo_piece;
+    int panels = 1;
+    if (d < len) {
+      panels = d > 0.0 ? static_cast<int>(std::ceil(len / d)) : kMaxPanels;
+      panels = std::min(panels, kMaxPanels);
+    }
+    const double h = len / panels;
+    for (int p = 0; p < panels; ++p) {
+      const double mid = lo_piece + (p + 0.5) * h;
+      for (std::size_t i = 0; i < n; ++i) {
+        const double rr = mid + 0.5 * h * r_nodes_[i];
+        const double w = 0.5 * h * r_weights_[i] * density;
+        const FieldRZ s = SolenoidFieldRZ(rr, b, w, r, z_m);
+        br += s.b_r;
+        bz += s.b_z;
+        if (J != nullptr) {
+          const FieldRZ top = LoopFieldRZ(rr, w, r, z_m - b);     // face z' = +b
+          const FieldRZ bottom = LoopFieldRZ(rr, w, r, z_m + b);  // face z' = -b
+          dbr_dz += bottom.b_r - top.b_r;
+          dbz_dz += bottom.b_z - top.b_z;
+        }
       }
     }
   }
@@ -264,7 +280,7 @@ FieldRZ ThickCoilExact::FieldPerAmpWithGradient(double r_m, double z_m,
     constexpr double kAxisR = 1e-12;
     const double dbr_dr = r > kAxisR ? -dbz_dz - br / r : -0.5 * dbz_dz;
     // (curl B)_phi = dbr/dz - dbz/dr = mu0 J_phi (non-zero only inside the winding).
-    const double j_phi = (geometry_.InWinding(r, z_m) ? density : 0.0);
+    const double j_phi = inside ? density : 0.0;
     const double dbz_dr = r > kAxisR ? dbr_dz - kMu0 * j_phi : 0.0;
     (*J)(0, 0) = dbr_dr;
     (*J)(0, 1) = r > kAxisR ? dbr_dz : 0.0;

@@ -210,13 +210,13 @@ TEST(ThickCoil, MatchesBruteForceLoopQuadrature) {
   }
 }
 
-TEST(ThickCoil, QuadratureConvergedNearWinding) {
-  // Panels vs a much finer rule, at 0.1 mm .. 10 mm from the winding.
+TEST(ThickCoil, QuadratureConvergedNearAndInsideWinding) {
+  // Panels vs a much finer rule, at 0.1 mm .. 10 mm from the winding, and inside it.
   const CoilGeometry g;
   const ThickCoilExact coil(g, 16), fine(g, 48);
   for (const auto& rz : std::vector<std::pair<double, double>>{
            {0.0061, 0.0}, {0.0126, 0.005}, {0.009, 0.0136}, {0.009, 0.0145}, {0.013, -0.0145},
-           {0.02, 0.0}, {0.0095, -0.0285}}) {
+           {0.02, 0.0}, {0.0095, -0.0285}, {0.009, 0.0}, {0.0124, 0.013}, {0.0063, -0.005}}) {
     Eigen::Matrix2d J1, J2;
     const FieldRZ a = coil.FieldPerAmpWithGradient(rz.first, rz.second, &J1);
     const FieldRZ b = fine.FieldPerAmpWithGradient(rz.first, rz.second, &J2);
@@ -224,6 +224,31 @@ TEST(ThickCoil, QuadratureConvergedNearWinding) {
     EXPECT_LT(std::abs(a.b_r - b.b_r) / scale, 1e-12);
     EXPECT_LT(std::abs(a.b_z - b.b_z) / scale, 1e-12);
     EXPECT_LT((J1 - J2).norm() / J2.norm(), 1e-10);
+  }
+}
+
+TEST(ThickCoil, InsideTheWindingAmpereAndGauss) {
+  // Inside the winding, (curl B)_phi = dbr/dz - dbz/dr = mu0 J and div B = 0 (numerically, from
+  // field values only), and the analytic gradient agrees with finite differences.
+  const CoilGeometry g;
+  const ThickCoilExact coil(g);
+  const double J = g.TurnDensity_pm2(), h = 1e-6;
+  for (const auto& rz : std::vector<std::pair<double, double>>{
+           {0.009, 0.0}, {0.007, 0.01}, {0.0124, -0.013}, {0.0063, 0.005}}) {
+    const double r = rz.first, z = rz.second;
+    const FieldRZ f = coil.FieldPerAmp(r, z);
+    const FieldRZ rp = coil.FieldPerAmp(r + h, z), rm = coil.FieldPerAmp(r - h, z);
+    const FieldRZ zp = coil.FieldPerAmp(r, z + h), zm = coil.FieldPerAmp(r, z - h);
+    const double dbr_dr = (rp.b_r - rm.b_r) / (2 * h), dbz_dr = (rp.b_z - rm.b_z) / (2 * h);
+    const double dbr_dz = (zp.b_r - zm.b_r) / (2 * h), dbz_dz = (zp.b_z - zm.b_z) / (2 * h);
+    EXPECT_NEAR(dbr_dz - dbz_dr, kMu0 * J, 1e-6 * kMu0 * J) << r << "," << z;
+    EXPECT_NEAR(dbr_dr + f.b_r / r + dbz_dz, 0.0, 1e-6 * kMu0 * J) << r << "," << z;
+    Eigen::Matrix2d Ja;
+    coil.FieldPerAmpWithGradient(r, z, &Ja);
+    EXPECT_NEAR(Ja(0, 0), dbr_dr, 1e-6 * kMu0 * J);
+    EXPECT_NEAR(Ja(0, 1), dbr_dz, 1e-6 * kMu0 * J);
+    EXPECT_NEAR(Ja(1, 0), dbz_dr, 1e-6 * kMu0 * J);
+    EXPECT_NEAR(Ja(1, 1), dbz_dz, 1e-6 * kMu0 * J);
   }
 }
 

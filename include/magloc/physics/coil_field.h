@@ -81,15 +81,18 @@ class CoilFieldModel {
 
 /// The exact thick-coil field. The winding is a stack of thin solenoids (radius R' in
 /// [R1, R2], each with the closed-form SolenoidFieldRZ, so the axial integral is exact); the
-/// radial integral is composite Gauss-Legendre with `radial_nodes` nodes per panel and panels
-/// no longer than the distance d from the point to the winding (1 panel when d >= R2 - R1, at
-/// most 64). The z-derivatives are exact too: d/dz of the stack is the difference of the two
-/// end-face annuli (LoopFieldRZ integrated over R'); the r-derivatives follow from div B = 0 and
-/// (curl B)_phi = mu0 J. Accuracy outside the winding: better than 1e-12 relative wherever
-/// d >= 0.1 mm (checked against 64-node panels in the tests); inside or touching the winding the
-/// quadrature converges only algebraically (kink of the integrand at R' = r) — about 1e-6 with the
-/// 64-panel cap. `axial_nodes` is unused (kept for API compatibility: the axial integral is
-/// closed-form).
+/// radial integral is composite Gauss-Legendre with `radial_nodes` nodes per panel, panels no
+/// longer than the distance to the nearest singularity of the integrand (1 panel when that is
+/// >= R2 - R1, at most 64 per piece), and — for points inside the winding — a break at R' = r
+/// where the integrand jumps. The z-derivatives are exact too: d/dz of the stack is the
+/// difference of the two end-face annuli (LoopFieldRZ integrated over R'); the r-derivatives
+/// follow from div B = 0 and (curl B)_phi = mu0 J (J != 0 inside the winding only).
+/// Accuracy: ~1e-12 relative or better inside the winding and from 0.1 mm outside it; closer
+/// than ~0.1 mm to the winding surface (from outside) the 64-panel cap slowly loses digits
+/// (tests: 1e-12 vs the on-axis closed form, 1e-9 vs brute-force 2-D loop quadrature, 16 vs
+/// 48 nodes agree to 1e-12 from 0.1 mm outside to inside the winding, Ampere's law inside).
+/// Cost ~2.5 us per field, ~5 us with gradient, far from the winding. `axial_nodes` is unused
+/// (kept for API compatibility: the axial integral is closed-form).
 class ThickCoilExact final : public CoilFieldModel {
  public:
   explicit ThickCoilExact(const CoilGeometry& geometry, int radial_nodes = 16,
@@ -198,8 +201,9 @@ Eigen::Matrix<double, 6, Eigen::Dynamic> WrenchMatrix(const CoilArrayField& coil
                                                       const MagnetPose& pose, double moment_Am2);
 
 /// Exact field (T) of a uniformly magnetized cylinder (its equivalent surface current sheet
-/// K = M x n on the curved surface: a solenoid of loops), magnetization B_r/mu0 along
-/// pose.direction, centred at pose.position_m. Accurate to 1e-6 relative outside the magnet.
+/// K = M x n on the curved surface: a thin solenoid of sheet current B_r/mu0, evaluated in
+/// closed form with SolenoidFieldRZ), magnetization along pose.direction, centred at
+/// pose.position_m. Accurate to ~1e-12 relative (also valid inside the magnet, where it is B).
 Eigen::Vector3d CylinderMagnetField(const MagnetSpec& magnet, const MagnetPose& pose,
                                     const Eigen::Vector3d& at_m);
 

@@ -8,6 +8,8 @@ if(MAGLOC_ARM_CXX)
   add_test(NAME firmware_cross_compile_cortex_m3
     COMMAND ${CMAKE_COMMAND} -DCXX=${MAGLOC_ARM_CXX} -DSRC_DIR=${MAGLOC_FIRMWARE_CORE_DIR}
       -DOUT_DIR=${CMAKE_CURRENT_BINARY_DIR}/cortex_m3
+      -DSKETCH=${MAGLOC_SOURCE_DIR}/firmware/due/magloc_due/magloc_due.ino
+      -DSTUB_DIR=${CMAKE_CURRENT_SOURCE_DIR}/arduino_stub
       -P ${CMAKE_CURRENT_SOURCE_DIR}/cross_compile.cmake)
   set_tests_properties(firmware_cross_compile_cortex_m3 PROPERTIES TIMEOUT 120 LABELS firmware)
 else()

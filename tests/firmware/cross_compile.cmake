@@ -20,6 +20,17 @@ foreach(src ${sources})
   endif()
   list(APPEND objects ${obj})
 endforeach()
+# The sketch itself, against stand-ins for the Arduino headers (declarations only).
+if(SKETCH AND STUB_DIR)
+  execute_process(
+    COMMAND ${CXX} -mcpu=cortex-m3 -mthumb -std=gnu++11 -Os -fno-exceptions -fno-rtti -Wall
+      -Wextra -Werror -I${STUB_DIR} -I${SRC_DIR} -include SPI.h -x c++ -c ${SKETCH}
+      -o ${OUT_DIR}/sketch.o
+    RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "compile-checking the sketch ${SKETCH} failed:\n${out}${err}")
+  endif()
+endif()
 # The objects must be Thumb code for ARM: check one with the toolchain's objdump if present.
 get_filename_component(bindir ${CXX} DIRECTORY)
 find_program(OBJDUMP arm-none-eabi-objdump HINTS ${bindir})

@@ -35,8 +35,9 @@ struct FieldArgs {
 };
 
 std::string FormatMm(const Eigen::Vector3d& p_m) {
-  return fmt::format("({:.3f}, {:.3f}, {:.3f})", p_m.x() * kMmPerM, p_m.y() * kMmPerM,
-                     p_m.z() * kMmPerM);
+  // "+ 0.0" turns -0 into 0 for display.
+  return fmt::format("({:.3f}, {:.3f}, {:.3f})", p_m.x() * kMmPerM + 0.0, p_m.y() * kMmPerM + 0.0,
+                     p_m.z() * kMmPerM + 0.0);
 }
 
 nlohmann::ordered_json Vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
@@ -73,7 +74,8 @@ void PrintPoints(const FieldArgs& args, const nlohmann::ordered_json& source, co
   std::cout << header << "\n";
   for (const PointResult& r : results) {
     std::cout << fmt::format("  at {} mm:  B = ({: .6e}, {: .6e}, {: .6e}) T   |B| = {:.6g} G\n",
-                             FormatMm(r.at_m), r.B_T.x(), r.B_T.y(), r.B_T.z(),
+                             FormatMm(r.at_m), r.B_T.x() + 0.0, r.B_T.y() + 0.0,
+                             r.B_T.z() + 0.0,
                              r.B_T.norm() * kGaussPerTesla);
   }
 }

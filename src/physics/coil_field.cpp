@@ -216,6 +216,7 @@ ThickCoilExact::ThickCoilExact(const CoilGeometry& geometry, int radial_nodes, i
     throw std::invalid_argument("ThickCoilExact: radial_nodes must be in [1, 128]");
   }
   GaussLegendre(radial_nodes, &r_nodes_, &r_weights_);
+  GaussLegendre(std::max(4, (radial_nodes + 1) / 2), &far_nodes_, &far_weights_);
 }
 
 FieldRZ ThickCoilExact::FieldPerAmp(double r_m, double z_m) const {
@@ -248,7 +249,12 @@ FieldRZ ThickCoilExact::FieldPerAmpWithGradient(double r_m, double z_m,
   double bz = 0.0;
   double dbr_dz = 0.0;
   double dbz_dz = 0.0;
-  const std::size_t n = r_nodes_.size();
+  // Far from the winding (d >= 2 (R2 - R1)) the integrand's nearest singularity is at
+  // normalized distance >= 4 from the interval: the half-size rule converges to < 1e-14.
+  const bool far = !inside && d >= 2.0 * (r2 - r1);
+  const std::vector<double>& xs = far ? far_nodes_ : r_nodes_;
+  const std::vector<double>& ws = far ? far_weights_ : r_weights_;
+  const std::size_t n = xs.size();
   for (int piece = 0; piece < pieces; ++piece) {
     const double lo_piece = breaks[piece];
     const double len = breaks[piece + 1] - lo_piece;
@@ -261,8 +267,8 @@ FieldRZ ThickCoilExact::FieldPerAmpWithGradient(double r_m, double z_m,
     for (int p = 0; p < panels; ++p) {
       const double mid = lo_piece + (p + 0.5) * h;
       for (std::size_t i = 0; i < n; ++i) {
-        const double rr = mid + 0.5 * h * r_nodes_[i];
-        const double w = 0.5 * h * r_weights_[i] * density;
+        const double rr = mid + 0.5 * h * xs[i];
+        const double w = 0.5 * h * ws[i] * density;
         const FieldRZ s = SolenoidFieldRZ(rr, b, w, r, z_m);
         br += s.b_r;
         bz += s.b_z;

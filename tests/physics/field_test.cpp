@@ -216,7 +216,10 @@ TEST(ThickCoil, QuadratureConvergedNearAndInsideWinding) {
   const ThickCoilExact coil(g, 16), fine(g, 48);
   for (const auto& rz : std::vector<std::pair<double, double>>{
            {0.0061, 0.0}, {0.0126, 0.005}, {0.009, 0.0136}, {0.009, 0.0145}, {0.013, -0.0145},
-           {0.02, 0.0}, {0.0095, -0.0285}, {0.009, 0.0}, {0.0124, 0.013}, {0.0063, -0.005}}) {
+           {0.02, 0.0}, {0.0095, -0.0285}, {0.009, 0.0}, {0.0124, 0.013}, {0.0063, -0.005},
+           // far points (half-size rule): sensors below, workspace above, neighbours
+           {0.0, -0.0285}, {0.0116, -0.0285}, {0.19, -0.0285}, {0.05, 0.0735}, {0.035, 0.0},
+           {0.0, 0.0335}, {0.0, 0.5}, {0.8, 0.3}}) {
     Eigen::Matrix2d J1, J2;
     const FieldRZ a = coil.FieldPerAmpWithGradient(rz.first, rz.second, &J1);
     const FieldRZ b = fine.FieldPerAmpWithGradient(rz.first, rz.second, &J2);

@@ -91,7 +91,7 @@ class CoilFieldModel {
 /// than ~0.1 mm to the winding surface (from outside) the 64-panel cap slowly loses digits
 /// (tests: 1e-12 vs the on-axis closed form, 1e-9 vs brute-force 2-D loop quadrature, 16 vs
 /// 48 nodes agree to 1e-12 from 0.1 mm outside to inside the winding, Ampere's law inside).
-/// Cost ~2.5 us per field, ~5 us with gradient, far from the winding. `axial_nodes` is unused
+/// Cost ~1.3 us per field, ~2.6 us with gradient, far from the winding. `axial_nodes` is unused
 /// (kept for API compatibility: the axial integral is closed-form).
 class ThickCoilExact final : public CoilFieldModel {
  public:
@@ -104,7 +104,9 @@ class ThickCoilExact final : public CoilFieldModel {
 
  private:
   CoilGeometry geometry_;
-  std::vector<double> r_nodes_, r_weights_, z_nodes_, z_weights_;
+  // Gauss-Legendre on [-1, 1]: the full rule, and a half-size rule used when the point is
+  // at least twice the winding width away (same accuracy there, half the cost).
+  std::vector<double> r_nodes_, r_weights_, far_nodes_, far_weights_;
 };
 
 /// Grid of a generated coil table: r in [0, r_max], z in [0, z_max] (the table stores z >= 0

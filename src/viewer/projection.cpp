@@ -129,9 +129,10 @@ Rgba CoilColour(double current_A, double limit_A) {
   constexpr Rgba kGrey{0.80f, 0.80f, 0.80f, 1.0f};
   constexpr Rgba kRed{0.86f, 0.08f, 0.06f, 1.0f};
   constexpr Rgba kBlue{0.06f, 0.22f, 0.90f, 1.0f};
+  if (!std::isfinite(current_A)) return kGrey;
   const double limit = limit_A > 0.0 ? limit_A : 1.0;
   const double u = std::min(1.0, std::abs(current_A) / limit);
-  if (!(u > 1e-4)) return kGrey;  // also NaN
+  if (!(u > 1e-4)) return kGrey;
   // Any non-zero current is visibly tinted (0.3); full boldness at the current limit.
   const float t = static_cast<float>(0.3 + 0.7 * std::sqrt(u));
   const Rgba& c = current_A > 0.0 ? kRed : kBlue;

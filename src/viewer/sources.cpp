@@ -88,11 +88,9 @@ bool LogReplay::Step() {
 
 // ------------------------------------------------------------------------------------ live --
 
-namespace {
-
-class Handler {
+class LiveHandler {
  public:
-  explicit Handler(SharedState* shared) : shared_(shared) {}
+  explicit LiveHandler(SharedState* shared) : shared_(shared) {}
   void OnMessage(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
     shared_->Apply(channel, rbuf->data, static_cast<int>(rbuf->data_size), WallClockMicros());
   }
@@ -101,12 +99,23 @@ class Handler {
   SharedState* shared_;
 };
 
-}  // namespace
-
 LiveReceiver::LiveReceiver(const std::string& url) : url_(url) {
   lcm_ = std::make_unique<lcm::LCM>(url);
   if (!lcm_->good()) throw SourceError("cannot open LCM provider '" + url + "'");
   shared_.SetSourceLabel("live " + url);
+  // Subscribe before the thread starts, so nothing published after construction is missed.
+  handler_ = std::make_unique<LiveHandler>(&shared_);
+  // Small queues: a message waiting behind a newer one of its kind is worthless to a viewer.
+  struct Sub {
+    const char* channel;
+    int capacity;
+  };
+  const Sub subs[] = {{"MAGLOC_FRAME", 2},  {"MAGLOC_FRAME_RAW", 2}, {"MAGLOC_POSE_.*", 16},
+                      {"MAGLOC_TRUTH", 2},  {"MAGLOC_CURRENTS", 2},  {"MAGLOC_STATUS", 2}};
+  for (const Sub& s : subs) {
+    lcm::Subscription* sub = lcm_->subscribe(s.channel, &LiveHandler::OnMessage, handler_.get());
+    if (sub != nullptr) sub->setQueueCapacity(s.capacity);
+  }
   thread_ = std::thread([this] { Run(); });
 }
 
@@ -116,26 +125,9 @@ LiveReceiver::~LiveReceiver() {
 }
 
 void LiveReceiver::Run() {
-  Handler handler(&shared_);
-  // Small queues: a message waiting behind a newer one of its kind is worthless to a viewer.
-  struct Sub {
-    const char* channel;
-    int capacity;
-  };
-  const Sub subs[] = {{"MAGLOC_FRAME", 2},  {"MAGLOC_FRAME_RAW", 2}, {"MAGLOC_POSE_.*", 16},
-                      {"MAGLOC_TRUTH", 2},  {"MAGLOC_CURRENTS", 2},  {"MAGLOC_STATUS", 2}};
-  std::vector<lcm::Subscription*> handles;
-  for (const Sub& s : subs) {
-    lcm::Subscription* sub = lcm_->subscribe(s.channel, &Handler::OnMessage, &handler);
-    if (sub != nullptr) {
-      sub->setQueueCapacity(s.capacity);
-      handles.push_back(sub);
-    }
-  }
   while (!stop_) {
     if (lcm_->handleTimeout(50) < 0) break;
   }
-  for (lcm::Subscription* sub : handles) lcm_->unsubscribe(sub);
 }
 
 }  // namespace magloc::viewer

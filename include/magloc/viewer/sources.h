@@ -73,6 +73,8 @@ class LogReplay {
   std::int64_t pending_utime_ = 0;
 };
 
+class LiveHandler;
+
 class LiveReceiver {
  public:
   /// Connects to `url` (e.g. udpm://239.255.76.67:7667?ttl=0) and starts the receiving thread.
@@ -91,6 +93,7 @@ class LiveReceiver {
   std::string url_;
   std::unique_ptr<lcm::LCM> lcm_;
   SharedState shared_;
+  std::unique_ptr<LiveHandler> handler_;
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };

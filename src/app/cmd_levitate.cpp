@@ -1,32 +1,278 @@
-// Placeholder registrations: these subcommands exist in the CLI but are not built yet.
-// The issue that builds each one replaces this file.
+// magloc sim levitate / sim study / bench control / demo: the levitation loop (issue 4).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "levitation_app.h"
+#include "magloc/control/levitation_sim.h"
+#include "magloc/localize/lm_localizer.h"
 
 namespace magloc::app {
 
-void RegisterSimLevitate(CLI::App& sim) {
-  CLI::App* cmd = sim.add_subcommand("levitate", "Closed-loop levitation in simulation [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("levitate: not implemented yet (issue 4)"); });
+using control::LevitationResult;
+using control::LevitationSimConfig;
+using nlohmann::json;
+
+control::LocalizerFactory MakeLocalizerFactory(double coil_model_error_fraction) {
+  return [coil_model_error_fraction](const std::string& name, const Rig& rig,
+                                     const sensors::SensorSpec& sensor,
+                                     const Eigen::MatrixXd& gain) -> std::unique_ptr<localize::Localizer> {
+    localize::LocalizerOptions o;
+    o.kind = localize::LocalizerKindByName(name);
+    o.sensor = sensor;
+    o.coil_model_error_fraction = std::max(1e-4, coil_model_error_fraction);
+    if (o.kind == localize::LocalizerKind::kDipole) return localize::MakeLocalizer(rig, o);
+    return localize::MakeLocalizer(rig, o, gain);
+  };
 }
 
+void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
+  cmd->add_option("--localizer", o->localizer,
+                  "Pose source the controller follows: optotrak|maglev|dipole|given-orientation")
+      ->check(CLI::IsMember({"optotrak", "maglev", "dipole", "given-orientation"}));
+  cmd->add_option("--alongside", o->alongside,
+                  "Magnetic localizers run beside it for comparison (comma list, or none)");
+  cmd->add_option("--sensor", o->sensor, "Simulated magnetometers: hmc5983|future|ideal")
+      ->check(CLI::IsMember({"hmc5983", "future", "ideal"}));
+  cmd->add_option("--coil-model-error", o->coil_model_error,
+                  "How the real coils differ from the model: none|realistic|FRACTION (0.001 or "
+                  "0.1%); realistic = gain 2%, centre 0.5 mm, tilt 1 deg (1 sigma)");
+  cmd->add_flag("--alternation", o->alternation,
+                "Coil-quiet sensing windows: currents zero for --alt-window-ms every "
+                "--alt-period-ms, sensors sampled --alt-settle-ms into the window");
+  cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)");
+  cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)");
+  cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)");
+  cmd->add_option("--path", o->path, "Setpoint path: hold|circle")
+      ->check(CLI::IsMember({"hold", "circle"}));
+  cmd->add_option("--duration", o->duration_s, "Simulated seconds")->check(CLI::PositiveNumber);
+  cmd->add_flag("--lockstep", o->lockstep,
+                "As fast as possible, deterministic (default: paced to the wall clock)");
+  cmd->add_option("--rate-hz", o->rate_hz, "Control rate (Hz)")->check(CLI::PositiveNumber);
+  cmd->add_option("--latency-ms", o->latency_ms, "Sensor sample -> current applied (ms)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--position-hz", o->position_hz, "Translation loop natural frequency (Hz)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--direction-hz", o->direction_hz, "Tilt loop natural frequency (Hz)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--integral-hz", o->integral_hz,
+                  "Integral action on position and tilt, ki = kp 2 pi f (0 = pure PD, default)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--supply-v", o->supply_V, "Amplifier supply voltage (V)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--exact-field", o->exact_field,
+                  "Plant coil field from the exact evaluator instead of the table (slow)");
+}
+
+LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
+                                   std::uint64_t seed) {
+  LevitationSimConfig c;
+  c.control_source = o.localizer;
+  c.magnetic_localizers.clear();
+  if (o.alongside != "none" && !o.alongside.empty()) {
+    std::string s = o.alongside;
+    std::size_t start = 0;
+    while (start <= s.size()) {
+      const std::size_t comma = s.find(',', start);
+      const std::string name = s.substr(start, comma == std::string::npos ? std::string::npos
+                                                                          : comma - start);
+      if (!name.empty()) {
+        try {
+          localize::LocalizerKindByName(name);
+        } catch (const std::exception& e) {
+          throw UsageError(std::string("--alongside: ") + e.what());
+        }
+        if (name != o.localizer) c.magnetic_localizers.push_back(name);
+      }
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+  }
+  c.sensor = o.sensor;
+  try {
+    c.coil_error = control::ParseCoilModelError(o.coil_model_error);
+  } catch (const std::exception& e) {
+    throw UsageError(e.what());
+  }
+  c.seed = seed;
+  c.duration_s = o.duration_s;
+  c.controller.rate_hz = o.rate_hz;
+  c.controller.position_natural_hz = o.position_hz;
+  c.controller.direction_natural_hz = o.direction_hz;
+  c.controller.position_integral_hz = o.integral_hz;
+  c.controller.direction_integral_hz = o.integral_hz;
+  c.controller.alternation.enabled = o.alternation;
+  c.controller.alternation.period_s = o.alt_period_ms * 1e-3;
+  c.controller.alternation.window_s = o.alt_window_ms * 1e-3;
+  c.controller.alternation.settle_s = o.alt_settle_ms * 1e-3;
+  if (const std::string e = c.controller.Validate(); !e.empty()) throw UsageError(e);
+  c.amplifier.latency_s = o.latency_ms * 1e-3;
+  c.amplifier.supply_V = o.supply_V;
+  c.plant_field = o.exact_field ? physics::CoilModelKind::kExact : physics::CoilModelKind::kTable;
+  c.path.kind = control::ParsePathKind(o.path);
+  c.path.centre_m = Eigen::Vector3d(0.0, 0.0, rig.coil_top_z_m() + 0.040);
+  return c;
+}
+
+json StatsJson(const control::ErrorStats& s, double scale) {
+  return json{{"rms", s.rms * scale}, {"max", s.max * scale}};
+}
+
+json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
+  json loc = json::object();
+  json dir = json::object();
+  json rates = json::object();
+  for (const auto& [name, st] : r.localizers) {
+    loc[name] = StatsJson(st.position_m, 1e3);
+    loc[name]["good_fraction"] =
+        st.estimates > 0 ? static_cast<double>(st.good) / static_cast<double>(st.estimates) : 0.0;
+    loc[name]["estimates"] = st.estimates;
+    loc[name]["rejected"] = st.rejected;
+    dir[name] = StatsJson(st.direction_rad, 1.0);
+  }
+  json j;
+  j["stable"] = r.stable;
+  j["failure"] = r.failure;
+  j["tracking_error_mm"] = StatsJson(r.tracking_m, 1e3);
+  j["orientation_error_rad"] = StatsJson(r.orientation_rad, 1.0);
+  j["localization_error_mm"] = loc;
+  j["localization_direction_error_rad"] = dir;
+  j["saturated_axis_fraction"] = r.saturated_axis_fraction;
+  j["control_rate_hz"] = r.control_rate_hz;
+  j["max_abs_current_A"] = r.max_abs_current_A;
+  j["watchdog_trips"] = r.watchdog_trips;
+  j["realtime_factor"] = r.realtime_factor;
+  j["infeasible_cycle_fraction"] =
+      r.control_cycles > 0 ? static_cast<double>(r.infeasible_cycles) /
+                                 static_cast<double>(r.control_cycles)
+                           : 0.0;
+  j["sim_time_s"] = r.sim_time_s;
+  j["frames"] = r.frames;
+  j["config"] = {{"localizer", c.control_source},
+                 {"sensor", c.sensor},
+                 {"coil_model_error", c.coil_error.label},
+                 {"alternation", c.controller.alternation.enabled},
+                 {"path", control::ToString(c.path.kind)},
+                 {"duration_s", c.duration_s},
+                 {"seed", c.seed}};
+  return j;
+}
+
+std::string StatusLine(const control::CycleSnapshot& s) {
+  const double err_mm = (s.truth->pose.position_m - s.setpoint->position_m).norm() * 1e3;
+  std::string line = fmt::format("t {:6.2f} s  {:<14} err {:6.3f} mm  Imax {:4.2f} A", s.t_s,
+                                 control::ToString(s.control->state), err_mm,
+                                 s.control->currents_A.cwiseAbs().maxCoeff());
+  for (const auto& [name, e] : *s.latest) {
+    if (name == "optotrak") continue;
+    const double le = (e.pose.position_m - s.truth->pose.position_m).norm() * 1e3;
+    line += fmt::format("  {} {}", name,
+                        e.good() ? fmt::format("{:.2f} mm", le) : std::string(localize::ToString(e.status)));
+  }
+  return line;
+}
+
+LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
+                               const LevitationOptions& o, bool status_line) {
+  const bool tty = StdoutIsTerminal() || status_line;
+  const auto wall0 = std::chrono::steady_clock::now();
+  double last_print = -1.0;
+  control::CycleObserver observer = [&](const control::CycleSnapshot& s) {
+    if (!o.lockstep) {
+      const auto target = wall0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                      std::chrono::duration<double>(s.t_s));
+      std::this_thread::sleep_until(target);
+    }
+    if (status_line && s.t_s - last_print >= 0.1) {
+      last_print = s.t_s;
+      if (tty && StdoutIsTerminal()) {
+        std::fprintf(stdout, "\r%s\x1b[K", StatusLine(s).c_str());
+        std::fflush(stdout);
+      } else if (s.t_s - std::floor(s.t_s) < 0.1) {
+        std::fprintf(stdout, "%s\n", StatusLine(s).c_str());
+      }
+    }
+    return true;
+  };
+  LevitationResult r = control::RunLevitation(
+      rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma), observer);
+  if (status_line && StdoutIsTerminal()) std::fprintf(stdout, "\n");
+  return r;
+}
+
+void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
+  fmt::print("levitation: {} along '{}' for {:.1f} s, controller on {}, sensor {}, coil model "
+             "error {}{}\n",
+             r.stable ? "STABLE" : "FAILED", control::ToString(c.path.kind), r.sim_time_s,
+             c.control_source, c.sensor, c.coil_error.label,
+             c.controller.alternation.enabled ? ", alternation on" : "");
+  if (!r.stable) fmt::print("  failure: {} at t = {:.3f} s\n", r.failure, r.fell_at_s);
+  fmt::print("  tracking error  rms {:.3f} mm, max {:.3f} mm; orientation rms {:.4f} rad\n",
+             r.tracking_m.rms * 1e3, r.tracking_m.max * 1e3, r.orientation_rad.rms);
+  for (const auto& [name, st] : r.localizers) {
+    fmt::print("  {:<18} localization rms {:.3f} mm, max {:.3f} mm, good {}/{}\n", name,
+               st.position_m.rms * 1e3, st.position_m.max * 1e3, st.good, st.estimates);
+    for (const auto& [why, count] : st.rejected) fmt::print("      rejected {:>6}  {}\n", count, why);
+  }
+  fmt::print("  saturated axes {:.1f}%, control {:.0f} Hz, max |I| {:.2f} A, watchdog trips {}, "
+             "{:.1f}x real time\n",
+             100.0 * r.saturated_axis_fraction, r.control_rate_hz, r.max_abs_current_A,
+             r.watchdog_trips, r.realtime_factor);
+}
+
+void RegisterSimLevitate(CLI::App& sim) {
+  CLI::App* cmd = sim.add_subcommand("levitate", "Closed-loop levitation in simulation");
+  auto o = std::make_shared<LevitationOptions>();
+  auto rig_path = std::make_shared<std::string>();
+  auto json_out = std::make_shared<bool>(false);
+  auto seed = std::make_shared<std::uint64_t>(1);
+  AddRigOption(cmd, rig_path.get());
+  AddJsonOption(cmd, json_out.get());
+  AddSeedOption(cmd, seed.get());
+  AddLevitationOptions(cmd, o.get());
+  cmd->footer(
+      "The plant's coils differ from the model's by the seeded --coil-model-error; the\n"
+      "controller and localizers use the model and the estimated pose only.\n"
+      "Example:\n  magloc sim levitate --lockstep --path circle --duration 30 --json\n"
+      "  magloc sim levitate --lockstep --localizer maglev --sensor future "
+      "--coil-model-error none");
+  cmd->callback([=] {
+    const Rig rig = LoadRigOrDefault(*rig_path);
+    const LevitationSimConfig cfg = BuildSimConfig(rig, *o, *seed);
+    LevitationResult r = RunWithPacing(rig, cfg, *o, false);
+    if (*json_out) {
+      std::cout << ResultJson(cfg, r).dump(2) << "\n";
+    } else {
+      PrintSummary(cfg, r);
+    }
+  });
+}
+
+}  // namespace magloc::app
+
+namespace magloc::app {
+
 void RegisterSimStudy(CLI::App& sim) {
-  CLI::App* cmd = sim.add_subcommand("study", "Sensor x coil-model error x alternation study grid [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("study: not implemented yet (issue 4)"); });
+  CLI::App* cmd = sim.add_subcommand("study", "Sensor x coil-model error x alternation grid");
+  cmd->callback([] { throw RunError("study: not implemented yet"); });
 }
 
 void RegisterBenchControl(CLI::App& bench) {
-  CLI::App* cmd = bench.add_subcommand("control", "Control-cycle time and lockstep speed [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("control: not implemented yet (issue 4)"); });
+  CLI::App* cmd = bench.add_subcommand("control", "Control-cycle time and lockstep speed");
+  cmd->callback([] { throw RunError("bench control: not implemented yet"); });
 }
 
 void RegisterDemo(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("demo", "The main job: levitate along the circle in simulation [not yet implemented]");
-  cmd->allow_extras();
-  cmd->callback([] { throw RunError("demo: not implemented yet (issue 4)"); });
+  CLI::App* cmd = root.add_subcommand("demo", "Levitate along the circle in simulation");
+  cmd->callback([] { throw RunError("demo: not implemented yet"); });
 }
 
 }  // namespace magloc::app

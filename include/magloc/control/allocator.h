@@ -1,0 +1,67 @@
+// CurrentAllocator: wrench -> coil currents (section 3.4.3, eq. 3-1/3-2).
+//
+// Input: the wrench matrix A (6 x N, force rows N/A then torque rows N m/A) of the MODEL coils at
+// the ESTIMATED pose, the magnet direction u, and the requested wrench w = (F, T).
+// Output: currents I (A, size N), each within [-limit_i, +limit_i], always finite.
+//
+// A cylinder is symmetric about u, so the torque about u is identically zero: the allocation
+// uses 5 rows, the force and the torque projected on two unit vectors e1, e2 perpendicular to u.
+// Each row is divided by its norm (so newtons and newton-metres weigh alike) and the minimum-norm
+// solution of the scaled system is
+//
+//   I = A5^T (A5 A5^T + lambda^2 1)^-1 w5,
+//
+// (damped minimum norm: lambda is tiny and only guards a rank-deficient A5; the thesis used
+// LAPACK dgels for the same minimum-norm problem). Limits: when some current would exceed its
+// limit, that coil is clamped at the limit and the remaining wrench is re-allocated over the
+// free coils ("redistributed pseudo-inverse"), until no free coil is out of range or none is
+// left. If the request still cannot be met, the result is the best found within the limits,
+// `feasible` is false and `residual` says by how much it falls short. A non-finite input gives
+// zero currents and `feasible` false; a non-finite number never leaves this function.
+//
+// No heap allocation: work arrays have a compile-time maximum size (kMaxCoils).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+namespace magloc::control {
+
+constexpr int kMaxCoils = 64;
+using CoilVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxCoils, 1>;
+using WrenchMatrix6 = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kMaxCoils>;
+using Wrench = Eigen::Matrix<double, 6, 1>;  ///< (Fx, Fy, Fz [N], Tx, Ty, Tz [N m]).
+
+struct AllocationResult {
+  CoilVector currents_A;
+  bool feasible = false;    ///< The (5-row) wrench was met within the limits.
+  double residual = 0.0;    ///< |A5 I - w5| / |w5| in row-scaled units (0 when met).
+  int saturated_coils = 0;  ///< Coils at their limit.
+  int iterations = 0;       ///< Redistribution passes.
+};
+
+class CurrentAllocator {
+ public:
+  /// `limits_A` holds the positive current limit of each coil (size N <= kMaxCoils).
+  /// @throws std::invalid_argument for N == 0, N > kMaxCoils or a non-positive limit.
+  explicit CurrentAllocator(const Eigen::VectorXd& limits_A);
+
+  int num_coils() const { return static_cast<int>(limits_A_.size()); }
+  const CoilVector& limits_A() const { return limits_A_; }
+
+  /// Allocates currents for the requested wrench. `A` is 6 x N; `direction` the magnet axis.
+  /// Writes into `result` (no allocation). The torque about `direction` in `wrench` is ignored.
+  void Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction, const Wrench& wrench,
+                AllocationResult* result) const;
+
+  /// Relative feasibility threshold on `residual`.
+  static constexpr double kFeasibleTolerance = 1e-6;
+
+ private:
+  CoilVector limits_A_;
+};
+
+/// Two unit vectors e1, e2 with (e1, e2, u) right-handed and orthonormal (u unit).
+void PerpendicularBasis(const Eigen::Vector3d& u, Eigen::Vector3d* e1, Eigen::Vector3d* e2);
+
+}  // namespace magloc::control

@@ -1,0 +1,267 @@
+// The maglev driver: observer, PD law, allocation, watchdog, alternation windows.
+#include "magloc/control/levitation_controller.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "magloc/core/units.h"
+
+namespace magloc::control {
+
+bool AlternationConfig::InWindow(double t_s) const {
+  if (!enabled) return false;
+  const double phase = t_s - period_s * std::floor(t_s / period_s);
+  return phase < window_s;
+}
+
+std::string ControllerConfig::Validate() const {
+  if (!(rate_hz > 0.0 && rate_hz <= 1e5)) return "rate_hz must be in (0, 1e5]";
+  if (!(position_natural_hz > 0.0) || !(direction_natural_hz > 0.0)) {
+    return "natural frequencies must be positive";
+  }
+  if (!(position_damping > 0.0) || !(direction_damping > 0.0)) {
+    return "damping ratios must be positive";
+  }
+  if (!(position_integral_hz >= 0.0) || !(direction_integral_hz >= 0.0) ||
+      !(integral_limit >= 0.0)) {
+    return "integral settings must be non-negative";
+  }
+  if (!(observer_alpha > 0.0 && observer_alpha <= 1.0)) return "observer_alpha must be in (0, 1]";
+  if (!(observer_beta >= 0.0 && observer_beta < 2.0)) return "observer_beta must be in [0, 2)";
+  if (!(watchdog_timeout_s > 0.0)) return "watchdog_timeout_s must be positive";
+  if (!(watchdog_ramp_A_per_s > 0.0)) return "watchdog_ramp_A_per_s must be positive";
+  if (!background_field_T.allFinite()) return "background_field_T must be finite";
+  if (alternation.enabled) {
+    const AlternationConfig& a = alternation;
+    if (!(a.period_s > 0.0 && a.window_s > 0.0 && a.window_s < a.period_s)) {
+      return "alternation needs 0 < window < period";
+    }
+    if (!(a.settle_s >= 0.0 && a.settle_s < a.window_s)) {
+      return "alternation needs 0 <= settle < window";
+    }
+  }
+  return "";
+}
+
+const char* ToString(ControllerState s) {
+  switch (s) {
+    case ControllerState::kIdle: return "idle";
+    case ControllerState::kLevitating: return "levitating";
+    case ControllerState::kSensingWindow: return "sensing-window";
+    case ControllerState::kWatchdog: return "watchdog";
+  }
+  return "?";
+}
+
+void FillWrenchMatrix(const physics::CoilArrayField& coils, const MagnetPose& pose,
+                      double moment_Am2, WrenchMatrix6* A) {
+  const int n = coils.num_coils();
+  A->resize(6, n);
+  const Eigen::Vector3d m = moment_Am2 * pose.direction;
+  Eigen::Matrix3d G;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d B = coils.FieldPerAmpWithGradient(i, pose.position_m, &G);
+    // F_b = d(m . B)/dx_b = sum_a m_a dB_a/dx_b = (G^T m)_b.
+    A->col(i).head<3>() = G.transpose() * m;
+    A->col(i).tail<3>() = m.cross(B);
+  }
+}
+
+Eigen::Vector3d RotateDirection(const Eigen::Vector3d& u, const Eigen::Vector3d& theta) {
+  const double angle = theta.norm();
+  if (angle < 1e-15) return u;
+  const Eigen::Vector3d k = theta / angle;
+  const double c = std::cos(angle), s = std::sin(angle);
+  const Eigen::Vector3d r = u * c + k.cross(u) * s + k * k.dot(u) * (1.0 - c);
+  return r.normalized();
+}
+
+namespace {
+Eigen::VectorXd Limits(const Rig& rig) {
+  Eigen::VectorXd l(rig.num_coils());
+  for (int i = 0; i < rig.num_coils(); ++i) l[i] = rig.coils[static_cast<std::size_t>(i)].current_limit_A;
+  return l;
+}
+}  // namespace
+
+LevitationController::LevitationController(
+    const Rig& model_rig, std::shared_ptr<const physics::CoilArrayField> model_coils,
+    const ControllerConfig& config)
+    : model_rig_(model_rig),
+      coils_(std::move(model_coils)),
+      config_(config),
+      allocator_(Limits(model_rig)) {
+  if (const std::string e = config_.Validate(); !e.empty()) {
+    throw std::invalid_argument("controller config: " + e);
+  }
+  if (!coils_ || coils_->num_coils() != model_rig.num_coils()) {
+    throw std::invalid_argument("controller: coil model does not match the rig");
+  }
+  mass_kg_ = model_rig.magnet.Mass_kg();
+  inertia_kgm2_ = model_rig.magnet.TransverseInertia_kgm2();
+  moment_Am2_ = model_rig.magnet.Moment_Am2();
+  const double wp = 2.0 * kPi * config_.position_natural_hz;
+  const double wr = 2.0 * kPi * config_.direction_natural_hz;
+  kp_ = mass_kg_ * wp * wp;
+  kd_ = 2.0 * config_.position_damping * mass_kg_ * wp;
+  kr_ = inertia_kgm2_ * wr * wr;
+  kw_ = 2.0 * config_.direction_damping * inertia_kgm2_ * wr;
+  out_.currents_A.setZero(model_rig.num_coils());
+  alloc_.currents_A.setZero(model_rig.num_coils());
+  A_.setZero(6, model_rig.num_coils());
+}
+
+void LevitationController::Reset() {
+  have_state_ = false;
+  tripped_ = false;
+  stepped_ = false;
+  int_force_.setZero();
+  int_torque_.setZero();
+  accel_cmd_.setZero();
+  alpha_cmd_.setZero();
+  out_.currents_A.setZero();
+  out_.state = ControllerState::kIdle;
+  out_.reason = "";
+}
+
+void LevitationController::Propagate(double t_s) {
+  const double dt = t_s - t_state_s_;
+  if (!have_state_ || !(dt > 0.0)) return;
+  p_ += v_ * dt + 0.5 * accel_cmd_ * dt * dt;
+  v_ += accel_cmd_ * dt;
+  u_ = RotateDirection(u_, w_ * dt + 0.5 * alpha_cmd_ * dt * dt);
+  w_ += alpha_cmd_ * dt;
+  w_ -= u_ * u_.dot(w_);
+  t_state_s_ = t_s;
+}
+
+void LevitationController::OnPose(const localize::PoseEstimate& estimate) {
+  const MagnetPose& z = estimate.pose;
+  if (!estimate.good() || !z.position_m.allFinite() || !z.direction.allFinite() ||
+      z.direction.norm() < 0.5) {
+    ++rejected_estimates_;
+    return;
+  }
+  const double t = 1e-6 * static_cast<double>(estimate.utime_sample);
+  const Eigen::Vector3d uz = z.direction.normalized();
+  if (!have_state_) {
+    have_state_ = true;
+    t_state_s_ = t;
+    p_ = z.position_m;
+    v_.setZero();
+    u_ = uz;
+    w_.setZero();
+    t_last_pose_s_ = t;
+    return;
+  }
+  // An estimate older than the state is corrected against the state as is (small lag).
+  Propagate(t);
+  const double dt_meas = std::max(t - t_last_pose_s_, 1e-4);
+  t_last_pose_s_ = std::max(t_last_pose_s_, t);
+  const double a = config_.observer_alpha, b = config_.observer_beta;
+  const Eigen::Vector3d e = z.position_m - p_;
+  p_ += a * e;
+  v_ += (b / dt_meas) * e;
+  const Eigen::Vector3d theta = u_.cross(uz);  // Rotation taking u_ towards uz (small angle).
+  u_ = RotateDirection(u_, a * theta);
+  w_ += (b / dt_meas) * theta;
+  w_ -= u_ * u_.dot(w_);
+}
+
+const ControlOutput& LevitationController::Step(double t_s, const Setpoint& setpoint) {
+  const auto t0 = std::chrono::steady_clock::now();
+  ControlOutput& o = out_;
+  o.reason = "";
+  const int n = model_rig_.num_coils();
+  if (!have_state_) {
+    o.state = ControllerState::kIdle;
+    o.reason = "no pose yet";
+    o.currents_A.setZero(n);
+    o.wrench.setZero();
+    o.feasible = true;
+    o.residual = 0.0;
+    return o;
+  }
+  Propagate(t_s);
+  o.estimate.position_m = p_;
+  o.estimate.direction = u_;
+
+  // Watchdog: latched once tripped; currents ramp to zero.
+  if (!tripped_ && t_s - t_last_pose_s_ > config_.watchdog_timeout_s) {
+    tripped_ = true;
+    ++watchdog_trips_;
+  }
+  if (tripped_) {
+    const double step = config_.watchdog_ramp_A_per_s / config_.rate_hz;
+    for (int i = 0; i < n; ++i) {
+      const double c = o.currents_A[i];
+      o.currents_A[i] = std::abs(c) <= step ? 0.0 : c - std::copysign(step, c);
+    }
+    o.state = ControllerState::kWatchdog;
+    o.reason = "no fresh pose within the watchdog timeout";
+    o.wrench.setZero();
+    accel_cmd_ = Eigen::Vector3d(0.0, 0.0, -kGravity_mps2);
+    alpha_cmd_.setZero();
+    return o;
+  }
+  if (config_.alternation.InWindow(t_s)) {
+    o.state = ControllerState::kSensingWindow;
+    o.reason = "coil-quiet sensing window";
+    o.currents_A.setZero(n);
+    o.wrench.setZero();
+    o.feasible = true;
+    o.residual = 0.0;
+    accel_cmd_ = Eigen::Vector3d(0.0, 0.0, -kGravity_mps2);
+    alpha_cmd_.setZero();
+    o.compute_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return o;
+  }
+
+  // PD with feed-forward.
+  const double duty = config_.alternation.duty();
+  const double dt_step = stepped_ ? std::clamp(t_s - t_last_step_s_, 0.0, 0.1) : 0.0;
+  stepped_ = true;
+  t_last_step_s_ = t_s;
+  const Eigen::Vector3d e_pos = setpoint.position_m - p_;
+  const Eigen::Vector3d e_dir = u_.cross(setpoint.direction);
+  if (config_.position_integral_hz > 0.0) {
+    const double lim = config_.integral_limit * mass_kg_ * kGravity_mps2;
+    int_force_ += (kp_ * 2.0 * kPi * config_.position_integral_hz * dt_step) * e_pos;
+    int_force_ = int_force_.cwiseMax(-lim).cwiseMin(lim);
+  }
+  if (config_.direction_integral_hz > 0.0) {
+    const double lim = config_.integral_limit * kr_;
+    int_torque_ += (kr_ * 2.0 * kPi * config_.direction_integral_hz * dt_step) * e_dir;
+    int_torque_ = int_torque_.cwiseMax(-lim).cwiseMin(lim);
+  }
+  Eigen::Vector3d F = int_force_ + kp_ * e_pos + kd_ * (setpoint.velocity_mps - v_) +
+                      mass_kg_ * setpoint.acceleration_mps2 +
+                      Eigen::Vector3d(0.0, 0.0, mass_kg_ * kGravity_mps2 / duty);
+  const Eigen::Vector3d m_vec = moment_Am2_ * u_;
+  Eigen::Vector3d T = int_torque_ + kr_ * e_dir - kw_ * w_ -
+                      m_vec.cross(config_.background_field_T);
+  o.wrench.head<3>() = F;
+  o.wrench.tail<3>() = T;
+
+  FillWrenchMatrix(*coils_, o.estimate, moment_Am2_, &A_);
+  allocator_.Allocate(A_, u_, o.wrench, &alloc_);
+  o.currents_A = alloc_.currents_A;
+  o.feasible = alloc_.feasible;
+  o.residual = alloc_.residual;
+  o.state = ControllerState::kLevitating;
+  if (!o.feasible) o.reason = "wrench infeasible within the current limits";
+
+  // What the model says this command does (for the observer's prediction).
+  Wrench achieved = A_ * o.currents_A;
+  achieved.tail<3>() += m_vec.cross(config_.background_field_T);
+  accel_cmd_ = achieved.head<3>() / mass_kg_ - Eigen::Vector3d(0.0, 0.0, kGravity_mps2);
+  Eigen::Vector3d torque = achieved.tail<3>();
+  torque -= u_ * u_.dot(torque);
+  alpha_cmd_ = torque / inertia_kgm2_;
+  o.compute_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return o;
+}
+
+}  // namespace magloc::control

@@ -1,0 +1,176 @@
+// The controller alone (watchdog, windows, idle), and the closed loop in lockstep.
+#include <gtest/gtest.h>
+
+#include "magloc/control/levitation_controller.h"
+#include "magloc/control/levitation_sim.h"
+#include "magloc/physics/coil_field.h"
+
+namespace magloc::control {
+namespace {
+
+localize::PoseEstimate Pose(double t_s, const Eigen::Vector3d& p) {
+  localize::PoseEstimate e;
+  e.utime_sample = static_cast<std::int64_t>(t_s * 1e6);
+  e.pose.position_m = p;
+  e.pose.direction = Eigen::Vector3d::UnitZ();
+  e.status = localize::EstimateStatus::kOk;
+  return e;
+}
+
+class ControllerTest : public ::testing::Test {
+ protected:
+  ControllerTest()
+      : rig_(LoadRig(DefaultRigPath())),
+        coils_(std::make_shared<const physics::CoilArrayField>(physics::MakeCoilArray(rig_))) {}
+  Rig rig_;
+  std::shared_ptr<const physics::CoilArrayField> coils_;
+};
+
+TEST_F(ControllerTest, IdleWithoutPoseAndHoldsWeightAtTheSetpoint) {
+  LevitationController c(rig_, coils_, ControllerConfig{});
+  Setpoint sp;
+  sp.position_m = Eigen::Vector3d(0, 0, 0.08);
+  EXPECT_EQ(c.Step(0.0, sp).state, ControllerState::kIdle);
+  EXPECT_EQ(c.Step(0.0, sp).currents_A.cwiseAbs().maxCoeff(), 0.0);
+  c.OnPose(Pose(0.0, sp.position_m));
+  const ControlOutput& o = c.Step(0.0, sp);
+  EXPECT_EQ(o.state, ControllerState::kLevitating);
+  ASSERT_TRUE(o.feasible);
+  // At the setpoint and at rest the force asked for is the weight, and the model's wrench of
+  // the allocated currents delivers it.
+  const double weight = rig_.magnet.Mass_kg() * 9.80665;
+  EXPECT_NEAR(o.wrench(2), weight, 1e-9);
+  WrenchMatrix6 A;
+  MagnetPose pose;
+  pose.position_m = sp.position_m;
+  FillWrenchMatrix(*coils_, pose, rig_.magnet.Moment_Am2(), &A);
+  const Wrench got = A * o.currents_A;
+  EXPECT_NEAR(got(2), weight, 1e-6 * weight);
+  EXPECT_NEAR(got(0), 0.0, 1e-6 * weight);
+  EXPECT_LE(o.currents_A.cwiseAbs().maxCoeff(), 4.0);
+}
+
+TEST_F(ControllerTest, WatchdogRampsCurrentsToZeroAndSaysWhy) {
+  ControllerConfig cfg;
+  cfg.watchdog_timeout_s = 0.02;
+  LevitationController c(rig_, coils_, cfg);
+  Setpoint sp;
+  sp.position_m = Eigen::Vector3d(0, 0, 0.08);
+  c.OnPose(Pose(0.0, sp.position_m));
+  const double peak = c.Step(0.0, sp).currents_A.cwiseAbs().maxCoeff();
+  ASSERT_GT(peak, 0.1);
+  double t = 0.0;
+  const double dt = 1.0 / cfg.rate_hz;
+  ControllerState state = ControllerState::kLevitating;
+  double last_max = peak;
+  bool ramped_monotonically = true;
+  for (int k = 0; k < 400; ++k) {
+    t += dt;
+    const ControlOutput& o = c.Step(t, sp);
+    state = o.state;
+    if (state == ControllerState::kWatchdog) {
+      const double mx = o.currents_A.cwiseAbs().maxCoeff();
+      if (mx > last_max + 1e-12) ramped_monotonically = false;
+      last_max = mx;
+      EXPECT_STRNE(o.reason, "");
+    }
+  }
+  EXPECT_EQ(state, ControllerState::kWatchdog);
+  EXPECT_EQ(c.watchdog_trips(), 1);
+  EXPECT_TRUE(ramped_monotonically);
+  EXPECT_EQ(last_max, 0.0);  // 400 cycles at 40 A/s / 800 Hz = 20 A of ramp.
+  // A late pose does not silently re-arm it.
+  c.OnPose(Pose(t, sp.position_m));
+  EXPECT_EQ(c.Step(t + dt, sp).state, ControllerState::kWatchdog);
+}
+
+TEST_F(ControllerTest, RejectsBadEstimatesAndConfig) {
+  LevitationController c(rig_, coils_, ControllerConfig{});
+  localize::PoseEstimate e = Pose(0.0, Eigen::Vector3d(0, 0, std::nan("")));
+  c.OnPose(e);
+  e = Pose(0.0, Eigen::Vector3d(0, 0, 0.08));
+  e.status = localize::EstimateStatus::kImplausible;
+  c.OnPose(e);
+  EXPECT_EQ(c.rejected_estimates(), 2);
+  EXPECT_EQ(c.Step(0.0, Setpoint{}).state, ControllerState::kIdle);
+  ControllerConfig bad;
+  bad.rate_hz = -1;
+  EXPECT_THROW(LevitationController(rig_, coils_, bad), std::invalid_argument);
+  bad = ControllerConfig{};
+  bad.alternation.enabled = true;
+  bad.alternation.window_s = 0.03;
+  EXPECT_THROW(LevitationController(rig_, coils_, bad), std::invalid_argument);
+}
+
+TEST_F(ControllerTest, AlternationWindowsZeroTheCurrents) {
+  ControllerConfig cfg;
+  cfg.alternation.enabled = true;
+  cfg.alternation.period_s = 0.02;
+  cfg.alternation.window_s = 0.006;
+  cfg.alternation.settle_s = 0.002;
+  EXPECT_TRUE(cfg.alternation.InWindow(0.041));
+  EXPECT_FALSE(cfg.alternation.InWindow(0.047));
+  LevitationController c(rig_, coils_, cfg);
+  Setpoint sp;
+  sp.position_m = Eigen::Vector3d(0, 0, 0.08);
+  c.OnPose(Pose(0.040, sp.position_m));
+  const ControlOutput& o = c.Step(0.041, sp);
+  EXPECT_EQ(o.state, ControllerState::kSensingWindow);
+  EXPECT_EQ(o.currents_A.cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ(c.Step(0.047, sp).state, ControllerState::kLevitating);
+}
+
+TEST(ClosedLoopTest, OptotrakHoldsWithoutModelError) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  LevitationSimConfig cfg;
+  cfg.coil_error = ParseCoilModelError("none");
+  cfg.path.kind = PathKind::kHold;
+  cfg.duration_s = 1.5;
+  const LevitationResult r = RunLevitation(rig, cfg, nullptr);
+  EXPECT_TRUE(r.stable) << r.failure;
+  EXPECT_LT(r.tracking_m.rms, 0.05e-3);
+  EXPECT_LE(r.max_abs_current_A, 4.0);
+  EXPECT_EQ(r.watchdog_trips, 0);
+  EXPECT_NEAR(r.control_rate_hz, 800.0, 2.0);
+}
+
+TEST(ClosedLoopTest, OptotrakFollowsTheCircleWithRealisticModelError) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  LevitationSimConfig cfg;
+  cfg.coil_error = ParseCoilModelError("realistic");
+  cfg.path.kind = PathKind::kCircle;
+  cfg.duration_s = 2.0;
+  const LevitationResult r = RunLevitation(rig, cfg, nullptr);
+  EXPECT_TRUE(r.stable) << r.failure;
+  EXPECT_LT(r.tracking_m.rms, 0.5e-3);
+  EXPECT_LT(r.orientation_rad.rms, 0.05);
+}
+
+TEST(ClosedLoopTest, LosingThePoseTripsTheWatchdogAndTheMagnetFalls) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  LevitationSimConfig cfg;
+  cfg.coil_error = ParseCoilModelError("none");
+  cfg.path.kind = PathKind::kHold;
+  cfg.duration_s = 1.0;
+  cfg.optotrak.dropout_after_s = 0.3;
+  // Without poses the tilt runs away within ~30 ms; let the run go on until the magnet lands
+  // so the watchdog (50 ms) is seen.
+  cfg.envelope_m = 1.0;
+  cfg.envelope_rad = 4.0;
+  double tripped_at = -1.0;
+  double current_at_end = 1.0;
+  const LevitationResult r = RunLevitation(rig, cfg, nullptr, [&](const CycleSnapshot& s) {
+    if (s.control->state == ControllerState::kWatchdog && tripped_at < 0.0) tripped_at = s.t_s;
+    current_at_end = s.actual_currents_A->cwiseAbs().maxCoeff();
+    return true;
+  });
+  EXPECT_FALSE(r.stable);
+  EXPECT_EQ(r.watchdog_trips, 1) << r.failure << " at " << r.fell_at_s;
+  // Trips one timeout (50 ms) after the last pose, give or take a cycle.
+  EXPECT_NEAR(tripped_at, 0.35, 0.003);
+  EXPECT_NE(r.failure.find("fell"), std::string::npos) << r.failure;
+  EXPECT_LT(current_at_end, 4.0);
+}
+
+}  // namespace
+}  // namespace magloc::control

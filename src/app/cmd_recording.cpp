@@ -67,7 +67,8 @@ bus::Recording LoadLog(const std::string& path, bool quiet) {
     throw UsageError(e.what());
   }
   const std::string why = rec.report.Describe();
-  if (!why.empty() && !quiet) std::cerr << "warning: " << why << " - using the valid part\n";
+  (void)quiet;  // the warning goes to stderr, so --json output on stdout stays clean
+  if (!why.empty()) std::cerr << "warning: " << why << " - using the valid part\n";
   if (rec.samples.empty()) {
     throw RunError(path + ": no sensor frames in the log" + (why.empty() ? "" : " (" + why + ")"));
   }
@@ -600,7 +601,9 @@ void RunErrorReport(const ErrorFlags& f) {
 
 // ---------------------------------------------------------------------------------------------
 struct CoilTestFlags {
-  std::string source, out, analyze, rig, save_model, coil_model;
+  std::string source, out, analyze, rig, save_model, coil_model, trace_csv;
+  int trace_sensor = 6;
+  std::string trace_axis = "z";
   double gain_error = 0.03, position_error_mm = 0.5;
   int frames_per_step = 8;
   std::uint64_t seed = 1;
@@ -711,6 +714,31 @@ void RunCoilTest(const CoilTestFlags& f) {
   }
   if (!f.save_model.empty()) {
     calib::SaveCoilModel(A.empirical_G, A.baseline_T, "empirical coil model from " + log, f.save_model);
+  }
+  if (!f.trace_csv.empty()) {
+    const int axis = f.trace_axis == "x" ? 0 : f.trace_axis == "y" ? 1 : f.trace_axis == "z" ? 2 : -1;
+    if (axis < 0 || f.trace_sensor < 0 || f.trace_sensor >= rig.num_sensors()) {
+      throw UsageError("--trace-sensor/--trace-axis: expected a sensor index of the rig and x, y or z");
+    }
+    const int col = 3 * f.trace_sensor + axis;
+    std::FILE* out = std::fopen(f.trace_csv.c_str(), "w");
+    if (out == nullptr) throw RunError(f.trace_csv + ": cannot open for writing");
+    std::fprintf(out, "step,magnet,kind,coil_a,current_a_A,valid,measured_gauss,physical_gauss,empirical_gauss\n");
+    for (int k = 0; k < A.trace_measured.rows(); ++k) {
+      const Eigen::VectorXd& I = A.trace_currents[static_cast<std::size_t>(k)];
+      int nz = 0, first = -1;
+      for (int c = 0; c < I.size(); ++c) {
+        if (I(c) != 0.0) {
+          ++nz;
+          if (first < 0) first = c;
+        }
+      }
+      std::fprintf(out, "%d,%d,%s,%d,%.3f,%d,%.6g,%.6g,%.6g\n", k, A.trace_magnet[static_cast<std::size_t>(k)] ? 1 : 0,
+                   nz == 2 ? "pair" : "single", first, first >= 0 ? I(first) : 0.0, A.trace_valid(k, col),
+                   kGaussPerTesla * A.trace_measured(k, col), kGaussPerTesla * A.trace_physical(k, col),
+                   kGaussPerTesla * A.trace_empirical(k, col));
+    }
+    std::fclose(out);
   }
   if (f.json) {
     json j{{"log", log}};
@@ -853,6 +881,9 @@ void RegisterCoilTest(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--save-model", f->save_model, "Save the empirical coil model (YAML)");
   cmd->add_option("--coil-model", f->coil_model, "Use this coil model as the 'physical' one");
+  cmd->add_option("--trace-csv", f->trace_csv, "Write measured/expected per step of one axis (Figure 4-10)");
+  cmd->add_option("--trace-sensor", f->trace_sensor, "Sensor of --trace-csv")->capture_default_str();
+  cmd->add_option("--trace-axis", f->trace_axis, "Axis of --trace-csv: x, y or z")->capture_default_str();
   AddRigOption(cmd, &f->rig);
   AddSeedOption(cmd, &f->seed);
   AddJsonOption(cmd, &f->json);

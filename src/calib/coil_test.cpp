@@ -350,6 +350,33 @@ CoilTestAnalysis AnalyzeCoilTest(const Rig& rig, const bus::Recording& rec, cons
     }
     return Finish(err, meas, coil, n);
   };
+  // Traces of every step for plots (Figure 4-10).
+  std::vector<const StepAverage*> all_steps;
+  for (const StepAverage* s : without) all_steps.push_back(s);
+  for (const StepAverage* s : with) all_steps.push_back(s);
+  const int nsteps = static_cast<int>(all_steps.size());
+  A.trace_measured.resize(nsteps, na);
+  A.trace_physical.resize(nsteps, na);
+  A.trace_empirical.resize(nsteps, na);
+  A.trace_valid.resize(nsteps, na);
+  for (int k = 0; k < nsteps; ++k) {
+    const StepAverage* s = all_steps[static_cast<std::size_t>(k)];
+    Eigen::VectorXd phys = model_G * s->currents_A;
+    if (s->magnet) {
+      for (int q = 0; q < rig.num_sensors(); ++q) {
+        const SensorSite& site = rig.sensors[static_cast<std::size_t>(q)];
+        phys.segment<3>(3 * q) +=
+            site.axes * physics::DipoleField(moment * s->truth.direction, s->truth.position_m, site.position_m);
+      }
+    }
+    const Eigen::VectorXd emp = (s->magnet ? b0_with : A.baseline_T) + A.empirical_G * s->currents_A;
+    A.trace_measured.row(k) = s->mean_T.transpose();
+    A.trace_physical.row(k) = phys.transpose();
+    A.trace_empirical.row(k) = emp.transpose();
+    for (int i = 0; i < na; ++i) A.trace_valid(k, i) = s->valid[static_cast<std::size_t>(i)] ? 1 : 0;
+    A.trace_magnet.push_back(s->magnet);
+    A.trace_currents.push_back(s->currents_A);
+  }
   A.physical_without = evaluate(without, false, false);
   A.empirical_without = evaluate(without, false, true);
   A.physical_with = evaluate(with, true, false);

@@ -90,6 +90,12 @@ struct CoilTestAnalysis {
   double frame_noise_T = 0.0;
   double predicted_gain_sigma_TpA = 0.0;
   double saturated_fraction = 0.0;  ///< Of axis readings in the single steps.
+  /// Per step (in log order, both runs): measured average and the two models' expectations
+  /// (T, 3S columns), whether the magnet was present, and whether an axis was valid.
+  Eigen::MatrixXd trace_measured, trace_physical, trace_empirical;
+  Eigen::MatrixXi trace_valid;
+  std::vector<bool> trace_magnet;
+  std::vector<Eigen::VectorXd> trace_currents;
 };
 
 /// Analyses a coil-test recording against the physical gain matrix `model_G`.

@@ -107,7 +107,8 @@ void RawToBoardGauss(const RawFrame& raw, int s, double lsb_per_gauss, double ga
   for (int a = 0; a < 3; ++a) {
     const std::int16_t c = raw.counts[static_cast<std::size_t>(s)][static_cast<std::size_t>(a)];
     valid[a] = fw::IsValidCount(c);
-    gauss[a] = valid[a] ? kSign[a] * static_cast<double>(c) / lsb_per_gauss : 0.0;
+    // (+ 0.0 turns the -0.0 of a negated zero count into 0.0.)
+    gauss[a] = valid[a] ? kSign[a] * static_cast<double>(c) / lsb_per_gauss + 0.0 : 0.0;
   }
 }
 

@@ -140,7 +140,7 @@ sensors::ReadStatus HardwareSensorArray::Read(sensors::SensorFrame* frame, doubl
   ConvertFrame(raw, options_.lsb_per_gauss, frame, &conversion_);
   frame->utime_sample = WallUtime();
   frame->sequence = sequence_++;
-  status_ = "streaming";
+  status_ = "receiving frames";
   return s;
 }
 

@@ -9,3 +9,8 @@ if(EXISTS ${MAGLOC_SOURCE_DIR}/include/magloc/localize/lm_localizer.h)
   target_link_libraries(hw_firmware_in_the_loop_test PRIVATE magloc_localize)
   target_compile_definitions(hw_firmware_in_the_loop_test PRIVATE MAGLOC_HW_TEST_LOCALIZE=1)
 endif()
+# The two commands end to end as separate processes (the issue's done-when).
+magloc_test(hw_cli_virtual_board_test SOURCES cli_virtual_board_test.cpp
+  DEPS magloc_core magloc_physics nlohmann_json::nlohmann_json TIMEOUT 60 LABELS hil)
+target_compile_definitions(hw_cli_virtual_board_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(hw_cli_virtual_board_test magloc)

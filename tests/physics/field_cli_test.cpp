@@ -110,3 +110,19 @@ TEST(FieldCli, BadFlagsExitWith2) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(FieldCli, BenchFieldJson) {
+  const Result r = RunMagloc("bench field --seconds 0.001 --json");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* k : {"dipole_field", "dipole_field_with_jacobians", "cylinder_field",
+                        "coil_field_table", "coil_field_exact", "gain_matrix_table",
+                        "wrench_matrix_table"}) {
+    ASSERT_TRUE(j["results"].contains(k)) << k;
+    EXPECT_GT(j["results"][k]["per_second"].get<double>(), 0.0) << k;
+  }
+}
+
+}  // namespace

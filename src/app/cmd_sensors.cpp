@@ -18,6 +18,7 @@
 #include "magloc/core/units.h"
 #include "magloc/hw/hardware_sensor_array.h"
 #include "magloc/hw/virtual_board.h"
+#include "magloc/physics/coil_field.h"
 
 namespace magloc::app {
 
@@ -60,6 +61,8 @@ struct SceneFlags {
   std::string circle;
   std::string background = "0,0,0";
   std::string absent;
+  std::string currents;
+  std::string magnet_model = "dipole";
   int garbage_every = 0;
   int truncate_every = 0;
   std::uint64_t seed = 1;
@@ -73,6 +76,12 @@ struct SceneFlags {
         ->capture_default_str();
     cmd->add_option("--circle", circle,
                     "Move the magnet on a horizontal circle around --magnet: RADIUS_MM,PERIOD_S");
+    cmd->add_option("--magnet-model", magnet_model,
+                    "dipole, or cylinder (the exact field of the rig's cylinder magnet)")
+        ->check(CLI::IsMember({"dipole", "cylinder"}))
+        ->capture_default_str();
+    cmd->add_option("--currents", currents,
+                    "Coil currents A0,...,A26 (A): adds their field G I at the sensors");
     cmd->add_option("--background-gauss", background, "Uniform background field BX,BY,BZ (G)")
         ->capture_default_str();
     cmd->add_option("--absent", absent, "Sensors not fitted, e.g. 3,7 (their axes read -4096)");
@@ -96,6 +105,21 @@ struct SceneFlags {
       if (c[0] < 0 || c[1] <= 0) throw UsageError("--circle: want RADIUS_MM >= 0, PERIOD_S > 0");
       scene.circle_radius_m = c[0] * kMPerMm;
       scene.circle_period_s = c[1];
+    }
+    scene.cylinder = magnet_model == "cylinder";
+    if (!currents.empty()) {
+      const std::vector<double> i =
+          ParseNumberList(currents, static_cast<std::size_t>(rig.num_coils()), "--currents");
+      Eigen::VectorXd amps(rig.num_coils());
+      for (int k = 0; k < rig.num_coils(); ++k) {
+        amps[k] = i[static_cast<std::size_t>(k)];
+        const double limit = rig.coils[static_cast<std::size_t>(k)].current_limit_A;
+        if (std::abs(amps[k]) > limit) {
+          throw UsageError(fmt::format("--currents: coil {} at {} A is beyond its {} A limit", k,
+                                       amps[k], limit));
+        }
+      }
+      scene.coil_field_T = physics::GainMatrix(rig, physics::MakeCoilArray(rig)) * amps;
     }
     const std::vector<double> b = ParseNumberList(background, 3, "--background-gauss");
     scene.background_T = Eigen::Vector3d(b[0], b[1], b[2]) * kTeslaPerGauss;

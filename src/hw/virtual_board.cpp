@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "magloc/core/units.h"
+#include "magloc/physics/coil_field.h"
 #include "magloc/physics/dipole.h"
 
 namespace magloc::hw {
@@ -170,15 +171,22 @@ MagnetPose MagnetScene::PoseAt(double t_s) const {
 
 BoardFieldFn MakeMagnetSceneField(const Rig& rig, const MagnetScene& scene) {
   std::vector<SensorSite> sites = rig.sensors;
-  return [sites, scene](int s, double t_s) -> Eigen::Vector3d {
+  const MagnetSpec magnet = rig.magnet;
+  if (scene.coil_field_T.size() != 0 && scene.coil_field_T.size() != 3 * rig.num_sensors()) {
+    throw std::invalid_argument("MakeMagnetSceneField: coil_field_T must have 3 x sensors rows");
+  }
+  return [sites, scene, magnet](int s, double t_s) -> Eigen::Vector3d {
     if (s < 0 || s >= static_cast<int>(sites.size())) return Eigen::Vector3d::Zero();
     const SensorSite& site = sites[static_cast<std::size_t>(s)];
-    const MagnetPose p = scene.PoseAt(t_s);
-    const Eigen::Vector3d b =
-        physics::DipoleField(scene.moment_Am2 * p.direction.normalized(), p.position_m,
-                             site.position_m) +
-        scene.background_T;
-    return site.axes * b;
+    MagnetPose p = scene.PoseAt(t_s);
+    p.direction.normalize();
+    const Eigen::Vector3d b_magnet =
+        scene.cylinder ? physics::CylinderMagnetField(magnet, p, site.position_m)
+                       : physics::DipoleField(scene.moment_Am2 * p.direction, p.position_m,
+                                              site.position_m);
+    Eigen::Vector3d b = site.axes * (b_magnet + scene.background_T);
+    if (scene.coil_field_T.size() != 0) b += scene.coil_field_T.segment<3>(3 * s);
+    return b;
   };
 }
 

@@ -85,13 +85,17 @@ class VirtualBoard {
   std::atomic<std::uint32_t> frames_sent_{0};
 };
 
-/// The field of the default virtual-board scene: a dipole magnet of moment `moment_Am2` at a
-/// pose (optionally moving on a horizontal circle of `circle_radius_m` with `circle_period_s`
-/// around its start position), plus a uniform background, at the rig's sensors projected on
-/// their axes. `sensor` indexes rig.sensors (the board has 16).
+/// The field of the default virtual-board scene: the magnet at a pose (optionally moving on a
+/// horizontal circle of `circle_radius_m` with `circle_period_s` around its start position) as
+/// a dipole of moment `moment_Am2` or as the exact uniformly magnetized cylinder of
+/// rig.magnet, plus a uniform background, at the rig's sensors projected on their axes, plus
+/// constant coil field `coil_field_T` (3S, sensor-major, e.g. G I from physics::GainMatrix;
+/// empty = coils off). `sensor` indexes rig.sensors (the board has 16).
 struct MagnetScene {
   MagnetPose pose;
   double moment_Am2 = 0.0;
+  bool cylinder = false;
+  Eigen::VectorXd coil_field_T;
   double circle_radius_m = 0.0;
   double circle_period_s = 0.0;
   Eigen::Vector3d background_T = Eigen::Vector3d::Zero();

@@ -73,6 +73,8 @@ void RegisterViewer(CLI::App& root) {
   cmd->add_option("--duration", args->options.duration_s,
                   "Interactive: close the window after this many seconds")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--exit-screenshot", args->options.exit_screenshot_path,
+                  "Interactive: save the window's last frame to this PNG when --duration ends");
   cmd->footer(
       "Keys: h help, space pause, right step, +/- speed, p screenshot, r reset views, 1-7 layers, "
       "q quit. Mouse: wheel zoom, drag pan, double click reset (per projection).\n"

@@ -164,7 +164,7 @@ Renderer::Renderer(const Rig& rig, bool visible, int width, int height, const st
   glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
   glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
   glfwWindowHint(GLFW_VISIBLE, visible ? GLFW_TRUE : GLFW_FALSE);
-  glfwWindowHint(GLFW_SAMPLES, visible ? 4 : 0);
+  glfwWindowHint(GLFW_SAMPLES, 0);  // ImGui anti-aliases its own shapes
   window_ = glfwCreateWindow(std::max(64, width), std::max(64, height), title.c_str(), nullptr,
                              nullptr);
   if (window_ == nullptr) {
@@ -769,6 +769,7 @@ void Renderer::BuildFrame(const ViewerState& state, ViewSettings* settings,
   // --- Controls (interactive).
   if (s.layers.controls) {
     ImGui::SetNextWindowPos(ImVec2(static_cast<float>(width) * 0.5f, 8.0f), ImGuiCond_Once, ImVec2(0.5f, 0.0f));
+    ImGui::SetNextWindowCollapsed(true, ImGuiCond_Once);  // a title bar until opened
     ImGui::Begin("Controls (c)", &s.layers.controls, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings);
     if (session.replay) {
       if (ImGui::Button(session.paused ? "Play" : "Pause")) requests->toggle_pause = true;

@@ -91,7 +91,8 @@ int RunInteractive(const Rig& rig, const ViewerOptions& o) {
     const Clock::time_point now = Clock::now();
     const double dt = std::chrono::duration<double>(now - last).count();
     last = now;
-    if (o.duration_s >= 0.0 && SecondsSince(start) > o.duration_s) break;
+    const bool last_frame = o.duration_s >= 0.0 && SecondsSince(start) > o.duration_s;
+    if (last_frame && !o.exit_screenshot_path.empty()) shoot = true;
     if (replay) {
       if (!session.paused) {
         play_time += dt * session.replay_speed;
@@ -123,13 +124,15 @@ int RunInteractive(const Rig& rig, const ViewerOptions& o) {
     const UiRequests req = renderer.RenderToWindow(state, &settings, session, shoot ? &capture : nullptr);
     if (shoot) {
       shoot = false;
-      const std::string name = TimestampedName();
+      const std::string name = last_frame && !o.exit_screenshot_path.empty()
+                                   ? o.exit_screenshot_path
+                                   : TimestampedName();
       std::string error;
       session.status_line = WritePng(name, capture, &error) ? "saved " + name : error;
       std::fprintf(stderr, "magloc viewer: %s\n", session.status_line.c_str());
       status_until = Clock::now() + std::chrono::seconds(4);
     }
-    if (req.quit) break;
+    if (req.quit || last_frame) break;
     if (req.screenshot) shoot = true;
     if (replay) {
       if (req.toggle_pause) {

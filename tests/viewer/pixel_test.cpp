@@ -284,6 +284,23 @@ TEST_F(ViewerPixelTest, CommandLineScreenshot) {
   EXPECT_GT(CountNear(png, LocalizerColour("DIPOLE"), 30), 40);
 }
 
+TEST_F(ViewerPixelTest, InteractiveWindowRunsAndCapturesItsFrame) {
+  // The on-screen path: a visible GLFW window with the ImGui GLFW backend, replay playing, the
+  // last frame read back from the window's back buffer when --duration ends.
+  const std::string png = dir_ + "/window.png";
+  const std::string cmd = std::string(MAGLOC_BIN) + " viewer --replay " + log_ +
+                          " --duration 1.0 --size 1200x520 --exit-screenshot " + png + " > " +
+                          dir_ + "/window.out 2>&1";
+  ASSERT_EQ(ExitStatus(std::system(cmd.c_str())), 0) << ReadFile(dir_ + "/window.out");
+  int w = 0, h = 0;
+  const auto counts = ToneCounts(png, &w, &h);
+  EXPECT_EQ(w, 1200);
+  EXPECT_EQ(h, 520);
+  EXPECT_GT(counts[0], 5000);
+  EXPECT_GT(counts[1], 5000);
+  EXPECT_GT(CountNear(png, LocalizerColour("DIPOLE"), 30), 40);
+}
+
 TEST_F(ViewerPixelTest, CommandLineWithoutDisplayFailsClearly) {
   const std::string err = dir_ + "/nodisplay.err";
   const std::string cmd = "env -u DISPLAY -u WAYLAND_DISPLAY " + std::string(MAGLOC_BIN) +

@@ -19,6 +19,7 @@ struct ViewerOptions {
   double speed = 1.0;           ///< Initial replay speed.
   bool paused = false;          ///< Start the replay paused.
   double duration_s = -1.0;     ///< Interactive: quit after this long (< 0: never).
+  std::string exit_screenshot_path;  ///< Interactive: save the last window frame here on quit.
 };
 
 /// Runs the viewer. Returns 0. @throws DisplayError (no display / no GL 3.3) or SourceError

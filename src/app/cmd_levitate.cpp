@@ -66,6 +66,9 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
   cmd->add_option("--integral-hz", o->integral_hz,
                   "Integral action on position and tilt, ki = kp 2 pi f (0 = pure PD, default)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--field-along-axis-mT", o->field_along_axis_mT,
+                  "Also ask the allocation for this field along the magnet axis (mT): > 0 makes "
+                  "the tilt passively stable (default: the thesis's 5-row allocation)");
   cmd->add_option("--supply-v", o->supply_V, "Amplifier supply voltage (V)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--exact-field", o->exact_field,
@@ -108,6 +111,7 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.controller.position_natural_hz = o.position_hz;
   c.controller.direction_natural_hz = o.direction_hz;
   c.controller.position_integral_hz = o.integral_hz;
+  c.controller.field_along_axis_T = o.field_along_axis_mT * 1e-3;
   c.controller.direction_integral_hz = o.integral_hz;
   c.controller.alternation.enabled = o.alternation;
   c.controller.alternation.period_s = o.alt_period_ms * 1e-3;

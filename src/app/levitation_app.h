@@ -1,6 +1,7 @@
 // Shared pieces of the levitation subcommands (sim levitate, sim study, bench control, demo).
 #pragma once
 
+#include <limits>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -28,6 +29,7 @@ struct LevitationOptions {
   double position_hz = 12.0;
   double direction_hz = 40.0;
   double integral_hz = 0.0;
+  double field_along_axis_mT = std::numeric_limits<double>::quiet_NaN();
   double supply_V = 48.0;
   bool exact_field = false;
 };

@@ -9,9 +9,6 @@
 
 namespace magloc::control {
 
-using Matrix5N = Eigen::Matrix<double, 5, Eigen::Dynamic, 0, 5, kMaxCoils>;
-using Vector5 = Eigen::Matrix<double, 5, 1>;
-using Matrix5 = Eigen::Matrix<double, 5, 5>;
 
 void PerpendicularBasis(const Eigen::Vector3d& u, Eigen::Vector3d* e1, Eigen::Vector3d* e2) {
   // Pick the world axis least aligned with u, so the cross product is well conditioned.
@@ -36,65 +33,102 @@ CurrentAllocator::CurrentAllocator(const Eigen::VectorXd& limits_A) {
   limits_A_ = limits_A;
 }
 
-void CurrentAllocator::Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction,
-                                const Wrench& wrench, AllocationResult* result) const {
-  const int n = num_coils();
-  AllocationResult& r = *result;
-  r.currents_A.setZero(n);
-  r.feasible = false;
-  r.residual = 1.0;
-  r.saturated_coils = 0;
-  r.iterations = 0;
+namespace {
+bool BuildReduced(const WrenchMatrix6& A, const Eigen::Vector3d& direction, const Wrench& wrench,
+                  int n, Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kMaxCoils>* Ak,
+                  Eigen::Matrix<double, 6, 1>* wk) {
   if (A.cols() != n || !A.allFinite() || !wrench.allFinite() || !direction.allFinite() ||
       direction.norm() < 1e-9) {
-    return;
+    return false;
   }
   const Eigen::Vector3d u = direction.normalized();
   Eigen::Vector3d e1, e2;
   PerpendicularBasis(u, &e1, &e2);
+  Ak->resize(6, n);
+  Ak->topRows<3>() = A.topRows<3>();
+  Ak->row(3) = e1.transpose() * A.bottomRows<3>();
+  Ak->row(4) = e2.transpose() * A.bottomRows<3>();
+  Ak->row(5).setZero();
+  wk->head<3>() = wrench.head<3>();
+  (*wk)(3) = e1.dot(wrench.tail<3>());
+  (*wk)(4) = e2.dot(wrench.tail<3>());
+  (*wk)(5) = 0.0;
+  return true;
+}
 
-  // The 5-row system: force, and torque on e1, e2.
-  Matrix5N A5(5, n);
-  A5.topRows<3>() = A.topRows<3>();
-  A5.row(3) = e1.transpose() * A.bottomRows<3>();
-  A5.row(4) = e2.transpose() * A.bottomRows<3>();
-  Vector5 w5;
-  w5.head<3>() = wrench.head<3>();
-  w5(3) = e1.dot(wrench.tail<3>());
-  w5(4) = e2.dot(wrench.tail<3>());
+void ResetResult(int n, AllocationResult* r) {
+  r->currents_A.setZero(n);
+  r->feasible = false;
+  r->residual = 1.0;
+  r->saturated_coils = 0;
+  r->iterations = 0;
+}
+}  // namespace
+
+void CurrentAllocator::Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction,
+                                const Wrench& wrench, AllocationResult* result) const {
+  ResetResult(num_coils(), result);
+  if (!BuildReduced(A, direction, wrench, num_coils(), &Ak_, &wk_)) return;
+  Solve(5, result);
+}
+
+void CurrentAllocator::Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction,
+                                const Wrench& wrench, const CoilVector& field_row,
+                                double field_target_T, AllocationResult* result) const {
+  ResetResult(num_coils(), result);
+  if (field_row.size() != num_coils() || !field_row.allFinite() ||
+      !std::isfinite(field_target_T)) {
+    return;
+  }
+  if (!BuildReduced(A, direction, wrench, num_coils(), &Ak_, &wk_)) return;
+  Ak_.row(5) = field_row.transpose();
+  wk_(5) = field_target_T;
+  Solve(6, result);
+}
+
+void CurrentAllocator::Solve(int rows, AllocationResult* result) const {
+  const int n = num_coils();
+  AllocationResult& r = *result;
+  using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
   // Row scaling: each row to unit norm (a row of zeros stays zero).
-  for (int k = 0; k < 5; ++k) {
-    const double s = A5.row(k).norm();
+  for (int k = 0; k < rows; ++k) {
+    const double s = Ak_.row(k).norm();
     if (s > 0.0) {
-      A5.row(k) /= s;
-      w5(k) /= s;
+      Ak_.row(k) /= s;
+      wk_(k) /= s;
     }
   }
-
+  // Unused rows (the 5-row problem) become identity rows in the normal matrix below.
   // Redistributed pseudo-inverse. `fixed[i]` marks a coil clamped at its limit.
   Eigen::Matrix<bool, Eigen::Dynamic, 1, 0, kMaxCoils, 1> fixed(n);
   fixed.setConstant(false);
   CoilVector& I = r.currents_A;
-  Matrix5N Af(5, n);
+  Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kMaxCoils> Af(6, n);
   for (int pass = 0; pass <= n; ++pass) {
     r.iterations = pass + 1;
-    // Remaining wrench after the clamped coils, and the free columns.
-    Vector5 rem = w5;
+    Vector6 rem = wk_;
     Af.setZero();
     int num_free = 0;
     for (int i = 0; i < n; ++i) {
       if (fixed[i]) {
-        rem -= A5.col(i) * I[i];
+        rem -= Ak_.col(i) * I[i];
       } else {
-        Af.col(i) = A5.col(i);
+        Af.col(i) = Ak_.col(i);
         ++num_free;
       }
     }
     if (num_free == 0) break;
-    Matrix5 M = Af * Af.transpose();
+    Matrix6 M = Af * Af.transpose();
     const double lambda2 = 1e-10 * std::max(M.trace(), 1e-300);
     M.diagonal().array() += lambda2;
-    const Vector5 y = M.ldlt().solve(rem);
+    for (int k = rows; k < 6; ++k) {
+      M.row(k).setZero();
+      M.col(k).setZero();
+      M(k, k) = 1.0;
+      rem(k) = 0.0;
+    }
+    const Vector6 y = M.ldlt().solve(rem);
     bool violated = false;
     for (int i = 0; i < n; ++i) {
       if (fixed[i]) continue;
@@ -116,8 +150,8 @@ void CurrentAllocator::Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& d
     I[i] = std::clamp(I[i], -limits_A_[i], limits_A_[i]);
     if (std::abs(I[i]) >= limits_A_[i] * (1.0 - 1e-12)) ++r.saturated_coils;
   }
-  const double wn = w5.norm();
-  const double miss = (A5 * I - w5).norm();
+  const double wn = wk_.head(rows).norm();
+  const double miss = (Ak_.topRows(rows) * I - wk_.head(rows)).norm();
   r.residual = wn > 0.0 ? miss / wn : miss;
   r.feasible = r.residual <= kFeasibleTolerance;
 }

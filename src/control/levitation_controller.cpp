@@ -33,6 +33,7 @@ std::string ControllerConfig::Validate() const {
   if (!(watchdog_timeout_s > 0.0)) return "watchdog_timeout_s must be positive";
   if (!(watchdog_ramp_A_per_s > 0.0)) return "watchdog_ramp_A_per_s must be positive";
   if (!background_field_T.allFinite()) return "background_field_T must be finite";
+  if (std::isinf(field_along_axis_T)) return "field_along_axis_T must be finite or NaN";
   if (alternation.enabled) {
     const AlternationConfig& a = alternation;
     if (!(a.period_s > 0.0 && a.window_s > 0.0 && a.window_s < a.period_s)) {
@@ -56,9 +57,10 @@ const char* ToString(ControllerState s) {
 }
 
 void FillWrenchMatrix(const physics::CoilArrayField& coils, const MagnetPose& pose,
-                      double moment_Am2, WrenchMatrix6* A) {
+                      double moment_Am2, WrenchMatrix6* A, CoilVector* field_row) {
   const int n = coils.num_coils();
   A->resize(6, n);
+  if (field_row != nullptr) field_row->resize(n);
   const Eigen::Vector3d m = moment_Am2 * pose.direction;
   Eigen::Matrix3d G;
   for (int i = 0; i < n; ++i) {
@@ -66,6 +68,7 @@ void FillWrenchMatrix(const physics::CoilArrayField& coils, const MagnetPose& po
     // F_b = d(m . B)/dx_b = sum_a m_a dB_a/dx_b = (G^T m)_b.
     A->col(i).head<3>() = G.transpose() * m;
     A->col(i).tail<3>() = m.cross(B);
+    if (field_row != nullptr) (*field_row)[i] = pose.direction.dot(B);
   }
 }
 
@@ -111,6 +114,7 @@ LevitationController::LevitationController(
   out_.currents_A.setZero(model_rig.num_coils());
   alloc_.currents_A.setZero(model_rig.num_coils());
   A_.setZero(6, model_rig.num_coils());
+  field_row_.setZero(model_rig.num_coils());
 }
 
 void LevitationController::Reset() {
@@ -139,7 +143,9 @@ void LevitationController::Propagate(double t_s) {
 
 void LevitationController::OnPose(const localize::PoseEstimate& estimate) {
   const MagnetPose& z = estimate.pose;
-  if (!estimate.good() || !z.position_m.allFinite() || !z.direction.allFinite() ||
+  const bool usable = estimate.status == localize::EstimateStatus::kOk ||
+                      estimate.status == localize::EstimateStatus::kColdStart;
+  if (!usable || !z.position_m.allFinite() || !z.direction.allFinite() ||
       z.direction.norm() < 0.5) {
     ++rejected_estimates_;
     return;
@@ -245,8 +251,14 @@ const ControlOutput& LevitationController::Step(double t_s, const Setpoint& setp
   o.wrench.head<3>() = F;
   o.wrench.tail<3>() = T;
 
-  FillWrenchMatrix(*coils_, o.estimate, moment_Am2_, &A_);
-  allocator_.Allocate(A_, u_, o.wrench, &alloc_);
+  if (std::isnan(config_.field_along_axis_T)) {
+    FillWrenchMatrix(*coils_, o.estimate, moment_Am2_, &A_);
+    allocator_.Allocate(A_, u_, o.wrench, &alloc_);
+  } else {
+    FillWrenchMatrix(*coils_, o.estimate, moment_Am2_, &A_, &field_row_);
+    const double b_target = config_.field_along_axis_T - u_.dot(config_.background_field_T);
+    allocator_.Allocate(A_, u_, o.wrench, field_row_, b_target, &alloc_);
+  }
   o.currents_A = alloc_.currents_A;
   o.feasible = alloc_.feasible;
   o.residual = alloc_.residual;

@@ -109,6 +109,7 @@ LevitationResult RunLevitation(const Rig& model_rig, const LevitationSimConfig& 
   std::normal_distribution<double> normal(0.0, 1.0);
   Setpoint sp = path.At(0.0);
   const ControlOutput* out = nullptr;
+  bool released = false;
   CoilVector measured(model_rig.num_coils());
 
   auto score_estimate = [&](const std::string& name, const localize::PoseEstimate& e,
@@ -246,7 +247,12 @@ LevitationResult RunLevitation(const Rig& model_rig, const LevitationSimConfig& 
       }
     }
     driver.Advance(t_us, dt);
-    plant.Step(driver.currents_A(), dt);
+    // The magnet rests in its launch fixture (at the start pose, at rest) until the controller
+    // has had its first pose: with alternation the first estimate comes `settle_s` in.
+    if (released || (out != nullptr && out->state != ControllerState::kIdle)) {
+      released = true;
+      plant.Step(driver.currents_A(), dt);
+    }
     res.max_abs_current_A = std::max(res.max_abs_current_A, driver.currents_A().cwiseAbs().maxCoeff());
     res.sim_time_s = t;
   }

@@ -54,11 +54,24 @@ class CurrentAllocator {
   void Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction, const Wrench& wrench,
                 AllocationResult* result) const;
 
+  /// The same with a sixth row: the field along the magnet axis, sum_i I_i (u . B_i) =
+  /// `field_target_T`, with `field_row(i)` = u . B_i (T/A). With a positive target the magnet
+  /// is a compass pointing the right way (passive tilt stiffness M_T B); with none (the 5-row
+  /// problem) the lifting field is anti-aligned with the magnet and the tilt is unstable with
+  /// stiffness -M_T |B|.
+  void Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction, const Wrench& wrench,
+                const CoilVector& field_row, double field_target_T,
+                AllocationResult* result) const;
+
   /// Relative feasibility threshold on `residual`.
   static constexpr double kFeasibleTolerance = 1e-6;
 
  private:
+  void Solve(int rows, AllocationResult* result) const;
   CoilVector limits_A_;
+  // Work arrays (mutable: Allocate is logically const). Not thread-safe per instance.
+  mutable Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kMaxCoils> Ak_;
+  mutable Eigen::Matrix<double, 6, 1> wk_;
 };
 
 /// Two unit vectors e1, e2 with (e1, e2, u) right-handed and orthonormal (u unit).

@@ -28,6 +28,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 
@@ -78,6 +79,12 @@ struct ControllerConfig {
   /// Background (Earth's) field as the controller believes it (T, board frame).
   Eigen::Vector3d background_field_T{2.0e-5, 0.0, -4.5e-5};
   AlternationConfig alternation;
+  /// Field along the magnet axis the allocation also asks for (T), as a sixth row; NaN = the
+  /// thesis's 5-row allocation. The field that lifts the magnet by repulsion is anti-aligned
+  /// with it, which makes the tilt unstable (e-folding ~4 ms at 40 mm): fine for an 800 Hz
+  /// loop, fatal for a 50 Hz one (alternation). A positive target turns the magnet into a
+  /// compass pointing the right way, at the price of more current.
+  double field_along_axis_T = std::numeric_limits<double>::quiet_NaN();
   /// @return "" if valid, else what is wrong.
   std::string Validate() const;
 };
@@ -99,8 +106,9 @@ struct ControlOutput {
 /// Fills A (6 x N) for the coils at `pose` for a point dipole of moment `moment_Am2`:
 /// column i = (G_i^T m, m x B_i) with B_i, G_i the field per ampere and its gradient.
 /// No allocation.
+/// If `field_row` is given, it receives u . B_i (T/A) per coil.
 void FillWrenchMatrix(const physics::CoilArrayField& coils, const MagnetPose& pose,
-                      double moment_Am2, WrenchMatrix6* A);
+                      double moment_Am2, WrenchMatrix6* A, CoilVector* field_row = nullptr);
 
 class LevitationController {
  public:
@@ -110,8 +118,9 @@ class LevitationController {
                        std::shared_ptr<const physics::CoilArrayField> model_coils,
                        const ControllerConfig& config);
 
-  /// A new pose estimate (time = estimate.utime_sample). Not-ok estimates are counted and
-  /// ignored (they do not feed the watchdog).
+  /// A new pose estimate (time = estimate.utime_sample). kOk and kColdStart (a cold start
+  /// that passed the localizer's gates) are used; others are counted and ignored (they do not
+  /// feed the watchdog).
   void OnPose(const localize::PoseEstimate& estimate);
   /// One control cycle at time `t_s` (s, same clock as utime_sample / 1e6).
   const ControlOutput& Step(double t_s, const Setpoint& setpoint);
@@ -150,6 +159,7 @@ class LevitationController {
   int watchdog_trips_ = 0;
   long rejected_estimates_ = 0;
   WrenchMatrix6 A_;
+  CoilVector field_row_;
   AllocationResult alloc_;
   ControlOutput out_;
 };

@@ -1,0 +1,167 @@
+// End to end: the threaded pipeline over LCM udpm on loopback (ttl=0), checked by an
+// independent listener that decodes every message that arrives.
+#include <atomic>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "magloc/bus/channels.h"
+#include "magloc/bus/lcm_bus.h"
+#include "magloc/bus/pipeline.h"
+#include "magloc/lcmt_coil_currents.hpp"
+#include "magloc/lcmt_controller_status.hpp"
+#include "magloc/lcmt_magnet_pose.hpp"
+#include "magloc/lcmt_sensor_frame.hpp"
+#include "magloc/localize/lm_localizer.h"
+
+namespace magloc::bus {
+namespace {
+
+// A group/port of its own so a concurrently running demo on the default one does not mix in.
+constexpr const char* kUrl = "udpm://239.255.76.68:7671?ttl=0";
+
+control::LocalizerFactory Factory() {
+  return [](const std::string& name, const Rig& rig, const sensors::SensorSpec& spec,
+            const Eigen::MatrixXd& gain) {
+    localize::LocalizerOptions o;
+    o.kind = localize::LocalizerKindByName(name);
+    o.sensor = spec;
+    return localize::MakeLocalizer(rig, o, gain);
+  };
+}
+
+struct Listener {
+  std::mutex mu;
+  std::map<std::string, long> count;
+  double max_abs_current = 0.0;
+  int bad_current_messages = 0;
+  int frame_axes = 0;
+  std::map<std::string, long> states;
+  std::string watchdog_message;
+  std::string maglev_source;
+  double max_truth_error_m = 0.0;
+  Eigen::Vector3d setpoint = Eigen::Vector3d::Zero();
+};
+
+void Listen(Listener* L, std::atomic<bool>* stop, std::atomic<bool>* ready) {
+  LcmBus bus(kUrl);
+  auto inc = [L](const std::string& c) { ++L->count[c]; };
+  bus.Subscribe<lcmt_magnet_pose>(channels::PoseChannel("optotrak"),
+                                  [&](const lcmt_magnet_pose&) {
+                                    std::lock_guard<std::mutex> l(L->mu);
+                                    inc("optotrak");
+                                  });
+  bus.Subscribe<lcmt_magnet_pose>(channels::PoseChannel("maglev"), [&](const lcmt_magnet_pose& m) {
+    std::lock_guard<std::mutex> l(L->mu);
+    inc("maglev");
+    L->maglev_source = m.source;
+  });
+  bus.Subscribe<lcmt_magnet_pose>(channels::kTruth, [&](const lcmt_magnet_pose& m) {
+    std::lock_guard<std::mutex> l(L->mu);
+    inc("truth");
+    const Eigen::Vector3d p(m.position_m[0], m.position_m[1], m.position_m[2]);
+    if (L->setpoint.norm() > 0.0) {  // Once a status has said where the setpoint is.
+      L->max_truth_error_m = std::max(L->max_truth_error_m, (p - L->setpoint).norm());
+    }
+  });
+  bus.Subscribe<lcmt_coil_currents>(channels::kCurrents, [&](const lcmt_coil_currents& m) {
+    std::lock_guard<std::mutex> l(L->mu);
+    inc("currents");
+    if (m.num_coils != 27 || static_cast<int>(m.current_A.size()) != 27) ++L->bad_current_messages;
+    for (double c : m.current_A) {
+      if (!std::isfinite(c) || std::abs(c) > 4.0) ++L->bad_current_messages;
+      L->max_abs_current = std::max(L->max_abs_current, std::abs(c));
+    }
+  });
+  bus.Subscribe<lcmt_sensor_frame>(channels::kFrame, [&](const lcmt_sensor_frame& m) {
+    std::lock_guard<std::mutex> l(L->mu);
+    inc("frame");
+    L->frame_axes = m.num_axes;
+  });
+  bus.Subscribe<lcmt_controller_status>(channels::kStatus, [&](const lcmt_controller_status& m) {
+    std::lock_guard<std::mutex> l(L->mu);
+    inc("status");
+    ++L->states[m.state];
+    if (m.state == "watchdog") L->watchdog_message = m.message;
+    L->setpoint = Eigen::Vector3d(m.setpoint_m[0], m.setpoint_m[1], m.setpoint_m[2]);
+  });
+  *ready = true;
+  while (!*stop) bus.Handle(0.02);
+}
+
+PipelineConfig BaseConfig(const Rig& rig) {
+  PipelineConfig c;
+  c.lcm_url = kUrl;
+  c.sim.control_source = "optotrak";
+  c.sim.magnetic_localizers = {"maglev"};
+  c.sim.sensor = "hmc5983";
+  c.sim.coil_error = control::ParseCoilModelError("none");
+  c.sim.path.kind = control::PathKind::kHold;
+  c.sim.path.centre_m = Eigen::Vector3d(0, 0, rig.coil_top_z_m() + 0.04);
+  c.sim.duration_s = 1.5;
+  return c;
+}
+
+TEST(PipelineTest, LevitatesOverUdpmAndTheMessagesArrive) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  Listener L;
+  std::atomic<bool> stop{false}, ready{false};
+  std::thread listener(Listen, &L, &stop, &ready);
+  while (!ready) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const PipelineResult r = RunPipeline(rig, BaseConfig(rig), Factory());
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  stop = true;
+  listener.join();
+
+  EXPECT_TRUE(r.stable) << r.failure;
+  EXPECT_LT(r.tracking_m.rms, 0.2e-3);
+  std::lock_guard<std::mutex> l(L.mu);
+  // 1.5 s at 800 Hz = 1200 Optotrak poses; allow for a loaded machine.
+  EXPECT_GT(L.count["optotrak"], 900);
+  EXPECT_GT(L.count["truth"], 900);
+  EXPECT_GT(L.count["currents"], 600);
+  EXPECT_EQ(L.bad_current_messages, 0);
+  EXPECT_GT(L.max_abs_current, 0.1);
+  EXPECT_GT(L.count["frame"], 150);  // 160 Hz HMC5983 frames.
+  EXPECT_EQ(L.frame_axes, 48);
+  EXPECT_GT(L.count["maglev"], 50);
+  EXPECT_EQ(L.maglev_source, "maglev");
+  EXPECT_GT(L.states["levitating"], 30);
+  EXPECT_EQ(L.states.count("watchdog"), 0u);
+  EXPECT_LT(L.max_truth_error_m, 2e-3);
+  EXPECT_GT(r.poses_to_controller, 900);
+  EXPECT_GT(r.currents_to_plant, 600);
+}
+
+TEST(PipelineTest, StalePoseTripsTheWatchdogAndTheStatusSaysWhy) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  Listener L;
+  std::atomic<bool> stop{false}, ready{false};
+  std::thread listener(Listen, &L, &stop, &ready);
+  while (!ready) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  PipelineConfig c = BaseConfig(rig);
+  c.sim.magnetic_localizers.clear();
+  c.sim.duration_s = 1.0;
+  c.sim.optotrak.dropout_after_s = 0.4;
+  c.sim.envelope_m = 1.0;  // Let it fall to the coils rather than stop at the envelope.
+  c.sim.envelope_rad = 4.0;
+  const PipelineResult r = RunPipeline(rig, c, Factory());
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  stop = true;
+  listener.join();
+  EXPECT_FALSE(r.stable);
+  EXPECT_EQ(r.watchdog_trips, 1);
+  std::lock_guard<std::mutex> l(L.mu);
+  EXPECT_GT(L.states["watchdog"], 0);
+  EXPECT_NE(L.watchdog_message.find("no fresh pose"), std::string::npos) << L.watchdog_message;
+  EXPECT_EQ(L.bad_current_messages, 0);
+}
+
+TEST(LcmBusTest, BadProviderIsAClearError) {
+  EXPECT_THROW(LcmBus("nosuchprovider://x"), BusError);
+}
+
+}  // namespace
+}  // namespace magloc::bus

@@ -20,6 +20,8 @@
 #include "magloc/calib/coil_test.h"
 #include "magloc/calib/pose_fit.h"
 #include "magloc/calib/sim_session.h"
+#include "magloc/control/levitation_sim.h"
+#include "magloc/localize/lm_localizer.h"
 #include "magloc/core/units.h"
 #include "magloc/hw/hardware_sensor_array.h"
 #include "magloc/hw/transport.h"
@@ -132,7 +134,8 @@ std::function<Eigen::VectorXd(double)> WanderingCurrents(int n, double amp_A, st
 
 // ---------------------------------------------------------------------------------------------
 struct RecordFlags {
-  std::string source = "sim", out, path = "optotrak", rig, localizer, calibration, currents = "off";
+  std::string source = "sim", out, path = "optotrak", rig, localizer, calibration, currents = "off",
+              coil_error = "realistic";
   double duration_s = 10.0, rate_hz = 160.0, noise_gauss = 0.002, current_amp_A = 0.2;
   std::uint64_t sensor_errors = 0, seed = 1;
   bool json = false;
@@ -176,8 +179,111 @@ void RunRecordHardware(const RecordFlags& f) {
   }
 }
 
+// A levitation run (control::RunLevitation, controller on the simulated Optotrak) recorded as
+// the lab would: raw frames (with the injected sensor errors applied to the simulated readings;
+// sensor position offsets cannot be applied after the fact and are left out), the amplifiers'
+// currents, the Optotrak and true poses, and the estimates of the magnetic localizers.
+void RunRecordLevitation(const RecordFlags& f) {
+  const Rig rig = LoadRigOrDefault(f.rig);
+  control::LevitationSimConfig cfg;
+  cfg.duration_s = f.duration_s;
+  cfg.seed = f.seed;
+  cfg.path.centre_m = Eigen::Vector3d(0.0, 0.0, rig.coil_top_z_m() + 0.040);
+  // The lockstep sim reads the sensor array only for magnetic localizers: run one (maglev by
+  // default) so that frames exist; the controller still follows the Optotrak.
+  cfg.magnetic_localizers = {f.localizer.empty() ? std::string("maglev") : f.localizer};
+  try {
+    cfg.coil_error = control::ParseCoilModelError(f.coil_error);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--coil-error: ") + e.what());
+  }
+  calib::ArrayCalibration errors = f.sensor_errors != 0
+                                       ? calib::DrawSensorErrors(rig.num_sensors(), f.sensor_errors)
+                                       : calib::ArrayCalibration::Identity(rig.num_sensors());
+  for (auto& s : errors.sensors) s.position_offset_m.setZero();
+  bus::LogWriter writer(f.out);
+  lcmt_sensor_frame fmsg;
+  lcmt_magnet_pose pmsg;
+  lcmt_coil_currents cmsg;
+  sensors::SensorFrame frame;
+  Eigen::VectorXd currents;
+  std::int64_t frames = 0;
+  Progress progress("recording levitation", static_cast<long>(f.duration_s * 10));
+  auto factory = [](const std::string& name, const Rig& model_rig, const sensors::SensorSpec& sensor,
+                    const Eigen::MatrixXd& gain) -> std::unique_ptr<localize::Localizer> {
+    localize::LocalizerOptions o;
+    o.kind = localize::LocalizerKindByName(name);
+    o.sensor = sensor;
+    if (o.kind == localize::LocalizerKind::kDipole) return localize::MakeLocalizer(model_rig, o);
+    return localize::MakeLocalizer(model_rig, o, gain);
+  };
+  auto observer = [&](const control::CycleSnapshot& c) {
+    progress.Update(static_cast<long>(c.t_s * 10));
+    if (!c.new_frame || c.frame == nullptr) return true;
+    const std::int64_t t = c.frame->utime_sample;
+    currents = *c.actual_currents_A;
+    bus::CurrentsToLcm(currents, t, true, &cmsg);
+    writer.Write(bus::kChannelCurrents, t, cmsg);
+    if (c.truth != nullptr) {
+      bus::PoseToLcm(c.truth->pose, t, t, "truth", &pmsg);
+      writer.Write(bus::kChannelTruth, t, pmsg);
+    }
+    if (c.latest != nullptr) {
+      for (const auto& [name, est] : *c.latest) {
+        if (name == "optotrak") {
+          bus::PoseToLcm(est.pose, t, t, "optotrak", &pmsg);
+        } else {
+          bus::EstimateToLcm(est, t, name, 0.0, &pmsg);
+        }
+        writer.Write(bus::PoseChannel(name), t, pmsg);
+      }
+    }
+    frame = *c.frame;
+    for (int s = 0; s < std::min(frame.num_sensors, errors.num_sensors()); ++s) {
+      bool ok = true;
+      for (int a = 0; a < 3; ++a) ok = ok && frame.valid[static_cast<std::size_t>(3 * s + a)];
+      if (!ok) {
+        for (int a = 0; a < 3; ++a) frame.valid[static_cast<std::size_t>(3 * s + a)] = false;
+        continue;
+      }
+      frame.field_T.segment<3>(3 * s) = calib::SensorForward(errors.sensors[static_cast<std::size_t>(s)],
+                                                             Eigen::Matrix3d::Identity(),
+                                                             frame.field_T.segment<3>(3 * s));
+    }
+    bus::FrameToLcm(frame, t, "sim levitate", 0, &fmsg);
+    writer.Write(bus::kChannelFrameRaw, t, fmsg);
+    ++frames;
+    return true;
+  };
+  control::LevitationResult r;
+  try {
+    r = control::RunLevitation(rig, cfg, factory, observer);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  progress.Finish();
+  writer.Close();
+  std::string injected;
+  if (f.sensor_errors != 0) {
+    injected = f.out + ".injected.yaml";
+    calib::SaveCalibration(errors, injected);
+  }
+  if (f.json) {
+    std::cout << json{{"out", f.out}, {"frames", frames}, {"path", "levitate"}, {"stable", r.stable},
+                      {"failure", r.failure}, {"saturated_axis_fraction", r.saturated_axis_fraction},
+                      {"injected", injected}}
+                     .dump(2)
+              << "\n";
+  } else {
+    std::cout << fmt::format("recorded {} frames of a {} levitation run ({:.1f} s, {:.1f}% axes saturated) to {}\n",
+                             frames, r.stable ? "stable" : "FAILED (" + r.failure + ")", r.sim_time_s,
+                             100 * r.saturated_axis_fraction, f.out);
+  }
+}
+
 void RunRecord(const RecordFlags& f) {
   if (f.out.empty()) throw UsageError("--out LOG is required");
+  if (f.source == "sim" && f.path == "levitate") return RunRecordLevitation(f);
   if (f.source.rfind("serial:", 0) == 0 || f.source.rfind("usb", 0) == 0) return RunRecordHardware(f);
   if (f.source != "sim") throw UsageError("--source: expected sim, serial:PATH or usb, got '" + f.source + "'");
   if (!(f.duration_s > 0.0) || f.duration_s > 3600.0) throw UsageError("--duration: expected 0 < S <= 3600");
@@ -760,7 +866,7 @@ void RegisterRecord(CLI::App& root) {
   cmd->add_option("--source", f->source, "sim | serial:PATH | usb[:BUS.ADDR]")->capture_default_str();
   cmd->add_option("--duration", f->duration_s, "Seconds to record")->capture_default_str();
   cmd->add_option("--out", f->out, "Output LCM log file")->required();
-  cmd->add_option("--path", f->path, "sim: optotrak (hand motion) | velmex (grid) | circle")->capture_default_str();
+  cmd->add_option("--path", f->path, "sim: optotrak (hand motion) | velmex (grid) | circle | levitate (magloc sim levitate's loop)")->capture_default_str();
   cmd->add_option("--rate", f->rate_hz, "sim: frame rate (Hz)")->capture_default_str();
   cmd->add_option("--sensor-errors", f->sensor_errors,
                   "sim: inject seeded sensor errors (offsets, ~3 deg rotations, 5% gains, cubic, ~1 mm "
@@ -772,6 +878,9 @@ void RegisterRecord(CLI::App& root) {
   cmd->add_option("--current-amplitude", f->current_amp_A, "sim: amplitude of --currents wander (A)")
       ->capture_default_str();
   cmd->add_option("--localizer", f->localizer, "Also record estimates: dipole | maglev | given-orientation");
+  cmd->add_option("--coil-error", f->coil_error,
+                  "sim --path levitate: plant coils vs model: none | realistic | 0.001 | 0.1%")
+      ->capture_default_str();
   cmd->add_option("--calibration", f->calibration, "Also record calibrated frames (MAGLOC_FRAME) with CAL.yaml");
   AddRigOption(cmd, &f->rig);
   AddSeedOption(cmd, &f->seed);

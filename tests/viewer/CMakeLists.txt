@@ -28,3 +28,11 @@ if(XVFB_RUN)
 else()
   message(STATUS "xvfb-run not found: viewer_pixel_test is built but not registered")
 endif()
+
+if(MAGLOC_BUILD_BENCHMARKS)
+  add_executable(viewer_benchmark viewer_benchmark.cpp)
+  target_link_libraries(viewer_benchmark PRIVATE magloc_viewer magloc_physics benchmark::benchmark
+    magloc_warnings)
+  target_include_directories(viewer_benchmark PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  set_target_properties(viewer_benchmark PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+endif()

@@ -13,6 +13,8 @@
 #include "magloc/app/commands.h"
 #include "levitation_app.h"
 #include "magloc/control/levitation_sim.h"
+#include "magloc/bus/lcm_bus.h"
+#include "magloc/bus/pipeline.h"
 #include "magloc/localize/lm_localizer.h"
 
 namespace magloc::app {
@@ -264,19 +266,285 @@ void RegisterSimLevitate(CLI::App& sim) {
 
 namespace magloc::app {
 
+namespace {
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = q * static_cast<double>(v.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(pos);
+  const double f = pos - static_cast<double>(i);
+  return i + 1 < v.size() ? v[i] * (1.0 - f) + v[i + 1] * f : v[i];
+}
+
+}  // namespace
+
 void RegisterSimStudy(CLI::App& sim) {
-  CLI::App* cmd = sim.add_subcommand("study", "Sensor x coil-model error x alternation grid");
-  cmd->callback([] { throw RunError("study: not implemented yet"); });
+  CLI::App* cmd = sim.add_subcommand(
+      "study", "Grid: sensor x coil-model error x alternation, magnetic localization alone");
+  auto o = std::make_shared<LevitationOptions>();
+  o->localizer = "maglev";
+  o->alongside = "none";
+  o->lockstep = true;
+  o->duration_s = 5.0;
+  auto rig_path = std::make_shared<std::string>();
+  auto json_out = std::make_shared<bool>(false);
+  auto seed = std::make_shared<std::uint64_t>(1);
+  auto sensors_list = std::make_shared<std::string>("hmc5983,future");
+  auto errors_list = std::make_shared<std::string>("none,0.0001,0.001,realistic");
+  AddRigOption(cmd, rig_path.get());
+  AddJsonOption(cmd, json_out.get());
+  AddSeedOption(cmd, seed.get());
+  cmd->add_option("--localizer", o->localizer, "Magnetic localizer in the loop")
+      ->check(CLI::IsMember({"maglev", "dipole", "given-orientation"}));
+  cmd->add_option("--sensors", *sensors_list, "Sensor axis of the grid (comma list)");
+  cmd->add_option("--errors", *errors_list, "Coil-model-error axis of the grid (comma list)");
+  cmd->add_option("--path", o->path, "hold|circle")->check(CLI::IsMember({"hold", "circle"}));
+  cmd->add_option("--duration", o->duration_s, "Simulated seconds per cell")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)");
+  cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)");
+  cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)");
+  cmd->footer(
+      "Every cell: lockstep, the controller following the magnetic localizer alone (no\n"
+      "Optotrak), seeded. A cell is stable if the magnet never left the 10 mm / 0.5 rad\n"
+      "envelope for the whole duration.\n"
+      "Example:\n  magloc sim study --duration 5 --json");
+  cmd->callback([=] {
+    const Rig rig = LoadRigOrDefault(*rig_path);
+    auto split = [](const std::string& s) {
+      std::vector<std::string> out;
+      std::size_t a = 0;
+      while (a <= s.size()) {
+        const std::size_t b = s.find(',', a);
+        const std::string t = s.substr(a, b == std::string::npos ? std::string::npos : b - a);
+        if (!t.empty()) out.push_back(t);
+        if (b == std::string::npos) break;
+        a = b + 1;
+      }
+      return out;
+    };
+    const auto sens = split(*sensors_list);
+    const auto errs = split(*errors_list);
+    json cells = json::array();
+    Progress progress("study", static_cast<long>(sens.size() * errs.size() * 2));
+    long done = 0;
+    std::vector<std::string> lines;
+    lines.push_back(fmt::format("{:<9} {:<11} {:<11} {:<7} {:>12} {:>11} {:>9} {:>8}  {}",
+                                "sensor", "coil error", "alternation", "stable", "tracking mm",
+                                "loc mm", "good", "sat %", "failure"));
+    for (const auto& sensor : sens) {
+      for (const auto& err : errs) {
+        for (bool alt : {false, true}) {
+          LevitationOptions c = *o;
+          c.sensor = sensor;
+          c.coil_model_error = err;
+          c.alternation = alt;
+          if (sensor != "hmc5983" && sensor != "future" && sensor != "ideal") {
+            throw UsageError("--sensors: unknown sensor '" + sensor + "'");
+          }
+          const LevitationSimConfig cfg = BuildSimConfig(rig, c, *seed);
+          const LevitationResult r = control::RunLevitation(
+              rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma));
+          const auto& st = r.localizers.at(cfg.control_source);
+          json cell = ResultJson(cfg, r);
+          cells.push_back(cell);
+          const double good = st.estimates > 0 ? static_cast<double>(st.good) /
+                                                     static_cast<double>(st.estimates)
+                                               : 0.0;
+          lines.push_back(fmt::format(
+              "{:<9} {:<11} {:<11} {:<7} {:>12} {:>11} {:>8.0f}% {:>7.1f}%  {}", sensor, err,
+              alt ? "on" : "off", r.stable ? "yes" : "NO",
+              r.stable ? fmt::format("{:.3f}", r.tracking_m.rms * 1e3)
+                       : fmt::format("fell {:.2f}s", r.fell_at_s),
+              st.position_m.count > 0 ? fmt::format("{:.3f}", st.position_m.rms * 1e3) : "-",
+              100.0 * good, 100.0 * r.saturated_axis_fraction, r.failure));
+          progress.Update(++done);
+        }
+      }
+    }
+    progress.Finish();
+    if (*json_out) {
+      std::cout << json{{"duration_s", o->duration_s},
+                        {"seed", *seed},
+                        {"localizer", o->localizer},
+                        {"path", o->path},
+                        {"cells", cells}}
+                       .dump(2)
+                << "\n";
+    } else {
+      fmt::print("magnetic localization alone ({}), path {}, {:.0f} s per cell, seed {}\n",
+                 o->localizer, o->path, o->duration_s, *seed);
+      for (const auto& l : lines) fmt::print("{}\n", l);
+    }
+  });
 }
 
 void RegisterBenchControl(CLI::App& bench) {
-  CLI::App* cmd = bench.add_subcommand("control", "Control-cycle time and lockstep speed");
-  cmd->callback([] { throw RunError("bench control: not implemented yet"); });
+  CLI::App* cmd = bench.add_subcommand(
+      "control", "Control-cycle compute (localize + PD + allocate) and lockstep speed");
+  auto rig_path = std::make_shared<std::string>();
+  auto json_out = std::make_shared<bool>(false);
+  auto duration = std::make_shared<double>(10.0);
+  AddRigOption(cmd, rig_path.get());
+  AddJsonOption(cmd, json_out.get());
+  cmd->add_option("--duration", *duration, "Simulated seconds of each run")
+      ->check(CLI::PositiveNumber);
+  cmd->footer(
+      "cycle_us: per control cycle, the magnetic localizer's solve (maglev, future sensor, no\n"
+      "coil-model error, in the loop) + observer + PD + allocation, p50/p99 over the run.\n"
+      "realtime_factor: lockstep speed of the Done-when run (Optotrak in the loop, realistic\n"
+      "coil-model error, circle), simulated seconds per wall second.\n"
+      "Example:\n  magloc bench control --json");
+  cmd->callback([=] {
+    const Rig rig = LoadRigOrDefault(*rig_path);
+    LevitationOptions a;
+    a.localizer = "maglev";
+    a.alongside = "none";
+    a.sensor = "future";
+    a.coil_model_error = "none";
+    a.lockstep = true;
+    a.duration_s = *duration;
+    const LevitationSimConfig ca = BuildSimConfig(rig, a, 1);
+    const LevitationResult ra = control::RunLevitation(
+        rig, ca, MakeLocalizerFactory(0.0), nullptr, /*record_cycle_times=*/true);
+    std::vector<double> us;
+    us.reserve(ra.cycle_compute_s.size());
+    for (double s : ra.cycle_compute_s) us.push_back(s * 1e6);
+    LevitationOptions b;
+    b.alongside = "none";
+    b.lockstep = true;
+    b.duration_s = *duration;
+    const LevitationSimConfig cb = BuildSimConfig(rig, b, 1);
+    const LevitationResult rb = control::RunLevitation(rig, cb, MakeLocalizerFactory(0.02));
+    const json j = {{"cycle_us", {{"p50", Percentile(us, 0.5)}, {"p99", Percentile(us, 0.99)},
+                                  {"max", us.empty() ? 0.0 : *std::max_element(us.begin(), us.end())},
+                                  {"cycles", us.size()}}},
+                    {"realtime_factor", rb.realtime_factor},
+                    {"cycle_run_stable", ra.stable},
+                    {"realtime_run_stable", rb.stable}};
+    if (*json_out) {
+      std::cout << j.dump(2) << "\n";
+    } else {
+      fmt::print("control cycle (maglev solve + PD + allocate): p50 {:.1f} us, p99 {:.1f} us over "
+                 "{} cycles\nlockstep (Optotrak, realistic, circle): {:.1f}x real time\n",
+                 Percentile(us, 0.5), Percentile(us, 0.99), us.size(), rb.realtime_factor);
+    }
+  });
 }
 
 void RegisterDemo(CLI::App& root) {
-  CLI::App* cmd = root.add_subcommand("demo", "Levitate along the circle in simulation");
-  cmd->callback([] { throw RunError("demo: not implemented yet"); });
+  CLI::App* cmd = root.add_subcommand(
+      "demo", "The main job: levitate along the circle, Optotrak in the loop, maglev beside it");
+  auto o = std::make_shared<LevitationOptions>();
+  o->sensor = "future";
+  o->coil_model_error = "0.0001";
+  o->duration_s = 15.0;
+  auto rig_path = std::make_shared<std::string>();
+  auto json_out = std::make_shared<bool>(false);
+  auto seed = std::make_shared<std::uint64_t>(1);
+  auto lcm_url = std::make_shared<std::string>(kDefaultLcmUrl);
+  auto in_process = std::make_shared<bool>(false);
+  AddRigOption(cmd, rig_path.get());
+  AddJsonOption(cmd, json_out.get());
+  AddSeedOption(cmd, seed.get());
+  AddLcmOption(cmd, lcm_url.get());
+  AddLevitationOptions(cmd, o.get());
+  cmd->add_flag("--in-process", *in_process,
+                "One thread, no LCM (also the fallback when the LCM provider cannot be opened)");
+  cmd->footer(
+      "Real time by default: the threaded pipeline (sim, localizer and controller threads)\n"
+      "over LCM, so `magloc viewer` can watch it live; --lockstep runs in-process, fast.\n"
+      "Defaults: circle, 15 s, Optotrak in the loop, maglev localizer beside it on the\n"
+      "'future' sensor, coil model calibrated to 0.01%. Finishes by itself; needs no terminal.\n"
+      "Example:\n  magloc demo\n  magloc demo --sensor hmc5983 --coil-model-error realistic "
+      "--duration 10\n  magloc demo --lockstep --localizer maglev --coil-model-error none");
+  cmd->callback([=] {
+    const Rig rig = LoadRigOrDefault(*rig_path);
+    const LevitationSimConfig cfg = BuildSimConfig(rig, *o, *seed);
+    fmt::print("magloc demo: levitating along the {} for {:.0f} s, controller on {}, {} beside "
+               "it, sensor {}, coil model error {}\n",
+               o->path, o->duration_s, o->localizer,
+               cfg.magnetic_localizers.empty() ? std::string("nothing")
+                                                : cfg.magnetic_localizers.front(),
+               o->sensor, o->coil_model_error);
+    std::fflush(stdout);
+    bool use_pipeline = !o->lockstep && !*in_process;
+    if (use_pipeline) {
+      try {
+        bus::LcmBus probe(*lcm_url);
+      } catch (const bus::BusError& e) {
+        fmt::print("  LCM unavailable ({}); running in-process\n", e.what());
+        use_pipeline = false;
+      }
+    }
+    if (!use_pipeline) {
+      const LevitationResult r = RunWithPacing(rig, cfg, *o, !*json_out);
+      if (*json_out) {
+        std::cout << ResultJson(cfg, r).dump(2) << "\n";
+      } else {
+        PrintSummary(cfg, r);
+      }
+      if (!r.stable) throw RunError("levitation failed: " + r.failure);
+      return;
+    }
+    bus::PipelineConfig pc;
+    pc.lcm_url = *lcm_url;
+    pc.sim = cfg;
+    const bool tty = StdoutIsTerminal();
+    double last_line = -1.0;
+    bus::PipelineStatus status = [&](double t, double err_m, const std::string& state) {
+      if (*json_out) return;
+      const std::string line =
+          fmt::format("t {:5.1f} s  {:<10} tracking error {:6.3f} mm", t, state, err_m * 1e3);
+      if (tty) {
+        std::fprintf(stdout, "\r%s\x1b[K", line.c_str());
+        std::fflush(stdout);
+      } else if (t - last_line >= 1.0) {
+        last_line = t;
+        std::fprintf(stdout, "%s\n", line.c_str());
+        std::fflush(stdout);
+      }
+    };
+    const bus::PipelineResult r =
+        bus::RunPipeline(rig, pc, MakeLocalizerFactory(cfg.coil_error.gain_sigma), nullptr, status);
+    if (tty && !*json_out) std::fprintf(stdout, "\n");
+    json loc = json::object();
+    for (const auto& [name, st] : r.localization_m) {
+      loc[name] = {{"rms", st.rms * 1e3}, {"max", st.max * 1e3}, {"count", st.count}};
+    }
+    if (*json_out) {
+      std::cout << json{{"stable", r.stable},
+                        {"failure", r.failure},
+                        {"tracking_error_mm", {{"rms", r.tracking_m.rms * 1e3},
+                                               {"max", r.tracking_m.max * 1e3}}},
+                        {"localization_error_mm", loc},
+                        {"estimates_published", r.estimates_published},
+                        {"good_estimates", r.good_estimates},
+                        {"control_cycles", r.control_cycles},
+                        {"control_rate_hz", r.sim_time_s > 0 ? r.control_cycles / r.sim_time_s : 0.0},
+                        {"max_abs_current_A", r.max_abs_current_A},
+                        {"watchdog_trips", r.watchdog_trips},
+                        {"lcm_url", pc.lcm_url}}
+                       .dump(2)
+                << "\n";
+    } else {
+      fmt::print("demo: {} for {:.1f} s over {}: tracking rms {:.3f} mm (max {:.3f}), "
+                 "{} control cycles, max |I| {:.2f} A, watchdog trips {}\n",
+                 r.stable ? "STABLE" : "FAILED", r.sim_time_s, pc.lcm_url, r.tracking_m.rms * 1e3,
+                 r.tracking_m.max * 1e3, r.control_cycles, r.max_abs_current_A, r.watchdog_trips);
+      for (const auto& [name, st] : r.localization_m) {
+        const long pub = r.estimates_published.count(name) ? r.estimates_published.at(name) : 0;
+        const long good = r.good_estimates.count(name) ? r.good_estimates.at(name) : 0;
+        fmt::print("  {:<10} localization rms {:.3f} mm, max {:.3f} mm{}\n", name,
+                   st.rms * 1e3, st.max * 1e3,
+                   name == "optotrak" ? std::string()
+                                      : fmt::format(", good {}/{}", good, pub));
+      }
+      if (!r.stable) fmt::print("  failure: {}\n", r.failure);
+    }
+    if (!r.stable) throw RunError("levitation failed: " + r.failure);
+  });
 }
 
 }  // namespace magloc::app

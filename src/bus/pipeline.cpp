@@ -107,6 +107,24 @@ PipelineResult RunPipeline(const Rig& model_rig, const PipelineConfig& config,
         });
     const double dt = sc.plant_dt_s;
     const std::int64_t dt_us = std::llround(dt * 1e6);
+    // Truth history (one entry per plant step) to score the estimates that come back.
+    std::vector<Eigen::Vector3d> truth_history;
+    truth_history.reserve(static_cast<std::size_t>(sc.duration_s / dt) + 2);
+    std::map<std::string, control::ErrorStats> loc_stats;
+    std::vector<std::string> scored = mag_names;
+    scored.push_back("optotrak");
+    for (const std::string& name : scored) {
+      loc_stats[name];
+      sim_bus->Subscribe<magloc::lcmt_magnet_pose>(
+          channels::PoseChannel(name), [&, name](const magloc::lcmt_magnet_pose& m) {
+            if (m.status != 0 && m.status != 4) return;
+            const long idx = static_cast<long>(m.utime_sample / dt_us);
+            if (idx < 0 || idx >= static_cast<long>(truth_history.size())) return;
+            if (1e-6 * static_cast<double>(m.utime_sample) < sc.score_after_s) return;
+            const Eigen::Vector3d p(m.position_m[0], m.position_m[1], m.position_m[2]);
+            loc_stats[name].Add((p - truth_history[static_cast<std::size_t>(idx)]).norm());
+          });
+    }
     const long opt_steps = std::max(1L, std::lround(1.0 / (sc.optotrak.rate_hz * dt)));
     const long sensor_steps =
         spec.rate_Hz > 0.0 ? std::max(1L, std::lround(1.0 / (spec.rate_Hz * dt))) : opt_steps;
@@ -128,8 +146,9 @@ PipelineResult RunPipeline(const Rig& model_rig, const PipelineConfig& config,
         sim_bus->Handle(0.0);
         std::this_thread::sleep_for(std::chrono::microseconds(200));
       }
-      sim_bus->Handle(0.0);
       const MagnetPose truth = plant.state().pose;
+      truth_history.push_back(truth.position_m);
+      sim_bus->Handle(0.0);
       if (n % opt_steps == 0) {
         const bool visible = sc.optotrak.dropout_after_s < 0.0 || t < sc.optotrak.dropout_after_s;
         magloc::lcmt_magnet_pose m;
@@ -191,7 +210,10 @@ PipelineResult RunPipeline(const Rig& model_rig, const PipelineConfig& config,
       if (released) plant.Step(driver.currents_A(), dt);
       max_I = std::max(max_I, driver.currents_A().cwiseAbs().maxCoeff());
     }
+    // Estimates of the last frames still in flight.
+    for (int k = 0; k < 5; ++k) sim_bus->Handle(0.005);
     tracking.Finish();
+    for (auto& [name, st] : loc_stats) st.Finish();
     stop = true;
     std::lock_guard<std::mutex> lock(res_mutex);
     res.tracking_m = tracking;
@@ -199,6 +221,7 @@ PipelineResult RunPipeline(const Rig& model_rig, const PipelineConfig& config,
     res.frames_published = frames;
     res.currents_to_plant = currents_in;
     res.max_abs_current_A = max_I;
+    res.localization_m = loc_stats;
     if (!failure.empty()) {
       res.stable = false;
       res.failure = failure;

@@ -45,6 +45,9 @@ struct PipelineResult {
   long frames_published = 0;
   std::map<std::string, long> estimates_published;  ///< Per magnetic localizer.
   std::map<std::string, long> good_estimates;
+  /// Localization error of the good estimates of each pose source against the truth at their
+  /// sample time (scored in the sim thread).
+  std::map<std::string, control::ErrorStats> localization_m;
   double max_abs_current_A = 0.0;
   std::string last_state;
 };

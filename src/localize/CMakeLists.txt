@@ -1,1 +1,1 @@
-magloc_module(localize DEPS magloc_sensors Ceres::ceres)
+magloc_module(localize DEPS magloc_sensors Ceres::ceres fmt::fmt)

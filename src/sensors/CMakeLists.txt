@@ -1,1 +1,1 @@
-magloc_module(sensors DEPS magloc_physics)
+magloc_module(sensors DEPS magloc_physics fmt::fmt)

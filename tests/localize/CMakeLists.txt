@@ -1,1 +1,18 @@
-# Tests for src/localize (added by the issue that builds it).
+# Tests for src/localize.
+magloc_test(localize_test SOURCES localize_test.cpp
+  DEPS magloc_localize magloc_physics magloc_sensors TIMEOUT 120)
+
+# The no-allocation proof compiles the localizer source itself with EIGEN_RUNTIME_NO_MALLOC so
+# that every Eigen expression in Solve() is checked (linking magloc_localize would bring in a
+# copy compiled without the check).
+magloc_test(localize_no_malloc_test
+  SOURCES no_malloc_test.cpp ${MAGLOC_SOURCE_DIR}/src/localize/lm_localizer.cpp
+  DEPS magloc_sensors magloc_physics Ceres::ceres fmt::fmt TIMEOUT 60)
+target_compile_definitions(localize_no_malloc_test PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+
+if(MAGLOC_BUILD_BENCHMARKS)
+  add_executable(localize_benchmark localize_benchmark.cpp)
+  target_link_libraries(localize_benchmark PRIVATE magloc_localize magloc_physics magloc_sensors
+    benchmark::benchmark magloc_warnings)
+  set_target_properties(localize_benchmark PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+endif()

@@ -1,1 +1,2 @@
-# Tests for src/sensors (added by the issue that builds it).
+# Tests for src/sensors.
+magloc_test(sensors_test SOURCES sensors_test.cpp DEPS magloc_sensors magloc_physics TIMEOUT 60)

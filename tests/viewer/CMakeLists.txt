@@ -34,5 +34,5 @@ if(MAGLOC_BUILD_BENCHMARKS)
   target_link_libraries(viewer_benchmark PRIVATE magloc_viewer magloc_physics benchmark::benchmark
     magloc_warnings)
   target_include_directories(viewer_benchmark PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  set_target_properties(viewer_benchmark PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+  set_target_properties(viewer_benchmark PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 endif()

@@ -213,6 +213,50 @@ TEST_F(ViewerPixelTest, KnownRecordingDrawsWhereTheSceneSays) {
           << "sensor " << i << " in " << ViewTitle(p.view) << " at " << c.transpose();
     }
   }
+  // Field lines: red along each sensor's projected field (top view), length by magnitude at the
+  // gain the frame used; the known scene's saturated sensor wears a gold ring.
+  int red_lines = 0, long_lines = 0;
+  for (int i = 0; i < rig_->num_sensors(); ++i) {
+    Eigen::Vector3d b_gauss;
+    for (int k = 0; k < 3; ++k) b_gauss[k] = state.frame.field_T[static_cast<std::size_t>(3 * i + k)] * 1e4;
+    const FieldLine fl = FieldLineLength(b_gauss.norm(), settings.field_gain_mm_per_gauss,
+                                         settings.field_min_mm, settings.field_max_mm,
+                                         settings.direction_only_mm);
+    const Eigen::Vector2d c = xy.ToPixel(rig_->sensors[static_cast<std::size_t>(i)].position_m * 1e3);
+    const Eigen::Vector2d d = xy.ToPixelOffset(b_gauss.normalized() * fl.length_mm);
+    if (!fl.shows_magnitude || d.norm() < 14.0) continue;
+    ++long_lines;
+    const Px mid = At(im, c.x() + 0.6 * d.x(), c.y() + 0.6 * d.y());
+    red_lines += (mid.r > 150 && mid.g < 110 && mid.b < 110) ? 1 : 0;
+  }
+  EXPECT_GE(long_lines, 8);
+  EXPECT_GE(red_lines, long_lines - 1) << "field lines not where the field points";
+  {
+    const int sat = testing::MakeKnownScene(*rig_).saturated_sensor;
+    const Eigen::Vector2d c = xy.ToPixel(rig_->sensors[static_cast<std::size_t>(sat)].position_m * 1e3);
+    int gold = 0;
+    for (int k = 0; k < 8; ++k) {
+      const double a = k * 3.14159265 / 4 + 0.3;
+      for (double r = 6.5; r <= 8.5; r += 0.5) {
+        const Px q = At(im, c.x() + r * std::cos(a), c.y() + r * std::sin(a));
+        if (q.r > 150 && q.g > 110 && q.b < 80) {
+          ++gold;
+          break;
+        }
+      }
+    }
+    EXPECT_GE(gold, 5) << "saturated-axis ring";
+    // ...and an unsaturated sensor has none.
+    const Eigen::Vector2d c0 = xy.ToPixel(rig_->sensors[0].position_m * 1e3);
+    int gold0 = 0;
+    for (int k = 0; k < 8; ++k) {
+      const double a = k * 3.14159265 / 4 + 0.3;
+      const Px q = At(im, c0.x() + 7.5 * std::cos(a), c0.y() + 7.5 * std::sin(a));
+      gold0 += (q.r > 150 && q.g > 110 && q.b < 80) ? 1 : 0;
+    }
+    EXPECT_EQ(gold0, 0);
+  }
+
   // Negative control: the board origin in the top view lies between sensors and coils.
   const Eigen::Vector2d origin = xy.ToPixel(Eigen::Vector3d::Zero());
   EXPECT_FALSE(Near(At(im, origin.x() + 3, origin.y() + 3), sensor_blue, 60));

@@ -29,6 +29,7 @@
 #include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/lcmt_sensor_frame.hpp"
 #include "magloc/physics/coil_field.h"
+#include "magloc/sensors/sensor_spec.h"
 
 namespace magloc::app {
 
@@ -374,7 +375,7 @@ void RunRecord(const RecordFlags& f) {
 
 // ---------------------------------------------------------------------------------------------
 struct ReplayFlags {
-  std::string log, algo = "auto", rig, calibration, coil_model, lcm_url, out;
+  std::string log, algo = "auto", rig, calibration, coil_model, lcm_url, out, impl = "lm";
   double speed = 1.0, noise_gauss = 0.0;
   bool fast = false, simulated = false, json = false;
   std::uint64_t seed = 1;
@@ -407,6 +408,24 @@ void RunReplay(const ReplayFlags& f) {
   if (!f.out.empty()) out = std::make_unique<bus::LogWriter>(f.out);
 
   calib::ChainedPoseFit fit(lrig);
+  // --impl lm: the project's LM localizers (localize/lm_localizer.h), HMC5983 noise model;
+  // --impl calib: the calibration tools' own dipole fit (calib/pose_fit.h), the yardstick that
+  // `magloc calibrate` and `magloc error` use.
+  std::unique_ptr<localize::Localizer> project;
+  Eigen::VectorXd currents;
+  if (f.impl == "lm") {
+    localize::LocalizerOptions o;
+    o.kind = localize::LocalizerKindByName(algo);
+    o.sensor = sensors::Hmc5983Gain7();
+    try {
+      project = o.kind == localize::LocalizerKind::kDipole ? localize::MakeLocalizer(lrig, o)
+                                                           : localize::MakeLocalizer(lrig, o, G);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--impl lm: ") + e.what());
+    }
+  } else if (f.impl != "calib") {
+    throw UsageError("--impl: expected lm or calib, got '" + f.impl + "'");
+  }
   std::mt19937_64 rng(f.seed);
   sensors::SensorFrame frame;
   Eigen::VectorXd coil;
@@ -442,16 +461,35 @@ void RunReplay(const ReplayFlags& f) {
       coil = G * s.currents_A;
       cp = &coil;
     }
+    const Eigen::Vector3d* given = algo == "given-orientation" && s.has_truth ? &s.truth.direction : nullptr;
     const auto a = std::chrono::steady_clock::now();
-    const calib::PoseFitResult r =
-        fit.Solve(frame, cp, algo == "given-orientation" && s.has_truth ? &s.truth.direction : nullptr);
-    solve_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
-    solved += r.converged ? 1 : 0;
     localize::PoseEstimate e;
-    e.utime_sample = s.frame.utime_sample;
-    e.pose = r.pose;
-    e.status = r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
-    e.iterations = r.iterations;
+    if (project) {
+      localize::LocalizerInput in;
+      in.frame = &frame;
+      if (s.currents_A.size() > 0) {
+        currents = s.currents_A;
+        in.currents_A = &currents;
+      } else if (G.cols() > 0) {
+        currents = Eigen::VectorXd::Zero(G.cols());
+        in.currents_A = &currents;
+      }
+      in.given_direction = given;
+      e = project->Solve(in);
+      e.utime_sample = s.frame.utime_sample;
+    } else {
+      const calib::PoseFitResult r = fit.Solve(frame, cp, given);
+      e.utime_sample = s.frame.utime_sample;
+      e.pose = r.pose;
+      e.status = r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
+      e.iterations = r.iterations;
+    }
+    solve_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+    const bool converged = e.status == localize::EstimateStatus::kOk || e.status == localize::EstimateStatus::kColdStart;
+    solved += converged ? 1 : 0;
+    calib::PoseFitResult r;
+    r.pose = e.pose;
+    r.converged = converged;
     const std::int64_t utime = s.frame.utime_sample;
     if (lcm || out) {
       bus::FrameToLcm(frame, utime, "replay:" + f.log, 0, &fmsg);
@@ -480,7 +518,7 @@ void RunReplay(const ReplayFlags& f) {
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const calib::ErrorSummary sum = calib::Summarize(errors);
   if (f.json) {
-    json j{{"log", f.log}, {"frames", n}, {"converged", solved}, {"algo", algo},
+    json j{{"log", f.log}, {"frames", n}, {"converged", solved}, {"algo", algo}, {"impl", f.impl},
            {"simulated_sensors", f.simulated}, {"calibration", f.calibration},
            {"wall_s", wall}, {"solve_rate_hz", solve_s > 0 ? n / solve_s : 0.0},
            {"cold_starts", fit.cold_starts()}, {"log_report", ReportJson(rec.report)}};
@@ -490,9 +528,13 @@ void RunReplay(const ReplayFlags& f) {
     std::cout << fmt::format("replayed {} frames of {} with {}{} in {:.2f} s ({} converged, {:.0f} solves/s)\n", n,
                              f.log, algo, f.simulated ? " on simulated sensors" : "", wall, solved,
                              solve_s > 0 ? n / solve_s : 0.0);
-    if (!errors.empty()) {
-      std::cout << fmt::format("error vs {}: position {:.3f} mm mean ({:.3f} median, {:.3f} p95), orientation {:.4f} rad\n",
-                               rec.truth_channel, kMmPerM * sum.mean_position_error_m,
+    if (!errors.empty() && sum.failed == sum.frames) {
+      std::cout << fmt::format("error vs {}: no estimate passed the localizer's gates ({} frames rejected)\n",
+                               rec.truth_channel, sum.failed);
+    } else if (!errors.empty()) {
+      std::cout << fmt::format("error vs {} ({} of {} frames rejected): position {:.3f} mm mean ({:.3f} median, "
+                               "{:.3f} p95), orientation {:.4f} rad\n",
+                               rec.truth_channel, sum.failed, sum.frames, kMmPerM * sum.mean_position_error_m,
                                kMmPerM * sum.median_position_error_m, kMmPerM * sum.p95_position_error_m,
                                sum.mean_orientation_error_rad);
     }
@@ -903,6 +945,8 @@ void RegisterReplay(CLI::App& root) {
   cmd->add_option("--noise-gauss", f->noise_gauss, "Noise of --simulated-sensors (G)")->capture_default_str();
   cmd->add_option("--algo", f->algo, "auto | dipole | maglev | given-orientation")->capture_default_str();
   cmd->add_option("--calibration", f->calibration, "Apply this array calibration (CAL.yaml)");
+  cmd->add_option("--impl", f->impl, "lm (the project's localizers) | calib (the calibration tools' fit)")
+      ->capture_default_str();
   cmd->add_option("--coil-model", f->coil_model, "Empirical coil model (from coil-test --save-model)");
   cmd->add_option("--lcm", f->lcm_url, "Publish frames and estimates on this LCM URL (e.g. for the viewer)");
   cmd->add_option("--out", f->out, "Record the replayed frames and estimates to this log");

@@ -9,6 +9,8 @@ magloc_test(localize_no_malloc_test
   SOURCES no_malloc_test.cpp ${MAGLOC_SOURCE_DIR}/src/localize/lm_localizer.cpp
   DEPS magloc_sensors magloc_physics Ceres::ceres fmt::fmt TIMEOUT 60)
 target_compile_definitions(localize_no_malloc_test PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+# Eigen's allocation check is an eigen_assert: keep asserts on in this target.
+target_compile_options(localize_no_malloc_test PRIVATE -UNDEBUG)
 
 if(MAGLOC_BUILD_BENCHMARKS)
   add_executable(localize_benchmark localize_benchmark.cpp)

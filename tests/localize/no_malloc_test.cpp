@@ -2,9 +2,13 @@
 // src/localize/lm_localizer.cpp itself with EIGEN_RUNTIME_NO_MALLOC defined (see
 // CMakeLists.txt), so the localizer, its header-only TinySolver core (dipole_fit.h) and the
 // G I product all run with Eigen's allocation check armed: any heap allocation by Eigen
-// inside the guarded region aborts the test.
+// inside the guarded region aborts the test. The check is an eigen_assert, so this target is
+// compiled with NDEBUG undefined (and the death test below proves the guard is live).
 #ifndef EIGEN_RUNTIME_NO_MALLOC
 #error "EIGEN_RUNTIME_NO_MALLOC must be defined for this test"
+#endif
+#ifdef NDEBUG
+#error "NDEBUG disables eigen_assert and with it the allocation check"
 #endif
 
 #include <Eigen/Core>
@@ -27,7 +31,9 @@ void CheckWarmSolvesDoNotAllocate(const Rig& rig, LocalizerKind kind, bool backg
   cfg.truth = sensors::TruthModel::kDipole;
   sensors::SimulatedSensorArray array(rig, cfg, G);
   const auto path = sensors::HandTrajectory(rig.workspace, 20, 0.002, 3);
-  Eigen::VectorXd I = Eigen::VectorXd::Constant(rig.num_coils(), 0.5);
+  // The dipole localizer does not remove coil field: give it coil-free readings.
+  Eigen::VectorXd I =
+      Eigen::VectorXd::Constant(rig.num_coils(), kind == LocalizerKind::kDipole ? 0.0 : 0.5);
   std::vector<sensors::SensorFrame> frames(path.size());
   for (std::size_t k = 0; k < path.size(); ++k) {
     array.SetTruth(path[k], I);

@@ -583,8 +583,11 @@ void Renderer::BuildFrame(const ViewerState& state, ViewSettings* settings,
     };
     if (s.layers.truth && state.have_truth && !s.hidden["TRUTH"]) draw_pose(state.truth, true);
     if (s.layers.estimates) {
+      // The optical tracker (the reference) first, so magnetic estimates stay visible on it.
+      auto opto = state.poses.find("OPTOTRAK");
+      if (opto != state.poses.end() && !s.hidden["OPTOTRAK"]) draw_pose(opto->second, false);
       for (const auto& [name, pose] : state.poses) {
-        if (!s.hidden[name]) draw_pose(pose, false);
+        if (name != "OPTOTRAK" && !s.hidden[name]) draw_pose(pose, false);
       }
     }
     dl->PopClipRect();

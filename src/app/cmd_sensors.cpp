@@ -318,7 +318,9 @@ void RunSensors(const SensorsFlags& flags) {
     hw::RawToBoardGauss(raw, flags.sensor, options.lsb_per_gauss, g, v);
     if (flags.json) {
       nlohmann::json field = nlohmann::json::array();
-      for (int a = 0; a < 3; ++a) field.push_back(v[a] ? nlohmann::json(Round6(g[a])) : nlohmann::json());
+      for (int a = 0; a < 3; ++a) {
+        field.push_back(v[a] ? nlohmann::json(Round6(g[a])) : nlohmann::json());
+      }
       fmt::print("{}\n", nlohmann::json({{"index", flags.sensor},
                                          {"counts_sensor_axes", {x, y, z}},
                                          {"field_gauss", field}})

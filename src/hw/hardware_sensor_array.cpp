@@ -103,7 +103,9 @@ sensors::ReadStatus HardwareSensorArray::Pump(Want want, RawFrame* raw, std::str
           line_accumulator_.clear();
           return sensors::ReadStatus::kOk;
         }
-        if (b != '\r' && line_accumulator_.size() < 1024) line_accumulator_.push_back(static_cast<char>(b));
+        if (b != '\r' && line_accumulator_.size() < 1024) {
+          line_accumulator_.push_back(static_cast<char>(b));
+        }
       }
     }
     const double now = NowS();
@@ -115,7 +117,8 @@ sensors::ReadStatus HardwareSensorArray::Pump(Want want, RawFrame* raw, std::str
     if (left <= 0) return sensors::ReadStatus::kTimeout;
     std::size_t n = 0;
     std::string error;
-    const IoStatus s = transport_->Read(buffer_.data(), buffer_.size(), std::min(left, 0.1), &n, &error);
+    const IoStatus s =
+        transport_->Read(buffer_.data(), buffer_.size(), std::min(left, 0.1), &n, &error);
     if (s == IoStatus::kLost) {
       Lose(error, false);
       return sensors::ReadStatus::kFault;

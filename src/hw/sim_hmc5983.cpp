@@ -79,7 +79,8 @@ std::uint8_t SimHmc5983::Exchange(std::uint8_t mosi) {
   if (address >= Addr(Register::kDataOutXMsb) && address <= Addr(Register::kDataOutYLsb)) {
     locked_ = true;
     regs_[Addr(Register::kStatus)] |= fw::kStatusLock;
-    read_mask_ = static_cast<std::uint8_t>(read_mask_ | (1u << (address - Addr(Register::kDataOutXMsb))));
+    const unsigned bit = 1u << (address - Addr(Register::kDataOutXMsb));
+    read_mask_ = static_cast<std::uint8_t>(read_mask_ | bit);
     if (read_mask_ == 0x3F) {
       locked_ = false;
       read_mask_ = 0;
@@ -210,12 +211,14 @@ void SimSensorBus::SetMode(std::uint8_t, fw::PinMode) {}
 
 void SimSensorBus::Write(std::uint8_t pin, bool high) {
   const int i = cs_owner_[pin];
-  if (i >= 0 && chips_[static_cast<std::size_t>(i)]) chips_[static_cast<std::size_t>(i)]->Select(!high);
+  SimHmc5983* c = i >= 0 ? chips_[static_cast<std::size_t>(i)].get() : nullptr;
+  if (c) c->Select(!high);
 }
 
 bool SimSensorBus::Read(std::uint8_t pin) {
   const int i = drdy_owner_[pin];
-  if (i >= 0 && chips_[static_cast<std::size_t>(i)]) return chips_[static_cast<std::size_t>(i)]->Drdy();
+  SimHmc5983* c = i >= 0 ? chips_[static_cast<std::size_t>(i)].get() : nullptr;
+  if (c) return c->Drdy();
   return true;  // internal pull-up
 }
 

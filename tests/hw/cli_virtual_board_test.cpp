@@ -59,7 +59,8 @@ TEST(CliVirtualBoard, StreamJsonMatchesTheSimulation) {
   const std::string out = Shell(std::string(MAGLOC_BIN) + " sensors --source serial:" + link +
                                   " --stream --json --frames 160 2>/dev/null",
                               &status);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(WEXITSTATUS(status), 0);
 
   const Rig rig = LoadRig(DefaultRigPath());
@@ -77,8 +78,8 @@ TEST(CliVirtualBoard, StreamJsonMatchesTheSimulation) {
     for (int s = 0; s < 16; ++s) {
       const nlohmann::json& e = j["sensors"][static_cast<size_t>(s)];
       EXPECT_EQ(e["index"].get<int>(), s);
-      const Eigen::Vector3d b =
-          physics::DipoleField(m, p, rig.sensors[static_cast<size_t>(s)].position_m) * kGaussPerTesla;
+      const Eigen::Vector3d at = rig.sensors[static_cast<size_t>(s)].position_m;
+      const Eigen::Vector3d b = physics::DipoleField(m, p, at) * kGaussPerTesla;
       for (int a = 0; a < 3; ++a) {
         EXPECT_NEAR(e["field_gauss"][static_cast<size_t>(a)].get<double>(), b[a], 1.0 / 230.0)
             << "frame " << lines << " sensor " << s << " axis " << a;

@@ -33,7 +33,8 @@ Bytes MakeFrame(std::uint32_t id, std::mt19937_64* rng) {
 }
 
 std::uint32_t IdOf(const RawFrame& f) {
-  return static_cast<std::uint32_t>(f.counts[0][0]) | (static_cast<std::uint32_t>(f.counts[0][1]) << 11);
+  return static_cast<std::uint32_t>(f.counts[0][0]) |
+         (static_cast<std::uint32_t>(f.counts[0][1]) << 11);
 }
 
 TEST(DecoderFuzz, SeededRandomCorruption) {

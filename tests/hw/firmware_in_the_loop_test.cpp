@@ -242,7 +242,8 @@ TEST(FirmwareInTheLoop, LocalizesTheMagnetFromTheStream) {
     localize::LocalizerInput in;
     in.frame = &f;
     const localize::PoseEstimate e = localizer.Solve(in);
-    if (e.status != localize::EstimateStatus::kOk && e.status != localize::EstimateStatus::kColdStart) {
+    if (e.status != localize::EstimateStatus::kOk &&
+        e.status != localize::EstimateStatus::kColdStart) {
       ADD_FAILURE() << "solve " << k << ": " << localize::ToString(e.status) << " " << e.reason;
       continue;
     }

@@ -12,12 +12,16 @@ namespace {
 
 using Bytes = std::vector<std::uint8_t>;
 
+std::int16_t Expected(int seed, int s, int a) {
+  return static_cast<std::int16_t>(seed * 100 + 10 * s + a - 500);
+}
+
 // A frame built by hand from the protocol text (not with the firmware's builder).
 Bytes HandFrame(int seed) {
   Bytes b = {'S', 'T', 'A', 'R', 'T'};
   for (int s = 0; s < 16; ++s) {
     for (int a = 0; a < 3; ++a) {
-      const auto v = static_cast<std::uint16_t>(static_cast<std::int16_t>(seed * 100 + 10 * s + a - 500));
+      const auto v = static_cast<std::uint16_t>(Expected(seed, s, a));
       b.push_back(static_cast<std::uint8_t>(v >> 8));
       b.push_back(static_cast<std::uint8_t>(v & 0xFF));
     }
@@ -25,10 +29,6 @@ Bytes HandFrame(int seed) {
   for (char c : std::string("STOP\n")) b.push_back(static_cast<std::uint8_t>(c));
   b.push_back(0);
   return b;
-}
-
-std::int16_t Expected(int seed, int s, int a) {
-  return static_cast<std::int16_t>(seed * 100 + 10 * s + a - 500);
 }
 
 Bytes Cat(std::initializer_list<Bytes> parts) {
@@ -131,7 +131,8 @@ TEST(FrameDecoder, FrameTooLongOrTooShort) {
   EXPECT_EQ(frames[1].counts[0][0], Expected(3, 0, 0));
   EXPECT_EQ(frames[2].counts[0][0], Expected(4, 0, 0));
   // The long frame misplaces STOP; the short one swallows the next frame's 'S' of "START".
-  EXPECT_GE(d.counters().bad_stop + d.counters().bad_terminator + d.counters().truncated_frames, 2u);
+  const DecoderCounters& c = d.counters();
+  EXPECT_GE(c.bad_stop + c.bad_terminator + c.truncated_frames, 2u);
 }
 
 TEST(FrameDecoder, StartInsideDataIsNotConfused) {

@@ -15,7 +15,8 @@ namespace {
 constexpr double kG = 1e-4;  // tesla per gauss
 
 struct Chip {
-  explicit Chip(Eigen::Vector3d field_T) : field(field_T), chip(&clock, [this](double) { return field; }) {}
+  explicit Chip(Eigen::Vector3d field_T)
+      : field(field_T), chip(&clock, [this](double) { return field; }) {}
   std::vector<std::uint8_t> Xfer(std::vector<std::uint8_t> tx) {
     chip.Select(true);
     std::vector<std::uint8_t> rx;
@@ -34,7 +35,9 @@ struct Chip {
   std::vector<int> Data() {
     auto d = ReadBurst(0x03, 6);
     std::vector<int> v;
-    for (int k = 0; k < 3; ++k) v.push_back(static_cast<std::int16_t>((d[2 * k] << 8) | d[2 * k + 1]));
+    for (int k = 0; k < 3; ++k) {
+      v.push_back(static_cast<std::int16_t>((d[2 * k] << 8) | d[2 * k + 1]));
+    }
     return v;
   }
   std::vector<int> Measure(std::uint8_t gain_code) {

@@ -36,7 +36,9 @@ struct DecoderCounters {
   std::uint64_t truncated_frames = 0;  ///< A "START" turned up inside a frame body.
   std::uint64_t bad_stop = 0;          ///< "STOP\n" missing at offset 101.
   std::uint64_t bad_terminator = 0;    ///< NUL missing at offset 106.
-  std::uint64_t faults() const { return garbage_bytes + truncated_frames + bad_stop + bad_terminator; }
+  std::uint64_t faults() const {
+    return garbage_bytes + truncated_frames + bad_stop + bad_terminator;
+  }
 };
 
 class FrameDecoder {

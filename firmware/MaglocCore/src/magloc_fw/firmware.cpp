@@ -245,7 +245,9 @@ void Firmware::SendTimingTest() {
   WriteInt(static_cast<int32_t>(elapsed));
   WriteText(" us = ");
   const uint32_t centi_hz =
-      elapsed > 0 ? static_cast<uint32_t>((100ull * 1000000ull * static_cast<uint32_t>(n)) / elapsed) : 0;
+      elapsed > 0
+          ? static_cast<uint32_t>((100ull * 1000000ull * static_cast<uint32_t>(n)) / elapsed)
+          : 0;
   WriteInt(static_cast<int32_t>(centi_hz / 100));
   WriteText(".");
   if (centi_hz % 100 < 10) WriteText("0");

@@ -282,8 +282,44 @@ void RunRecordLevitation(const RecordFlags& f) {
   }
 }
 
+// Records every MAGLOC_* channel of a live bus (a running `magloc sim levitate`, the virtual
+// board, the hardware pipeline) for `duration` seconds: what lcm-logger would write.
+void RunRecordLcm(const RecordFlags& f) {
+  const std::string url = f.source.size() > 4 ? f.source.substr(4) : std::string();
+  lcm::LCM lc(url.empty() ? std::string(kDefaultLcmUrl) : url);
+  if (!lc.good()) throw RunError("--source " + f.source + ": cannot open the LCM provider");
+  bus::LogWriter writer(f.out);
+  std::int64_t events = 0;
+  struct Handler {
+    bus::LogWriter* writer;
+    std::int64_t* events;
+    void On(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+      writer->WriteRaw(channel, rbuf->recv_utime, rbuf->data, static_cast<int>(rbuf->data_size));
+      ++*events;
+    }
+  } handler{&writer, &events};
+  lc.subscribe("MAGLOC_.*", &Handler::On, &handler);
+  const auto t0 = std::chrono::steady_clock::now();
+  Progress progress("recording " + f.source, static_cast<long>(f.duration_s * 10));
+  for (;;) {
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (elapsed >= f.duration_s) break;
+    progress.Update(static_cast<long>(elapsed * 10));
+    if (lc.handleTimeout(100) < 0) throw RunError("--source " + f.source + ": LCM receive failed");
+    writer.Flush();  // at most ~0.1 s lost on a crash
+  }
+  progress.Finish();
+  writer.Close();
+  if (f.json) {
+    std::cout << json{{"out", f.out}, {"events", events}, {"source", f.source}}.dump(2) << "\n";
+  } else {
+    std::cout << fmt::format("recorded {} events from {} to {}\n", events, f.source, f.out);
+  }
+}
+
 void RunRecord(const RecordFlags& f) {
   if (f.out.empty()) throw UsageError("--out LOG is required");
+  if (f.source.rfind("lcm:", 0) == 0 || f.source == "lcm") return RunRecordLcm(f);
   if (f.source == "sim" && f.path == "levitate") return RunRecordLevitation(f);
   if (f.source.rfind("serial:", 0) == 0 || f.source.rfind("usb", 0) == 0) return RunRecordHardware(f);
   if (f.source != "sim") throw UsageError("--source: expected sim, serial:PATH or usb, got '" + f.source + "'");
@@ -502,6 +538,13 @@ void RunReplay(const ReplayFlags& f) {
     if (out) {
       out->Write(bus::kChannelFrame, utime, fmsg);
       out->Write(bus::PoseChannel(algo), utime, pmsg);
+    }
+    if ((lcm || out) && s.has_truth) {
+      // The recorded reference pose goes out again on its own channel (viewer, re-recording).
+      lcmt_magnet_pose tmsg;
+      bus::PoseToLcm(s.truth, utime, utime, rec.truth_channel == bus::kChannelTruth ? "truth" : "optotrak", &tmsg);
+      if (lcm) lcm->publish(rec.truth_channel, &tmsg);
+      if (out) out->Write(rec.truth_channel, utime, tmsg);
     }
     if (s.has_truth) {
       calib::FrameError fe;
@@ -905,7 +948,9 @@ void RunCoilTest(const CoilTestFlags& f) {
 void RegisterRecord(CLI::App& root) {
   auto f = std::make_shared<RecordFlags>();
   CLI::App* cmd = root.add_subcommand("record", "Record a run as an LCM log (lcm-logger compatible)");
-  cmd->add_option("--source", f->source, "sim | serial:PATH | usb[:BUS.ADDR]")->capture_default_str();
+  cmd->add_option("--source", f->source,
+                  "sim | serial:PATH | usb[:BUS.ADDR] | lcm[:URL] (every MAGLOC_* channel of a live bus)")
+      ->capture_default_str();
   cmd->add_option("--duration", f->duration_s, "Seconds to record")->capture_default_str();
   cmd->add_option("--out", f->out, "Output LCM log file")->required();
   cmd->add_option("--path", f->path, "sim: optotrak (hand motion) | velmex (grid) | circle | levitate (magloc sim levitate's loop)")->capture_default_str();

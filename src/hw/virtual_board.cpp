@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <termios.h>
 #include <unistd.h>
@@ -148,8 +149,11 @@ void VirtualBoard::Run(Pty* pty, const std::atomic<bool>& stop) {
   config.board.poll_interval_us = options_.poll_interval_us;
   config.board.self_test = options_.self_test;
   config.check_connection_while_streaming = true;
-  config.connection_check_interval_us = 50000;
+  config.connection_check_interval_us = 2000;  // notice a host leaving before the next opens
   fw::Firmware firmware(hal, config);
+  // The firmware polls DRDY with short sleeps; the default 50 us timer slack would stretch
+  // every one of them (and the frame period with them).
+  ::prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
   firmware.Setup();
   while (!stop.load()) {
     firmware.Poll();

@@ -14,3 +14,4 @@ magloc_test(hw_cli_virtual_board_test SOURCES cli_virtual_board_test.cpp
   DEPS magloc_core magloc_physics nlohmann_json::nlohmann_json TIMEOUT 60 LABELS hil)
 target_compile_definitions(hw_cli_virtual_board_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(hw_cli_virtual_board_test magloc)
+magloc_test(hw_transport_test SOURCES transport_test.cpp DEPS magloc_hw TIMEOUT 30)

@@ -32,6 +32,8 @@ std::string TimestampedName() {
 }
 
 int RunHeadless(const Rig& rig, const ViewerOptions& o) {
+  // The display first: fail at once (not after --wait) when there is none.
+  Renderer renderer(rig, false, o.width, o.height, "magloc viewer");
   ViewerState state;
   SessionInfo session;
   if (!o.replay_path.empty()) {
@@ -50,7 +52,6 @@ int RunHeadless(const Rig& rig, const ViewerOptions& o) {
     state = live.Snapshot();
     session.session_s = o.wait_s;
   }
-  Renderer renderer(rig, false, o.width, o.height, "magloc viewer");
   ViewSettings settings;
   session.viewer_frames = 1;
   const Image image = renderer.RenderOffscreen(state, &settings, session, o.width, o.height);

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
+#include <thread>
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
@@ -141,6 +143,25 @@ TEST(RecordingTest, CorruptEventIsSkippedAndCounted) {
   EXPECT_EQ(rec.report.resyncs, 1);
   EXPECT_NE(rec.report.Describe().find("skipped"), std::string::npos);
   EXPECT_GE(rec.samples.size(), 19u);
+  std::remove(path.c_str());
+}
+
+TEST(RecordingTest, WriterFlushesSoAnOpenLogIsReadableUpToTheLastFlush) {
+  const std::string path = TempPath("flush.lcmlog");
+  LogWriter w(path, /*flush_interval_s=*/0.05);
+  lcmt_magnet_pose p;
+  PoseToLcm(MagnetPose{}, 0, 0, "optotrak", &p);
+  for (int k = 0; k < 10; ++k) w.Write(PoseChannel("optotrak"), k, p);
+  std::this_thread::sleep_for(std::chrono::milliseconds(80));
+  w.Write(PoseChannel("optotrak"), 10, p);  // past the interval: this write flushes
+  {
+    LogReader r(path);  // the writer is still open, as after a crash
+    LogEventView ev;
+    int n = 0;
+    while (r.Next(&ev)) ++n;
+    EXPECT_EQ(n, 11);
+  }
+  w.Close();
   std::remove(path.c_str());
 }
 

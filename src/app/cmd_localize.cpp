@@ -1,4 +1,6 @@
 // magloc sim localize | magloc localize | magloc bench localize (issue 3).
+#include <time.h>
+
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -25,6 +27,14 @@ namespace magloc::app {
 namespace {
 
 using localize::LocalizerKind;
+
+/// CPU time of the calling thread (s): rates per CPU second are what one free core would do,
+/// also when the machine is shared.
+double ThreadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 physics::CoilArrayField MakeCoils(const Rig& rig) {
   try {
@@ -431,6 +441,8 @@ void RegisterBenchLocalize(CLI::App& bench) {
   cmd->footer(
       "Warm: frames along the hand trajectory (2 ms apart, future sensor noise), each solve\n"
       "warm-started from the previous one. Cold: random workspace poses, Reset() before each.\n"
+      "solves_per_second is wall clock; solves_per_cpu_second divides by this thread's CPU\n"
+      "time (what one free core does when the machine is shared; cpu = share it got).\n"
       "Example:\n  magloc bench localize --json");
   cmd->callback([flags] {
     const Flags& f = *flags;
@@ -482,6 +494,7 @@ void RegisterBenchLocalize(CLI::App& bench) {
         long solves = 0, good = 0;
         double iters = 0;
         const auto t0 = std::chrono::steady_clock::now();
+        const double cpu0 = ThreadCpuSeconds();
         double elapsed = 0;
         while (elapsed < f.seconds) {
           for (int k = 0; k < kFrames; ++k) {
@@ -499,10 +512,13 @@ void RegisterBenchLocalize(CLI::App& bench) {
           }
           elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         }
+        const double cpu = ThreadCpuSeconds() - cpu0;
         nlohmann::json r;
         r["algo"] = localize::ToString(kind);
         r["start"] = warm ? "warm" : "cold";
         r["solves_per_second"] = solves / elapsed;
+        r["solves_per_cpu_second"] = solves / cpu;
+        r["cpu_share"] = cpu / elapsed;
         r["microseconds_per_solve"] = 1e6 * elapsed / solves;
         r["mean_iterations"] = iters / solves;
         r["good_fraction"] = static_cast<double>(good) / solves;
@@ -514,13 +530,14 @@ void RegisterBenchLocalize(CLI::App& bench) {
       return;
     }
     fmt::print("bench localize: rig {}, one thread\n", rig.name);
-    fmt::print("  {:<18} {:<5} {:>14} {:>10} {:>8} {:>6}\n", "algo", "start", "solves/s", "us/solve",
-               "iters", "good");
+    fmt::print("  {:<18} {:<5} {:>12} {:>14} {:>10} {:>8} {:>6} {:>6}\n", "algo", "start",
+               "solves/s", "solves/cpu-s", "us/solve", "iters", "good", "cpu");
     for (const auto& r : results) {
-      fmt::print("  {:<18} {:<5} {:>14.0f} {:>10.2f} {:>8.2f} {:>6.3f}\n",
+      fmt::print("  {:<18} {:<5} {:>12.0f} {:>14.0f} {:>10.2f} {:>8.2f} {:>6.3f} {:>6.2f}\n",
                  r["algo"].get<std::string>(), r["start"].get<std::string>(),
-                 r["solves_per_second"].get<double>(), r["microseconds_per_solve"].get<double>(),
-                 r["mean_iterations"].get<double>(), r["good_fraction"].get<double>());
+                 r["solves_per_second"].get<double>(), r["solves_per_cpu_second"].get<double>(),
+                 r["microseconds_per_solve"].get<double>(), r["mean_iterations"].get<double>(),
+                 r["good_fraction"].get<double>(), r["cpu_share"].get<double>());
     }
   });
 }

@@ -210,7 +210,7 @@ struct FitOptions {
   /// (unweighted); function_tolerance is TinySolver's absolute cost-change test.
   double gradient_tolerance = 1e-14;
   double parameter_tolerance = 1e-9;
-  double function_tolerance = 1e-10;
+  double function_tolerance = 1e-8;
   /// Solve again from the new direction when a solve turned it by more than this (rad).
   double recentre_angle_rad = 0.3;
   int max_recentres = 3;

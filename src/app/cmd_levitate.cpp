@@ -71,6 +71,9 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
   cmd->add_option("--field-along-axis-mT", o->field_along_axis_mT,
                   "Also ask the allocation for this field along the magnet axis (mT): > 0 makes "
                   "the tilt passively stable (default: the thesis's 5-row allocation)");
+  cmd->add_option("--height-mm", o->height_mm,
+                  "Height of the path centre above the coil tops (mm; workspace 20-60)")
+      ->check(CLI::Range(15.0, 70.0));
   cmd->add_option("--supply-v", o->supply_V, "Amplifier supply voltage (V)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--exact-field", o->exact_field,
@@ -124,7 +127,7 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.amplifier.supply_V = o.supply_V;
   c.plant_field = o.exact_field ? physics::CoilModelKind::kExact : physics::CoilModelKind::kTable;
   c.path.kind = control::ParsePathKind(o.path);
-  c.path.centre_m = Eigen::Vector3d(0.0, 0.0, rig.coil_top_z_m() + 0.040);
+  c.path.centre_m = Eigen::Vector3d(0.0, 0.0, rig.coil_top_z_m() + o.height_mm * 1e-3);
   return c;
 }
 
@@ -305,6 +308,8 @@ void RegisterSimStudy(CLI::App& sim) {
   cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)");
   cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)");
   cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)");
+  cmd->add_option("--field-along-axis-mT", o->field_along_axis_mT,
+                  "6th allocation row: field along the magnet axis (mT)");
   cmd->footer(
       "Every cell: lockstep, the controller following the magnetic localizer alone (no\n"
       "Optotrak), seeded. A cell is stable if the magnet never left the 10 mm / 0.5 rad\n"
@@ -343,7 +348,8 @@ void RegisterSimStudy(CLI::App& sim) {
           if (sensor != "hmc5983" && sensor != "future" && sensor != "ideal") {
             throw UsageError("--sensors: unknown sensor '" + sensor + "'");
           }
-          const LevitationSimConfig cfg = BuildSimConfig(rig, c, *seed);
+          LevitationSimConfig cfg = BuildSimConfig(rig, c, *seed);
+          cfg.score_after_s = 0.0;  // Failed cells last ~30 ms: score from the start.
           const LevitationResult r = control::RunLevitation(
               rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma));
           const auto& st = r.localizers.at(cfg.control_source);

@@ -31,6 +31,7 @@ struct LevitationOptions {
   double integral_hz = 0.0;
   double field_along_axis_mT = std::numeric_limits<double>::quiet_NaN();
   double supply_V = 48.0;
+  double height_mm = 40.0;  ///< Path centre height above the coil tops.
   bool exact_field = false;
 };
 

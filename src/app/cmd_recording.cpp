@@ -1,7 +1,11 @@
 // magloc record | replay | export | calibrate | error | coil-test (issue 5: sections 3.8.2,
 // 4.2.1, 4.2.2 and Table 3-5 items 0-17).
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -317,7 +321,10 @@ void RunRecordLcm(const RecordFlags& f) {
   }
 }
 
-void RunRecord(const RecordFlags& f) {
+void RunRecord(const RecordFlags& f_in) {
+  RecordFlags f = f_in;
+  // "maglev" calibration data: the magnet moving with the coils on (slowly varying currents).
+  if (f.path == "maglev" && f.currents == "off") f.currents = "wander";
   if (f.out.empty()) throw UsageError("--out LOG is required");
   if (f.source.rfind("lcm:", 0) == 0 || f.source == "lcm") return RunRecordLcm(f);
   if (f.source == "sim" && f.path == "levitate") return RunRecordLevitation(f);
@@ -413,11 +420,39 @@ void RunRecord(const RecordFlags& f) {
 struct ReplayFlags {
   std::string log, algo = "auto", rig, calibration, coil_model, lcm_url, out, impl = "lm";
   double speed = 1.0, noise_gauss = 0.0;
-  bool fast = false, simulated = false, json = false;
+  bool fast = false, simulated = false, json = false, viewer = false;
   std::uint64_t seed = 1;
 };
 
+void RunReplayImpl(const ReplayFlags& f);
+
+// --viewer: start `magloc viewer` (live, on the default LCM URL) as a child process, replay at
+// the requested speed publishing there, then wait for the viewer to be closed.
 void RunReplay(const ReplayFlags& f) {
+  if (!f.viewer) return RunReplayImpl(f);
+  ReplayFlags g = f;
+  if (g.lcm_url.empty()) g.lcm_url = kDefaultLcmUrl;
+  g.fast = false;
+  const pid_t child = ::fork();
+  if (child < 0) throw RunError("--viewer: cannot start the viewer process");
+  if (child == 0) {
+    char self[] = "/proc/self/exe";
+    char viewer[] = "viewer";
+    char* argv[] = {self, viewer, nullptr};
+    ::execv(self, argv);
+    std::_Exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let it subscribe
+  RunReplayImpl(g);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    std::cerr << "note: the viewer exited with status " << (WIFEXITED(status) ? WEXITSTATUS(status) : -1)
+              << " (no display?); the replay itself ran\n";
+  }
+}
+
+void RunReplayImpl(const ReplayFlags& f) {
   if (!f.fast && !(f.speed > 0.0)) throw UsageError("--speed: expected a positive factor");
   const bus::Recording rec = LoadLog(f.log, f.json);
   Rig rig = LoadRigOrDefault(f.rig);
@@ -995,6 +1030,7 @@ void RegisterReplay(CLI::App& root) {
   cmd->add_option("--coil-model", f->coil_model, "Empirical coil model (from coil-test --save-model)");
   cmd->add_option("--lcm", f->lcm_url, "Publish frames and estimates on this LCM URL (e.g. for the viewer)");
   cmd->add_option("--out", f->out, "Record the replayed frames and estimates to this log");
+  cmd->add_flag("--viewer", f->viewer, "Show the replay in `magloc viewer` (publishes on --lcm, default udpm)");
   AddRigOption(cmd, &f->rig);
   AddSeedOption(cmd, &f->seed);
   AddJsonOption(cmd, &f->json);

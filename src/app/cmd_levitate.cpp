@@ -6,6 +6,14 @@
 #include <iostream>
 #include <thread>
 
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <lcm/lcm-cpp.hpp>
+
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -15,6 +23,7 @@
 #include "magloc/control/levitation_sim.h"
 #include "magloc/bus/lcm_bus.h"
 #include "magloc/bus/pipeline.h"
+#include "magloc/bus/recording.h"
 #include "magloc/localize/lm_localizer.h"
 
 namespace magloc::app {
@@ -439,6 +448,58 @@ void RegisterBenchControl(CLI::App& bench) {
   });
 }
 
+namespace {
+
+/// Records every MAGLOC_* channel of `url` into `path` on its own thread until Stop(); the log
+/// is flushed every second and closed on Stop(), so a clean stop loses nothing.
+class BusRecorder {
+ public:
+  BusRecorder(const std::string& url, const std::string& path) : lcm_(url), writer_(path) {
+    if (!lcm_.good()) throw RunError("--record: cannot open the LCM provider " + url);
+    lcm_.subscribe("MAGLOC_.*", &BusRecorder::On, this);
+    thread_ = std::thread([this] {
+      while (!stop_) {
+        lcm_.handleTimeout(100);
+        writer_.Flush();
+      }
+      while (lcm_.handleTimeout(0) > 0) {
+      }
+      writer_.Close();
+    });
+  }
+  ~BusRecorder() { Stop(); }
+  void Stop() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  std::int64_t events() const { return writer_.events_written(); }
+
+ private:
+  void On(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+    writer_.WriteRaw(channel, rbuf->recv_utime, rbuf->data, static_cast<int>(rbuf->data_size));
+  }
+  lcm::LCM lcm_;
+  bus::LogWriter writer_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+/// Starts `magloc viewer --lcm URL` as a child process (GLFW wants its own main thread).
+pid_t StartViewer(const std::string& url) {
+  char exe[4096];
+  const ssize_t n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
+  if (n <= 0) return -1;
+  exe[n] = '\0';
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execl(exe, "magloc", "viewer", "--lcm", url.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  return pid;
+}
+
+}  // namespace
+
 void RegisterDemo(CLI::App& root) {
   CLI::App* cmd = root.add_subcommand(
       "demo", "The main job: levitate along the circle, Optotrak in the loop, maglev beside it");
@@ -451,6 +512,8 @@ void RegisterDemo(CLI::App& root) {
   auto seed = std::make_shared<std::uint64_t>(1);
   auto lcm_url = std::make_shared<std::string>(kDefaultLcmUrl);
   auto in_process = std::make_shared<bool>(false);
+  auto record_path = std::make_shared<std::string>();
+  auto viewer_mode = std::make_shared<std::string>("auto");
   AddRigOption(cmd, rig_path.get());
   AddJsonOption(cmd, json_out.get());
   AddSeedOption(cmd, seed.get());
@@ -458,6 +521,13 @@ void RegisterDemo(CLI::App& root) {
   AddLevitationOptions(cmd, o.get());
   cmd->add_flag("--in-process", *in_process,
                 "One thread, no LCM (also the fallback when the LCM provider cannot be opened)");
+  cmd->add_option("--record", *record_path,
+                  "Record every bus channel (frames, poses, currents, truth, status) to this LCM "
+                  "log (lcm-logger format)");
+  cmd->add_option("--viewer", *viewer_mode,
+                  "Open the live viewer: auto (when a display and a terminal are present), on, off")
+      ->check(CLI::IsMember({"auto", "on", "off"}))
+      ->capture_default_str();
   cmd->footer(
       "Real time by default: the threaded pipeline (sim, localizer and controller threads)\n"
       "over LCM, so `magloc viewer` can watch it live; --lockstep runs in-process, fast.\n"
@@ -485,6 +555,10 @@ void RegisterDemo(CLI::App& root) {
       }
     }
     if (!use_pipeline) {
+      if (!record_path->empty()) {
+        throw UsageError("--record needs the LCM pipeline (drop --lockstep/--in-process, or use "
+                         "`magloc record --source sim --path levitate`)");
+      }
       const LevitationResult r = RunWithPacing(rig, cfg, *o, !*json_out);
       if (*json_out) {
         std::cout << ResultJson(cfg, r).dump(2) << "\n";
@@ -498,6 +572,18 @@ void RegisterDemo(CLI::App& root) {
     pc.lcm_url = *lcm_url;
     pc.sim = cfg;
     const bool tty = StdoutIsTerminal();
+    std::unique_ptr<BusRecorder> recorder;
+    if (!record_path->empty()) recorder = std::make_unique<BusRecorder>(*lcm_url, *record_path);
+    pid_t viewer = -1;
+#ifdef MAGLOC_HAVE_VIEWER
+    const char* display = std::getenv("DISPLAY");
+    const bool have_display = display != nullptr && *display != '\0';
+    if (*viewer_mode == "on" || (*viewer_mode == "auto" && have_display && tty && !*json_out)) {
+      if (!have_display) throw UsageError("--viewer on: no display (DISPLAY is not set)");
+      viewer = StartViewer(*lcm_url);
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let it subscribe
+    }
+#endif
     double last_line = -1.0;
     bus::PipelineStatus status = [&](double t, double err_m, const std::string& state) {
       if (*json_out) return;
@@ -515,6 +601,12 @@ void RegisterDemo(CLI::App& root) {
     const bus::PipelineResult r =
         bus::RunPipeline(rig, pc, MakeLocalizerFactory(cfg.coil_error.gain_sigma), nullptr, status);
     if (tty && !*json_out) std::fprintf(stdout, "\n");
+    if (recorder) {
+      recorder->Stop();
+      if (!*json_out) {
+        fmt::print("  recorded {} bus events to {}\n", recorder->events(), *record_path);
+      }
+    }
     json loc = json::object();
     for (const auto& [name, st] : r.localization_m) {
       loc[name] = {{"rms", st.rms * 1e3}, {"max", st.max * 1e3}, {"count", st.count}};
@@ -548,6 +640,13 @@ void RegisterDemo(CLI::App& root) {
                                       : fmt::format(", good {}/{}", good, pub));
       }
       if (!r.stable) fmt::print("  failure: {}\n", r.failure);
+    }
+    if (viewer > 0) {
+      // Table 3-5 item 20: the maglev deactivates at the end of the path, the GUI stays up.
+      fmt::print("  the viewer stays open: close its window (or press q) to exit\n");
+      std::fflush(stdout);
+      int st = 0;
+      waitpid(viewer, &st, 0);
     }
     if (!r.stable) throw RunError("levitation failed: " + r.failure);
   });

@@ -28,6 +28,7 @@ struct WizardOptions {
   std::string source;  // "" = detect
   bool dry_run = false;
   bool quick = false;
+  std::string lcm_url;  // "" = each command's default
 };
 
 std::string ReadFirstLine(const std::string& path) {
@@ -161,7 +162,10 @@ int Run(const WizardOptions& opt) {
       continue;
     }
     std::cout << "[" << static_cast<int>(node) << "] " << wizard::Describe(node) << "\n";
-    for (const auto& cmd : wizard::Commands(node, opt.runs_dir, source, opt.quick)) {
+    for (auto cmd : wizard::Commands(node, opt.runs_dir, source, opt.quick)) {
+      if (!opt.lcm_url.empty() && (cmd[0] == "demo" || cmd[0] == "replay")) {
+        cmd.insert(cmd.end(), {"--lcm", opt.lcm_url});
+      }
       const std::string line = CommandLine(cmd);
       script.push_back(line);
       std::cout << "  $ " << line << "\n";
@@ -194,6 +198,7 @@ void RegisterWizard(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--source", opt->source,
                   "Sensor source: sim, serial:PATH, usb (default: detect the board, else sim)");
+  cmd->add_option("--lcm", opt->lcm_url, "LCM provider URL for the runs that use the bus");
   cmd->add_flag("--dry-run", opt->dry_run, "Ask the questions, print the commands, run nothing");
   cmd->add_flag("--quick", opt->quick, "Short runs everywhere (for rehearsals and tests)");
   cmd->footer("Example:\n  magloc wizard --quick\n  printf 'n\\nn\\nn\\nn\\nn\\nn\\n' | magloc wizard --dry-run");

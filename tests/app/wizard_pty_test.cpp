@@ -7,6 +7,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <csignal>
 #include <string>
 #include <vector>
@@ -181,6 +183,73 @@ TEST(WizardPty, BareMaglocOnATerminalStartsTheWizard) {
   s.SendEof();
   ASSERT_TRUE(s.Expect("End of input")) << s.output();
   EXPECT_EQ(s.Wait(), 0);
+}
+
+}  // namespace
+
+// Real runs (not --dry-run): every leaf reached here executes the capability end to end.
+namespace {
+
+std::string TempDir(const char* tag) {
+  std::string t = std::string(::testing::TempDir()) + "magloc_wizard_" + tag + "_XXXXXX";
+  std::vector<char> buf(t.begin(), t.end());
+  buf.push_back('\0');
+  const char* d = mkdtemp(buf.data());
+  return d != nullptr ? std::string(d) : std::string();
+}
+
+bool FileNonEmpty(const std::string& path) {
+  FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) return false;
+  std::fseek(f, 0, SEEK_END);
+  const long n = std::ftell(f);
+  std::fclose(f);
+  return n > 0;
+}
+
+TEST(WizardPtyRun, RecordCalibrateErrorAndSimulatedReplayReallyRun) {
+  const std::string dir = TempDir("cal");
+  ASSERT_FALSE(dir.empty());
+  PtySession s({"wizard", "--quick", "--source", "sim", "--runs-dir", dir, "--lcm",
+                "udpm://239.255.76.67:7699?ttl=0"});
+  ASSERT_TRUE(s.ok());
+  ASSERT_TRUE(s.Expect(kQ0));
+  s.Type("n");
+  ASSERT_TRUE(s.Expect(kQ2));
+  s.Type("y");
+  ASSERT_TRUE(s.Expect("recorded", 120)) << s.output();
+  ASSERT_TRUE(s.Expect(kQ4, 120)) << s.output();
+  s.Type("y");
+  ASSERT_TRUE(s.Expect(kQ5));
+  s.Type("o");
+  ASSERT_TRUE(s.Expect("position error (mm)", 120)) << s.output();
+  ASSERT_TRUE(s.Expect("-> " + dir + "/error.csv", 120)) << s.output();
+  ASSERT_TRUE(s.Expect(kQ14, 60)) << s.output();
+  s.Type("y");
+  ASSERT_TRUE(s.Expect(kQ15));
+  s.Type("y");
+  ASSERT_TRUE(s.Expect("replayed", 120)) << s.output();
+  ASSERT_TRUE(s.Expect("The same session without the wizard:", 60)) << s.output();
+  EXPECT_EQ(s.Wait(), 0) << s.output();
+  EXPECT_TRUE(FileNonEmpty(dir + "/calibration.yaml"));
+  EXPECT_TRUE(FileNonEmpty(dir + "/error.csv"));
+  EXPECT_TRUE(FileNonEmpty(dir + "/calibration_optotrak.lcmlog"));
+}
+
+TEST(WizardPtyRun, AllNoLevitatesTheCircleAndRecordsIt) {
+  const std::string dir = TempDir("demo");
+  ASSERT_FALSE(dir.empty());
+  PtySession s({"wizard", "--quick", "--source", "sim", "--runs-dir", dir, "--lcm",
+                "udpm://239.255.76.67:7697?ttl=0"});
+  ASSERT_TRUE(s.ok());
+  for (const char* q : {kQ0, kQ2, kQ4, kQ9, kQ14, kQ18}) {
+    ASSERT_TRUE(s.Expect(q)) << s.output();
+    s.Type("n");
+  }
+  ASSERT_TRUE(s.Expect("demo: STABLE", 180)) << s.output();
+  ASSERT_TRUE(s.Expect("The same session without the wizard:", 60)) << s.output();
+  EXPECT_EQ(s.Wait(), 0) << s.output();
+  EXPECT_TRUE(FileNonEmpty(dir + "/levitation_circle.lcmlog"));
 }
 
 }  // namespace

@@ -72,15 +72,21 @@ if(MAGLOC_BUILD_TESTS)
   include(GoogleTest)
   # magloc_test(name SOURCES ... DEPS ...) -> one gtest executable registered with ctest.
   function(magloc_test name)
-    cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+    # RUN_SERIAL: real-time tests (threads paced by the clock, udpm) run alone, so that a busy
+    # neighbour cannot starve them and two of them cannot talk on one multicast group.
+    cmake_parse_arguments(T "RUN_SERIAL" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
     add_executable(${name} ${T_SOURCES})
     target_link_libraries(${name} PRIVATE ${T_DEPS} GTest::gtest GTest::gtest_main magloc_warnings)
     set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
     if(NOT T_TIMEOUT)
       set(T_TIMEOUT 300)
     endif()
+    set(serial FALSE)
+    if(T_RUN_SERIAL)
+      set(serial TRUE)
+    endif()
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-      PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}")
+      PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}" RUN_SERIAL ${serial})
   endfunction()
 endif()
 

@@ -2,6 +2,6 @@
 magloc_test(app_wizard_test SOURCES wizard_test.cpp ${MAGLOC_SOURCE_DIR}/src/app/wizard.cpp
   DEPS magloc_core)
 target_include_directories(app_wizard_test PRIVATE ${MAGLOC_SOURCE_DIR}/include)
-magloc_test(app_wizard_pty_test SOURCES wizard_pty_test.cpp DEPS magloc_core util)
+magloc_test(app_wizard_pty_test SOURCES wizard_pty_test.cpp DEPS magloc_core util RUN_SERIAL)
 target_compile_definitions(app_wizard_pty_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(app_wizard_pty_test magloc)

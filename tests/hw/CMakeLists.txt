@@ -3,7 +3,7 @@ magloc_test(hw_frame_decoder_test SOURCES frame_decoder_test.cpp DEPS magloc_hw 
 magloc_test(hw_decoder_fuzz_test SOURCES decoder_fuzz_test.cpp DEPS magloc_hw TIMEOUT 60)
 magloc_test(hw_sim_hmc5983_test SOURCES sim_hmc5983_test.cpp DEPS magloc_hw TIMEOUT 60)
 magloc_test(hw_firmware_in_the_loop_test SOURCES firmware_in_the_loop_test.cpp
-  DEPS magloc_hw magloc_core magloc_physics TIMEOUT 120 LABELS hil)
+  DEPS magloc_hw magloc_core magloc_physics TIMEOUT 120 LABELS hil RUN_SERIAL)
 # Localize the magnet from the virtual board's stream once the LM localizer exists.
 if(EXISTS ${MAGLOC_SOURCE_DIR}/include/magloc/localize/lm_localizer.h)
   target_link_libraries(hw_firmware_in_the_loop_test PRIVATE magloc_localize)
@@ -11,7 +11,7 @@ if(EXISTS ${MAGLOC_SOURCE_DIR}/include/magloc/localize/lm_localizer.h)
 endif()
 # The two commands end to end as separate processes (the issue's done-when).
 magloc_test(hw_cli_virtual_board_test SOURCES cli_virtual_board_test.cpp
-  DEPS magloc_core magloc_physics nlohmann_json::nlohmann_json TIMEOUT 60 LABELS hil)
+  DEPS magloc_core magloc_physics nlohmann_json::nlohmann_json TIMEOUT 60 LABELS hil RUN_SERIAL)
 target_compile_definitions(hw_cli_virtual_board_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(hw_cli_virtual_board_test magloc)
 magloc_test(hw_transport_test SOURCES transport_test.cpp DEPS magloc_hw TIMEOUT 30)

@@ -60,6 +60,7 @@ nlohmann::json StatsJson(const localize::ErrorStats& s) {
 struct SimFlags {
   std::string algo = "maglev", sensor = "ideal", path = "trajectory", coils = "off",
               weighting = "noise", truth = "cylinder", background = "off", rig;
+  std::string noise_of = "reading";
   double noise = 0.0, grid_spacing_mm = 40.0;
   int frames = 1000, cold_candidates = 3;
   bool fit_background = false, json = false;
@@ -76,6 +77,11 @@ void RegisterSimLocalize(CLI::App& sim) {
       ->capture_default_str();
   cmd->add_option("--noise", flags->noise,
                   "Thesis percentError as a fraction: each reading *= 1 + U(-P, P)")
+      ->capture_default_str();
+  cmd->add_option("--noise-of", flags->noise_of,
+                  "What --noise is a percentage of: reading (the whole reading, coils included) | "
+                  "magnet (the magnet's field only; reproduces Table 4-2's shape)")
+      ->check(CLI::IsMember({"reading", "magnet"}))
       ->capture_default_str();
   cmd->add_option("--sensor", flags->sensor,
                   "Sensor model: hmc5983 (+-8.1 G, 230 LSB/G, 2 mG, saturates) | future | ideal")
@@ -127,6 +133,7 @@ void RegisterSimLocalize(CLI::App& sim) {
       throw UsageError("--background: off | earth");
     }
     config.array.noise.percent = f.noise;
+    config.array.noise.percent_of_magnet_only = f.noise_of == "magnet";
     config.localizer.sensor = config.array.spec;
     config.localizer.noise.percent = f.noise;
     config.localizer.fit_background = f.fit_background;

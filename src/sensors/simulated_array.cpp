@@ -33,6 +33,7 @@ SimulatedSensorArray::SimulatedSensorArray(const Rig& rig, SimulatedArrayConfig 
   }
   truth_readings_ = Eigen::VectorXd::Zero(3 * num_sensors());
   coil_readings_ = Eigen::VectorXd::Zero(3 * num_sensors());
+  magnet_readings_ = Eigen::VectorXd::Zero(3 * num_sensors());
   MagnetPose pose;
   pose.position_m = Eigen::Vector3d(0, 0, 0.5 * (rig.workspace.z_min_m + rig.workspace.z_max_m));
   SetTruth(pose);
@@ -49,6 +50,13 @@ void SimulatedSensorArray::SetTruth(const MagnetPose& pose, const Eigen::VectorX
       b = physics::DipoleField(moment * pose.direction, pose.position_m, site.position_m);
     }
     truth_readings_.segment<3>(3 * s) = site.axes * (b + config_.noise.background_T);
+  }
+  magnet_readings_ = truth_readings_;
+  if (config_.noise.percent_of_magnet_only) {
+    for (int s = 0; s < num_sensors(); ++s) {
+      magnet_readings_.segment<3>(3 * s) -= sites_[static_cast<std::size_t>(s)].axes *
+                                            config_.noise.background_T;
+    }
   }
   if (currents_A.size() != 0) {
     if (gain_.size() == 0 || currents_A.size() != gain_.cols()) {
@@ -71,7 +79,9 @@ ReadStatus SimulatedSensorArray::Read(SensorFrame* frame, double /*timeout_s*/) 
   utime_ += static_cast<std::int64_t>(std::llround(1e6 / rate));
   for (int i = 0; i < 3 * num_sensors(); ++i) {
     double b = truth_readings_[i];
-    if (p > 0) b *= 1.0 + p * uniform(rng_);
+    if (p > 0) {
+      b += p * uniform(rng_) * (config_.noise.percent_of_magnet_only ? magnet_readings_[i] : b);
+    }
     if (spec.noise_floor_T > 0) b += spec.noise_floor_T * normal(rng_);
     bool ok = true;
     if (spec.lsb_T > 0) {

@@ -102,6 +102,41 @@ TEST(SimulatedArray, PercentErrorIsUniformWithinBound) {
   EXPECT_NEAR(sum2 / n, 0.01 / 3, 0.0003);
 }
 
+// --noise-of magnet: the percent error scales with the magnet's own field, not with the coil
+// field riding on top of it (the coils make ~160x the magnet's field at the sensors).
+TEST(SimulatedArray, PercentErrorOfMagnetOnlyIgnoresTheCoilField) {
+  const Rig& rig = DefaultRig();
+  const Eigen::MatrixXd G =
+      physics::GainMatrix(rig, physics::MakeCoilArray(rig, physics::CoilModelKind::kTable));
+  Eigen::VectorXd I(27);
+  for (int i = 0; i < 27; ++i) I[i] = 3.0 * std::sin(1.0 + i);
+  SimulatedArrayConfig cfg;
+  cfg.truth = TruthModel::kDipole;
+  cfg.noise.percent = 0.1;
+  cfg.noise.percent_of_magnet_only = true;
+  SimulatedSensorArray magnet_only(rig, cfg, G);
+  magnet_only.SetTruth(SomePose());
+  const Eigen::VectorXd magnet = magnet_only.true_readings();
+  magnet_only.SetTruth(SomePose(), I);
+  const Eigen::VectorXd total = magnet_only.true_readings();
+  cfg.noise.percent_of_magnet_only = false;
+  SimulatedSensorArray whole(rig, cfg, G);
+  whole.SetTruth(SomePose(), I);
+  SensorFrame f, g;
+  double worst_ratio = 0.0, whole_max = 0.0;
+  for (int k = 0; k < 50; ++k) {
+    magnet_only.Read(&f, 0);
+    whole.Read(&g, 0);
+    for (int i = 0; i < 48; ++i) {
+      ASSERT_LE(std::abs(f.field_T[i] - total[i]), 0.1 * std::abs(magnet[i]) + 1e-15) << i;
+      worst_ratio = std::max(worst_ratio, std::abs(f.field_T[i] - total[i]) / std::abs(magnet[i]));
+      whole_max = std::max(whole_max, std::abs(g.field_T[i] - total[i]) / std::abs(magnet[i]));
+    }
+  }
+  EXPECT_GT(worst_ratio, 0.09) << "the bound is reached: the noise is really there";
+  EXPECT_GT(whole_max, 1.0) << "noise on the whole reading dwarfs the magnet (coils ~100x)";
+}
+
 // Realistic HMC5983: values are whole counts of 1/230 G, saturation marks the axis invalid
 // with the overflow code as its value; the background field is added to every sensor.
 TEST(SimulatedArray, QuantizationSaturationBackground) {

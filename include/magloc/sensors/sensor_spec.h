@@ -55,6 +55,10 @@ std::vector<std::string> SensorSpecNames();
 struct NoiseModel {
   /// Thesis percentError as a fraction: reading *= 1 + U(-p, p). 0 = off.
   double percent = 0.0;
+  /// Apply percentError to the magnet's own field only (not to the coil and background field).
+  /// One reading of the thesis's Table 4-2, where the maglev case came out *more* accurate:
+  /// with percentError on the whole reading and coils ~160x the magnet, the magnet is lost.
+  bool percent_of_magnet_only = false;
   /// Uniform background field added to every sensor (T, board frame).
   Eigen::Vector3d background_T = Eigen::Vector3d::Zero();
 };

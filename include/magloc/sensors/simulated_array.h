@@ -67,6 +67,7 @@ class SimulatedSensorArray final : public SensorArray {
   Eigen::MatrixXd gain_;
   Eigen::VectorXd truth_readings_;
   Eigen::VectorXd coil_readings_;
+  Eigen::VectorXd magnet_readings_;  ///< The magnet's part of truth_readings_ (percent noise).
   std::mt19937_64 rng_;
   std::int64_t utime_ = 0;
   std::uint32_t sequence_ = 0;

@@ -24,6 +24,10 @@
 #include "magloc/bus/lcm_bus.h"
 #include "magloc/bus/pipeline.h"
 #include "magloc/bus/recording.h"
+#include "magloc/calib/coil_test.h"
+#include "magloc/control/coil_model_error.h"
+#include "magloc/physics/coil_field.h"
+#include "magloc/sensors/sensor_spec.h"
 #include "magloc/localize/lm_localizer.h"
 
 namespace magloc::app {
@@ -32,17 +36,92 @@ using control::LevitationResult;
 using control::LevitationSimConfig;
 using nlohmann::json;
 
-control::LocalizerFactory MakeLocalizerFactory(double coil_model_error_fraction) {
-  return [coil_model_error_fraction](const std::string& name, const Rig& rig,
-                                     const sensors::SensorSpec& sensor,
-                                     const Eigen::MatrixXd& gain) -> std::unique_ptr<localize::Localizer> {
+control::LocalizerFactory MakeLocalizerFactory(
+    double coil_model_error_fraction, std::shared_ptr<const Eigen::MatrixXd> gain_override) {
+  return [coil_model_error_fraction, gain_override](
+             const std::string& name, const Rig& rig, const sensors::SensorSpec& sensor,
+             const Eigen::MatrixXd& gain) -> std::unique_ptr<localize::Localizer> {
     localize::LocalizerOptions o;
     o.kind = localize::LocalizerKindByName(name);
     o.sensor = sensor;
     o.coil_model_error_fraction = std::max(1e-4, coil_model_error_fraction);
     if (o.kind == localize::LocalizerKind::kDipole) return localize::MakeLocalizer(rig, o);
-    return localize::MakeLocalizer(rig, o, gain);
+    return localize::MakeLocalizer(rig, o, gain_override ? *gain_override : gain);
   };
+}
+
+std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
+                                                        const control::LevitationSimConfig& cfg,
+                                                        bool quiet) {
+  if (o.coil_model.empty() || o.coil_model == "physical") return nullptr;
+  if (o.coil_model.rfind("calibrated", 0) != 0) {
+    try {
+      auto G = std::make_shared<Eigen::MatrixXd>(calib::LoadCoilModel(o.coil_model));
+      if (G->rows() != rig.num_axes() || G->cols() != rig.num_coils()) {
+        throw UsageError(fmt::format("--coil-model {}: a {}x{} model for a rig of {}x{}",
+                                     o.coil_model, G->rows(), G->cols(), rig.num_axes(),
+                                     rig.num_coils()));
+      }
+      return G;
+    } catch (const UsageError&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw UsageError(std::string("--coil-model: ") + e.what());
+    }
+  }
+  int frames = 32;
+  if (o.coil_model.size() > 10) {
+    if (o.coil_model[10] != ':') throw UsageError("--coil-model: calibrated[:FRAMES]");
+    try {
+      frames = std::stoi(o.coil_model.substr(11));
+    } catch (const std::exception&) {
+      frames = 0;
+    }
+    if (frames < 1 || frames > 1024) {
+      throw UsageError("--coil-model calibrated:FRAMES: FRAMES in 1..1024");
+    }
+  }
+  // The coil test of section 4.2.2, run in place on the same (perturbed) plant coils the
+  // levitation sim will use, read by the run's own sensor model.
+  Rig plant_rig = rig;
+  plant_rig.coils = control::PerturbCoils(rig.coils, cfg.coil_error, cfg.seed);
+  const Eigen::MatrixXd plant_G =
+      physics::GainMatrix(plant_rig, physics::MakeCoilArray(plant_rig, cfg.plant_field));
+  const Eigen::MatrixXd model_G =
+      physics::GainMatrix(rig, physics::MakeCoilArray(rig, cfg.model_field));
+  const sensors::SensorSpec spec = sensors::SensorSpecByName(cfg.sensor);
+  calib::CoilTestSimOptions t;
+  t.frames_per_step = frames;
+  t.rate_hz = spec.rate_Hz > 0 ? spec.rate_Hz : 1000.0;
+  t.noise_T = spec.noise_floor_T;
+  t.lsb_T = spec.lsb_T;
+  t.max_count = spec.lsb_T > 0 ? spec.max_count : 1 << 30;
+  t.seed = cfg.seed + 7919;
+  char tmpl[] = "/tmp/magloc_coil_test_XXXXXX";
+  const int fd = mkstemp(tmpl);
+  if (fd < 0) throw RunError("--coil-model calibrated: cannot create a temporary log");
+  close(fd);
+  const std::string log_path = tmpl;
+  calib::CoilTestAnalysis a;
+  try {
+    {
+      bus::LogWriter writer(log_path);
+      calib::SimulateCoilTest(rig, plant_G, t, &writer);
+      writer.Close();
+    }
+    a = calib::AnalyzeCoilTest(rig, bus::LoadRecording(log_path), model_G);
+  } catch (...) {
+    std::remove(log_path.c_str());
+    throw;
+  }
+  std::remove(log_path.c_str());
+  if (!quiet) {
+    fmt::print(stderr, "coil model: in-place coil test ({} frames/step, {} sensor): empirical G off the "
+               "plant by {:.2e} (physical model {:.2e})\n",
+               frames, cfg.sensor, calib::GainMatrixRelativeError(a.empirical_G, plant_G),
+               calib::GainMatrixRelativeError(model_G, plant_G));
+  }
+  return std::make_shared<const Eigen::MatrixXd>(a.empirical_G);
 }
 
 void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
@@ -56,6 +135,10 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
   cmd->add_option("--coil-model-error", o->coil_model_error,
                   "How the real coils differ from the model: none|realistic|FRACTION (0.001 or "
                   "0.1%); realistic = gain 2%, centre 0.5 mm, tilt 1 deg (1 sigma)");
+  cmd->add_option("--coil-model", o->coil_model,
+                  "Coil model the magnetic localizers subtract: physical (nominal rig) | "
+                  "calibrated[:FRAMES] (run the coil test on the plant first, use the empirical "
+                  "G) | FILE (from coil-test --save-model)");
   cmd->add_flag("--alternation", o->alternation,
                 "Coil-quiet sensing windows: currents zero for --alt-window-ms every "
                 "--alt-period-ms, sensors sampled --alt-settle-ms into the window");
@@ -221,7 +304,9 @@ LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
     return true;
   };
   LevitationResult r = control::RunLevitation(
-      rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma), observer);
+      rig, cfg,
+      MakeLocalizerFactory(cfg.coil_error.gain_sigma, ResolveCoilModel(rig, o, cfg, !status_line)),
+      observer);
   if (status_line && StdoutIsTerminal()) std::fprintf(stdout, "\n");
   return r;
 }
@@ -265,7 +350,7 @@ void RegisterSimLevitate(CLI::App& sim) {
   cmd->callback([=] {
     const Rig rig = LoadRigOrDefault(*rig_path);
     const LevitationSimConfig cfg = BuildSimConfig(rig, *o, *seed);
-    LevitationResult r = RunWithPacing(rig, cfg, *o, false);
+    LevitationResult r = RunWithPacing(rig, cfg, *o, false);  // study: one line per cell
     if (*json_out) {
       std::cout << ResultJson(cfg, r).dump(2) << "\n";
     } else {
@@ -304,6 +389,7 @@ void RegisterSimStudy(CLI::App& sim) {
   auto seed = std::make_shared<std::uint64_t>(1);
   auto sensors_list = std::make_shared<std::string>("hmc5983,future");
   auto errors_list = std::make_shared<std::string>("none,0.0001,0.001,realistic");
+  auto models_list = std::make_shared<std::string>("physical,calibrated:128");
   AddRigOption(cmd, rig_path.get());
   AddJsonOption(cmd, json_out.get());
   AddSeedOption(cmd, seed.get());
@@ -311,6 +397,10 @@ void RegisterSimStudy(CLI::App& sim) {
       ->check(CLI::IsMember({"maglev", "dipole", "given-orientation"}));
   cmd->add_option("--sensors", *sensors_list, "Sensor axis of the grid (comma list)");
   cmd->add_option("--errors", *errors_list, "Coil-model-error axis of the grid (comma list)");
+  cmd->add_option("--coil-models", *models_list,
+                  "Coil-model axis: physical (nominal) and/or calibrated[:FRAMES] (in-place coil "
+                  "test first; comma list)")
+      ->capture_default_str();
   cmd->add_option("--path", o->path, "hold|circle")->check(CLI::IsMember({"hold", "circle"}));
   cmd->add_option("--duration", o->duration_s, "Simulated seconds per cell")
       ->check(CLI::PositiveNumber);
@@ -340,17 +430,21 @@ void RegisterSimStudy(CLI::App& sim) {
     };
     const auto sens = split(*sensors_list);
     const auto errs = split(*errors_list);
+    const auto models = split(*models_list);
     json cells = json::array();
-    Progress progress("study", static_cast<long>(sens.size() * errs.size() * 2));
+    Progress progress("study",
+                      static_cast<long>(sens.size() * errs.size() * models.size() * 2));
     long done = 0;
     std::vector<std::string> lines;
-    lines.push_back(fmt::format("{:<9} {:<11} {:<11} {:<7} {:>12} {:>11} {:>9} {:>8}  {}",
-                                "sensor", "coil error", "alternation", "stable", "tracking mm",
-                                "loc mm", "good", "sat %", "failure"));
+    lines.push_back(fmt::format("{:<9} {:<11} {:<16} {:<11} {:<7} {:>12} {:>11} {:>9} {:>8}  {}",
+                                "sensor", "coil error", "coil model", "alternation", "stable",
+                                "tracking mm", "loc mm", "good", "sat %", "failure"));
     for (const auto& sensor : sens) {
       for (const auto& err : errs) {
+       for (const auto& model : models) {
         for (bool alt : {false, true}) {
           LevitationOptions c = *o;
+          c.coil_model = model;
           c.sensor = sensor;
           c.coil_model_error = err;
           c.alternation = alt;
@@ -360,22 +454,26 @@ void RegisterSimStudy(CLI::App& sim) {
           LevitationSimConfig cfg = BuildSimConfig(rig, c, *seed);
           cfg.score_after_s = 0.0;  // Failed cells last ~30 ms: score from the start.
           const LevitationResult r = control::RunLevitation(
-              rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma));
+              rig, cfg,
+              MakeLocalizerFactory(cfg.coil_error.gain_sigma,
+                                   ResolveCoilModel(rig, c, cfg, /*quiet=*/true)));
           const auto& st = r.localizers.at(cfg.control_source);
           json cell = ResultJson(cfg, r);
+          cell["coil_model"] = model;
           cells.push_back(cell);
           const double good = st.estimates > 0 ? static_cast<double>(st.good) /
                                                      static_cast<double>(st.estimates)
                                                : 0.0;
           lines.push_back(fmt::format(
-              "{:<9} {:<11} {:<11} {:<7} {:>12} {:>11} {:>8.0f}% {:>7.1f}%  {}", sensor, err,
-              alt ? "on" : "off", r.stable ? "yes" : "NO",
+              "{:<9} {:<11} {:<16} {:<11} {:<7} {:>12} {:>11} {:>8.0f}% {:>7.1f}%  {}", sensor,
+              err, model, alt ? "on" : "off", r.stable ? "yes" : "NO",
               r.stable ? fmt::format("{:.3f}", r.tracking_m.rms * 1e3)
                        : fmt::format("fell {:.2f}s", r.fell_at_s),
               st.position_m.count > 0 ? fmt::format("{:.3f}", st.position_m.rms * 1e3) : "-",
               100.0 * good, 100.0 * r.saturated_axis_fraction, r.failure));
           progress.Update(++done);
         }
+       }
       }
     }
     progress.Finish();
@@ -599,7 +697,10 @@ void RegisterDemo(CLI::App& root) {
       }
     };
     const bus::PipelineResult r =
-        bus::RunPipeline(rig, pc, MakeLocalizerFactory(cfg.coil_error.gain_sigma), nullptr, status);
+        bus::RunPipeline(rig, pc,
+                         MakeLocalizerFactory(cfg.coil_error.gain_sigma,
+                                              ResolveCoilModel(rig, *o, cfg, *json_out)),
+                         nullptr, status);
     if (tty && !*json_out) std::fprintf(stdout, "\n");
     if (recorder) {
       recorder->Stop();

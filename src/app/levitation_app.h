@@ -2,6 +2,7 @@
 #pragma once
 
 #include <limits>
+#include <memory>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -33,12 +34,25 @@ struct LevitationOptions {
   double supply_V = 48.0;
   double height_mm = 40.0;  ///< Path centre height above the coil tops.
   bool exact_field = false;
+  /// The coil model the magnetic localizers subtract: "physical" (the rig's nominal model),
+  /// "calibrated[:FRAMES]" (run the coil test of section 4.2.2 on the simulated plant first and
+  /// use the fitted empirical G, FRAMES frames per step), or a file from coil-test --save-model.
+  std::string coil_model = "physical";
 };
+
+/// The gain matrix the localizers get instead of the physical model's, or null for "physical".
+/// "calibrated" prints one line about the in-place coil test unless `quiet`.
+std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
+                                                        const control::LevitationSimConfig& cfg,
+                                                        bool quiet);
 
 void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o);
 control::LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
                                             std::uint64_t seed);
-control::LocalizerFactory MakeLocalizerFactory(double coil_model_error_fraction);
+/// `gain_override`: the localizers subtract this G instead of the model rig's (null: model).
+control::LocalizerFactory MakeLocalizerFactory(
+    double coil_model_error_fraction,
+    std::shared_ptr<const Eigen::MatrixXd> gain_override = nullptr);
 nlohmann::json ResultJson(const control::LevitationSimConfig& c,
                           const control::LevitationResult& r);
 void PrintSummary(const control::LevitationSimConfig& c, const control::LevitationResult& r);

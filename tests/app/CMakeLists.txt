@@ -5,3 +5,8 @@ target_include_directories(app_wizard_test PRIVATE ${MAGLOC_SOURCE_DIR}/include)
 magloc_test(app_wizard_pty_test SOURCES wizard_pty_test.cpp DEPS magloc_core util RUN_SERIAL)
 target_compile_definitions(app_wizard_pty_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(app_wizard_pty_test magloc)
+# The coil model in the loop: physical vs in-place calibrated (issue 4 x issue 5).
+magloc_test(app_coil_model_cli_test SOURCES coil_model_cli_test.cpp
+  DEPS nlohmann_json::nlohmann_json TIMEOUT 120)
+target_compile_definitions(app_coil_model_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(app_coil_model_cli_test magloc)

@@ -1,0 +1,58 @@
+// The coil model decides whether magnetic localization can close the loop (DESIGN.md): with
+// realistic coil-model error (gain 2%, centre 0.5 mm, tilt 1 deg) the physical model loses the
+// magnet at once, while a model fitted in place by the coil test (section 4.2.2) holds it.
+// Runs the real binary, lockstep, seeded.
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+namespace {
+
+nlohmann::json RunMagloc(const std::string& args) {
+  const std::string cmd = std::string(MAGLOC_BIN) + " " + args + " 2>/dev/null";
+  FILE* p = popen(cmd.c_str(), "r");
+  EXPECT_NE(p, nullptr);
+  std::string out;
+  char buf[4096];
+  while (p != nullptr && std::fgets(buf, sizeof(buf), p) != nullptr) out += buf;
+  if (p != nullptr) pclose(p);
+  const auto j = nlohmann::json::parse(out, nullptr, /*allow_exceptions=*/false);
+  EXPECT_FALSE(j.is_discarded()) << cmd << "\n" << out;
+  return j;
+}
+
+const char* kBase =
+    "sim levitate --lockstep --localizer maglev --sensor future --coil-model-error realistic "
+    "--path circle --duration 3 --alongside none --seed 1 --json";
+
+TEST(CoilModelCli, PhysicalModelWithRealisticErrorLosesTheMagnet) {
+  const auto j = RunMagloc(std::string(kBase) + " --coil-model physical");
+  ASSERT_TRUE(j.contains("stable"));
+  EXPECT_FALSE(j["stable"].get<bool>()) << j.dump(2);
+}
+
+TEST(CoilModelCli, InPlaceCalibratedModelClosesTheLoop) {
+  const auto j = RunMagloc(std::string(kBase) + " --coil-model calibrated:128");
+  ASSERT_TRUE(j.contains("stable"));
+  EXPECT_TRUE(j["stable"].get<bool>()) << j.dump(2);
+  // Bound: the Optotrak-in-the-loop circle with the same coil error tracks to ~0.26 mm RMS;
+  // allow 2x for the magnetic estimate (~0.15 mm RMS) in the loop.
+  EXPECT_LT(j["tracking_error_mm"]["rms"].get<double>(), 0.6) << j.dump(2);
+}
+
+TEST(CoilModelCli, BadCoilModelIsAUsageError) {
+  const std::string cmd = std::string(MAGLOC_BIN) + " " + kBase +
+                          " --coil-model calibrated:0 >/dev/null 2>&1";
+  const int rc = std::system(cmd.c_str());
+  EXPECT_EQ(WEXITSTATUS(rc), 2);
+  const std::string cmd2 = std::string(MAGLOC_BIN) + " " + kBase +
+                           " --coil-model /nonexistent.yaml >/dev/null 2>&1";
+  EXPECT_EQ(WEXITSTATUS(std::system(cmd2.c_str())), 2);
+}
+
+}  // namespace

@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "magloc/calib/calibration.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
 #include "magloc/core/units.h"
@@ -243,6 +244,7 @@ struct SensorsFlags {
   bool json = false;
   long frames = 0;
   double duration_s = 0.0;
+  std::string calibration;  ///< Array calibration YAML (magloc calibrate) applied to every frame.
   SceneFlags scene;
 };
 
@@ -334,6 +336,14 @@ void RunSensors(const SensorsFlags& flags) {
     return;
   }
 
+  std::unique_ptr<calib::ArrayCalibration> cal;
+  if (!flags.calibration.empty()) {
+    try {
+      cal = std::make_unique<calib::ArrayCalibration>(calib::LoadCalibration(flags.calibration));
+    } catch (const std::exception& e) {
+      throw UsageError(std::string("--calibration: ") + e.what());
+    }
+  }
   if (!stream) {  // --once (the default): command 17
     if (!array.SendCommand(fw::kCommandSnapshot, &error)) throw RunError("sensors: " + error);
     sensors::SensorFrame frame;
@@ -344,6 +354,7 @@ void RunSensors(const SensorsFlags& flags) {
       if (s != sensors::ReadStatus::kTimeout) break;
     }
     if (s != sensors::ReadStatus::kOk) throw RunError("sensors: no snapshot: " + array.status());
+    if (cal) calib::ApplyCalibration(*cal, &frame);
     if (flags.json) {
       fmt::print("{}\n", FrameJson(0, frame, array).dump());
     } else {
@@ -374,6 +385,7 @@ void RunSensors(const SensorsFlags& flags) {
       fmt::print(stderr, "magloc sensors: streaming again\n");
       last_status.clear();
     }
+    if (cal) calib::ApplyCalibration(*cal, &frame);
     if (flags.json) {
       const std::string line = FrameJson(n, frame, array).dump();
       std::fwrite(line.data(), 1, line.size(), stdout);
@@ -408,6 +420,8 @@ void RegisterSensors(CLI::App& root) {
   cmd->add_option("--sensor", flags->sensor, "Read one sensor (command 0..15)")
       ->check(CLI::Range(0, 15));
   cmd->add_flag("--timing", flags->timing, "Run the board's timing test (command 16)");
+  cmd->add_option("--calibration", flags->calibration,
+                  "Apply this array calibration (from magloc calibrate) to every frame");
   AddJsonOption(cmd, &flags->json);
   cmd->add_option("--frames", flags->frames, "Stop streaming after N frames");
   cmd->add_option("--duration", flags->duration_s, "Stop streaming after S seconds");

@@ -10,3 +10,7 @@ magloc_test(app_coil_model_cli_test SOURCES coil_model_cli_test.cpp
   DEPS nlohmann_json::nlohmann_json TIMEOUT 120)
 target_compile_definitions(app_coil_model_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(app_coil_model_cli_test magloc)
+magloc_test(app_sensors_calibration_cli_test SOURCES sensors_calibration_cli_test.cpp
+  DEPS magloc_calib nlohmann_json::nlohmann_json TIMEOUT 60 LABELS hil RUN_SERIAL)
+target_compile_definitions(app_sensors_calibration_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(app_sensors_calibration_cli_test magloc)

@@ -18,8 +18,12 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
-  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
-  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  # base_dir = the source tree: paths become relative, so a second clone or worktree of the
+  # same sources hits the cache (no absolute source path is compiled into any object).
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR}
+    ${CCACHE_PROGRAM})
+  set(CMAKE_C_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR}
+    ${CCACHE_PROGRAM})
 endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -57,8 +61,6 @@ function(magloc_module name)
     add_library(magloc_${name} STATIC ${srcs})
     target_include_directories(magloc_${name} PUBLIC ${MAGLOC_SOURCE_DIR}/include)
     target_link_libraries(magloc_${name} PUBLIC ${M_DEPS} PRIVATE magloc_warnings)
-    target_compile_definitions(magloc_${name} PUBLIC
-      MAGLOC_MODELS_DIR="${MAGLOC_MODELS_DIR}" MAGLOC_DATA_DIR="${MAGLOC_DATA_DIR}")
   else()
     add_library(magloc_${name} INTERFACE)
     target_include_directories(magloc_${name} INTERFACE ${MAGLOC_SOURCE_DIR}/include)

@@ -5,7 +5,11 @@ add_subdirectory(sensors)   # SensorArray interface, sensor specs, simulated arr
 add_subdirectory(localize)  # Localizer interface, LM localizers, cold start
 add_subdirectory(calib)     # array calibration, coil test, simulated sessions (issue 5)
 add_subdirectory(control)   # PD controller, allocation, plant, coil dynamics, watchdog
+add_subdirectory(devices)   # device interfaces: clock, current monitor, IMU, truth, environment
+add_subdirectory(world)     # the simulated rig behind the device interfaces
 add_subdirectory(bus)       # LCM interface, message conversions, recording
+add_subdirectory(runtime)   # the closed loop: stages, lockstep and real-time schedulers, LCM devices
+add_subdirectory(sim)       # a simulated levitation run: world + localizers + runtime
 add_subdirectory(hw)        # frame codec, serial and libusb transports, hardware array
 if(MAGLOC_BUILD_VIEWER)
   add_subdirectory(viewer)  # GLFW/OpenGL projections

@@ -20,9 +20,7 @@
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
 #include "levitation_app.h"
-#include "magloc/control/levitation_sim.h"
 #include "magloc/bus/lcm_bus.h"
-#include "magloc/bus/pipeline.h"
 #include "magloc/bus/recording.h"
 #include "magloc/calib/coil_test.h"
 #include "magloc/control/coil_model_error.h"
@@ -32,11 +30,14 @@
 
 namespace magloc::app {
 
-using control::LevitationResult;
-using control::LevitationSimConfig;
 using nlohmann::json;
 
-control::LocalizerFactory MakeLocalizerFactory(
+namespace {
+/// SCHED_FIFO priority of the bus publisher thread (below every runtime thread).
+constexpr int kOutboxPriority = 50;
+}  // namespace
+
+LocalizerFactory MakeLocalizerFactory(
     double coil_model_error_fraction, std::shared_ptr<const Eigen::MatrixXd> gain_override) {
   return [coil_model_error_fraction, gain_override](
              const std::string& name, const Rig& rig, const sensors::SensorSpec& sensor,
@@ -51,7 +52,7 @@ control::LocalizerFactory MakeLocalizerFactory(
 }
 
 std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
-                                                        const control::LevitationSimConfig& cfg,
+                                                        const LevitationSimConfig& cfg,
                                                         bool quiet) {
   if (o.coil_model.empty() || o.coil_model == "physical") return nullptr;
   if (o.coil_model.rfind("calibrated", 0) != 0) {
@@ -168,6 +169,9 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
       ->check(CLI::Range(15.0, 70.0));
   cmd->add_option("--supply-v", o->supply_V, "Amplifier supply voltage (V)")
       ->check(CLI::PositiveNumber);
+  cmd->add_flag("--no-realtime", o->no_realtime,
+                "Real-time runs: plain threads, no SCHED_FIFO or memory locking (default: both, "
+                "where permitted; a warning where not)");
   cmd->add_option("--exact-field", o->exact_field,
                   "Plant coil field from the exact evaluator instead of the table (slow)");
 }
@@ -218,63 +222,21 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.amplifier.latency_s = o.latency_ms * 1e-3;
   c.amplifier.supply_V = o.supply_V;
   c.plant_field = o.exact_field ? physics::CoilModelKind::kExact : physics::CoilModelKind::kTable;
+  c.realtime.enabled = !o.no_realtime;
   c.path.kind = control::ParsePathKind(o.path);
   c.path.centre_m = Eigen::Vector3d(0.0, 0.0, rig.coil_top_z_m() + o.height_mm * 1e-3);
   return c;
 }
 
-json StatsJson(const control::ErrorStats& s, double scale) {
-  return json{{"rms", s.rms * scale}, {"max", s.max * scale}};
-}
-
-json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
-  json loc = json::object();
-  json dir = json::object();
-  json rates = json::object();
-  for (const auto& [name, st] : r.localizers) {
-    loc[name] = StatsJson(st.position_m, 1e3);
-    loc[name]["good_fraction"] =
-        st.estimates > 0 ? static_cast<double>(st.good) / static_cast<double>(st.estimates) : 0.0;
-    loc[name]["estimates"] = st.estimates;
-    loc[name]["rejected"] = st.rejected;
-    dir[name] = StatsJson(st.direction_rad, 1.0);
-  }
-  json j;
-  j["stable"] = r.stable;
-  j["failure"] = r.failure;
-  j["tracking_error_mm"] = StatsJson(r.tracking_m, 1e3);
-  j["orientation_error_rad"] = StatsJson(r.orientation_rad, 1.0);
-  j["localization_error_mm"] = loc;
-  j["localization_direction_error_rad"] = dir;
-  j["saturated_axis_fraction"] = r.saturated_axis_fraction;
-  j["control_rate_hz"] = r.control_rate_hz;
-  j["max_abs_current_A"] = r.max_abs_current_A;
-  j["watchdog_trips"] = r.watchdog_trips;
-  j["realtime_factor"] = r.realtime_factor;
-  j["infeasible_cycle_fraction"] =
-      r.control_cycles > 0 ? static_cast<double>(r.infeasible_cycles) /
-                                 static_cast<double>(r.control_cycles)
-                           : 0.0;
-  j["sim_time_s"] = r.sim_time_s;
-  j["frames"] = r.frames;
-  j["config"] = {{"localizer", c.control_source},
-                 {"sensor", c.sensor},
-                 {"coil_model_error", c.coil_error.label},
-                 {"alternation", c.controller.alternation.enabled},
-                 {"path", control::ToString(c.path.kind)},
-                 {"duration_s", c.duration_s},
-                 {"seed", c.seed}};
-  return j;
-}
-
-std::string StatusLine(const control::CycleSnapshot& s) {
-  const double err_mm = (s.truth->pose.position_m - s.setpoint->position_m).norm() * 1e3;
+std::string StatusLine(const runtime::CycleSnapshot& s) {
+  const double err_mm = s.tracking_error_m * 1e3;
   std::string line = fmt::format("t {:6.2f} s  {:<14} err {:6.3f} mm  Imax {:4.2f} A", s.t_s,
                                  control::ToString(s.control->state), err_mm,
                                  s.control->currents_A.cwiseAbs().maxCoeff());
+  if (s.latest == nullptr || s.truth == nullptr) return line;
   for (const auto& [name, e] : *s.latest) {
     if (name == "optotrak") continue;
-    const double le = (e.pose.position_m - s.truth->pose.position_m).norm() * 1e3;
+    const double le = (e.pose.position_m - s.truth->position_m).norm() * 1e3;
     line += fmt::format("  {} {}", name,
                         e.good() ? fmt::format("{:.2f} mm", le) : std::string(localize::ToString(e.status)));
   }
@@ -286,7 +248,7 @@ LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
   const bool tty = StdoutIsTerminal() || status_line;
   const auto wall0 = std::chrono::steady_clock::now();
   double last_print = -1.0;
-  control::CycleObserver observer = [&](const control::CycleSnapshot& s) {
+  runtime::CycleHook observer = [&](const runtime::CycleSnapshot& s) {
     if (!o.lockstep) {
       const auto target = wall0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                       std::chrono::duration<double>(s.t_s));
@@ -303,32 +265,12 @@ LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
     }
     return true;
   };
-  LevitationResult r = control::RunLevitation(
+  LevitationResult r = RunSimulated(
       rig, cfg,
       MakeLocalizerFactory(cfg.coil_error.gain_sigma, ResolveCoilModel(rig, o, cfg, !status_line)),
-      observer);
+      Scheduler::kLockstep, observer);
   if (status_line && StdoutIsTerminal()) std::fprintf(stdout, "\n");
   return r;
-}
-
-void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
-  fmt::print("levitation: {} along '{}' for {:.1f} s, controller on {}, sensor {}, coil model "
-             "error {}{}\n",
-             r.stable ? "STABLE" : "FAILED", control::ToString(c.path.kind), r.sim_time_s,
-             c.control_source, c.sensor, c.coil_error.label,
-             c.controller.alternation.enabled ? ", alternation on" : "");
-  if (!r.stable) fmt::print("  failure: {} at t = {:.3f} s\n", r.failure, r.fell_at_s);
-  fmt::print("  tracking error  rms {:.3f} mm, max {:.3f} mm; orientation rms {:.4f} rad\n",
-             r.tracking_m.rms * 1e3, r.tracking_m.max * 1e3, r.orientation_rad.rms);
-  for (const auto& [name, st] : r.localizers) {
-    fmt::print("  {:<18} localization rms {:.3f} mm, max {:.3f} mm, good {}/{}\n", name,
-               st.position_m.rms * 1e3, st.position_m.max * 1e3, st.good, st.estimates);
-    for (const auto& [why, count] : st.rejected) fmt::print("      rejected {:>6}  {}\n", count, why);
-  }
-  fmt::print("  saturated axes {:.1f}%, control {:.0f} Hz, max |I| {:.2f} A, watchdog trips {}, "
-             "{:.1f}x real time\n",
-             100.0 * r.saturated_axis_fraction, r.control_rate_hz, r.max_abs_current_A,
-             r.watchdog_trips, r.realtime_factor);
 }
 
 void RegisterSimLevitate(CLI::App& sim) {
@@ -453,10 +395,11 @@ void RegisterSimStudy(CLI::App& sim) {
           }
           LevitationSimConfig cfg = BuildSimConfig(rig, c, *seed);
           cfg.score_after_s = 0.0;  // Failed cells last ~30 ms: score from the start.
-          const LevitationResult r = control::RunLevitation(
+          const LevitationResult r = RunSimulated(
               rig, cfg,
               MakeLocalizerFactory(cfg.coil_error.gain_sigma,
-                                   ResolveCoilModel(rig, c, cfg, /*quiet=*/true)));
+                                   ResolveCoilModel(rig, c, cfg, /*quiet=*/true)),
+              Scheduler::kLockstep);
           const auto& st = r.localizers.at(cfg.control_source);
           json cell = ResultJson(cfg, r);
           cell["coil_model"] = model;
@@ -519,8 +462,9 @@ void RegisterBenchControl(CLI::App& bench) {
     a.lockstep = true;
     a.duration_s = *duration;
     const LevitationSimConfig ca = BuildSimConfig(rig, a, 1);
-    const LevitationResult ra = control::RunLevitation(
-        rig, ca, MakeLocalizerFactory(0.0), nullptr, /*record_cycle_times=*/true);
+    const LevitationResult ra = RunSimulated(rig, ca, MakeLocalizerFactory(0.0),
+                                             Scheduler::kLockstep, nullptr, nullptr,
+                                             /*record_cycle_times=*/true);
     std::vector<double> us;
     us.reserve(ra.cycle_compute_s.size());
     for (double s : ra.cycle_compute_s) us.push_back(s * 1e6);
@@ -529,7 +473,8 @@ void RegisterBenchControl(CLI::App& bench) {
     b.lockstep = true;
     b.duration_s = *duration;
     const LevitationSimConfig cb = BuildSimConfig(rig, b, 1);
-    const LevitationResult rb = control::RunLevitation(rig, cb, MakeLocalizerFactory(0.02));
+    const LevitationResult rb =
+        RunSimulated(rig, cb, MakeLocalizerFactory(0.02), Scheduler::kLockstep);
     const json j = {{"cycle_us", {{"p50", Percentile(us, 0.5)}, {"p99", Percentile(us, 0.99)},
                                   {"max", us.empty() ? 0.0 : *std::max_element(us.begin(), us.end())},
                                   {"cycles", us.size()}}},
@@ -594,6 +539,44 @@ pid_t StartViewer(const std::string& url) {
     _exit(127);
   }
   return pid;
+}
+
+/// The simulated world's truth and measured currents on the bus (what the plant bridge
+/// publishes), for the viewer and recorders.
+world::World::Taps WorldTaps(runtime::LcmOutbox* outbox) {
+  world::World::Taps taps;
+  taps.on_truth = [outbox](std::int64_t u, const control::PlantState& s) {
+    outbox->Truth(s.pose, u);
+  };
+  taps.on_currents = [outbox](std::int64_t u, const control::CoilVector& c) {
+    outbox->Measured(c, u);
+  };
+  return taps;
+}
+
+/// The live status line of a real-time run (about 10 Hz from the controller thread): one
+/// rewritten line on a terminal, one line a second otherwise.
+runtime::CycleHook RealtimeStatusHook(bool enabled) {
+  if (!enabled) return nullptr;
+  const bool tty = StdoutIsTerminal();
+  auto last_line = std::make_shared<double>(-1.0);
+  return [tty, last_line](const runtime::CycleSnapshot& s) {
+    const runtime::DeadlineStats& d = *s.deadlines;
+    const std::string line = fmt::format(
+        "t {:5.1f} s  {:<14} tracking error {:6.3f} mm  {:5.0f} Hz  late {} skipped {} worst "
+        "{:.2f} ms",
+        s.t_s, control::ToString(s.control->state), s.tracking_error_m * 1e3,
+        d.measured_rate_hz, d.late_cycles, d.skipped_cycles, d.worst_lateness_s * 1e3);
+    if (tty) {
+      std::fprintf(stdout, "\r%s\x1b[K", line.c_str());
+      std::fflush(stdout);
+    } else if (s.t_s - *last_line >= 1.0) {
+      *last_line = s.t_s;
+      std::fprintf(stdout, "%s\n", line.c_str());
+      std::fflush(stdout);
+    }
+    return true;
+  };
 }
 
 }  // namespace
@@ -666,10 +649,9 @@ void RegisterDemo(CLI::App& root) {
       if (!r.stable) throw RunError("levitation failed: " + r.failure);
       return;
     }
-    bus::PipelineConfig pc;
-    pc.lcm_url = *lcm_url;
-    pc.sim = cfg;
     const bool tty = StdoutIsTerminal();
+    auto outbox = std::make_unique<runtime::LcmOutbox>(*lcm_url,
+                                                       o->no_realtime ? 0 : kOutboxPriority);
     std::unique_ptr<BusRecorder> recorder;
     if (!record_path->empty()) recorder = std::make_unique<BusRecorder>(*lcm_url, *record_path);
     pid_t viewer = -1;
@@ -682,25 +664,13 @@ void RegisterDemo(CLI::App& root) {
       std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let it subscribe
     }
 #endif
-    double last_line = -1.0;
-    bus::PipelineStatus status = [&](double t, double err_m, const std::string& state) {
-      if (*json_out) return;
-      const std::string line =
-          fmt::format("t {:5.1f} s  {:<10} tracking error {:6.3f} mm", t, state, err_m * 1e3);
-      if (tty) {
-        std::fprintf(stdout, "\r%s\x1b[K", line.c_str());
-        std::fflush(stdout);
-      } else if (t - last_line >= 1.0) {
-        last_line = t;
-        std::fprintf(stdout, "%s\n", line.c_str());
-        std::fflush(stdout);
-      }
-    };
-    const bus::PipelineResult r =
-        bus::RunPipeline(rig, pc,
-                         MakeLocalizerFactory(cfg.coil_error.gain_sigma,
-                                              ResolveCoilModel(rig, *o, cfg, *json_out)),
-                         nullptr, status);
+    const LevitationResult r =
+        RunSimulated(rig, cfg,
+                     MakeLocalizerFactory(cfg.coil_error.gain_sigma,
+                                          ResolveCoilModel(rig, *o, cfg, *json_out)),
+                     Scheduler::kRealtime, RealtimeStatusHook(!*json_out), outbox.get(),
+                     false, nullptr, WorldTaps(outbox.get()));
+    outbox->Close();
     if (tty && !*json_out) std::fprintf(stdout, "\n");
     if (recorder) {
       recorder->Stop();
@@ -708,38 +678,21 @@ void RegisterDemo(CLI::App& root) {
         fmt::print("  recorded {} bus events to {}\n", recorder->events(), *record_path);
       }
     }
-    json loc = json::object();
-    for (const auto& [name, st] : r.localization_m) {
-      loc[name] = {{"rms", st.rms * 1e3}, {"max", st.max * 1e3}, {"count", st.count}};
-    }
     if (*json_out) {
-      std::cout << json{{"stable", r.stable},
-                        {"failure", r.failure},
-                        {"tracking_error_mm", {{"rms", r.tracking_m.rms * 1e3},
-                                               {"max", r.tracking_m.max * 1e3}}},
-                        {"localization_error_mm", loc},
-                        {"estimates_published", r.estimates_published},
-                        {"good_estimates", r.good_estimates},
-                        {"control_cycles", r.control_cycles},
-                        {"control_rate_hz", r.sim_time_s > 0 ? r.control_cycles / r.sim_time_s : 0.0},
-                        {"max_abs_current_A", r.max_abs_current_A},
-                        {"watchdog_trips", r.watchdog_trips},
-                        {"lcm_url", pc.lcm_url}}
-                       .dump(2)
-                << "\n";
+      json j = ResultJson(cfg, r);
+      j["lcm_url"] = *lcm_url;
+      std::cout << j.dump(2) << "\n";
     } else {
       fmt::print("demo: {} for {:.1f} s over {}: tracking rms {:.3f} mm (max {:.3f}), "
                  "{} control cycles, max |I| {:.2f} A, watchdog trips {}\n",
-                 r.stable ? "STABLE" : "FAILED", r.sim_time_s, pc.lcm_url, r.tracking_m.rms * 1e3,
+                 r.stable ? "STABLE" : "FAILED", r.sim_time_s, *lcm_url, r.tracking_m.rms * 1e3,
                  r.tracking_m.max * 1e3, r.control_cycles, r.max_abs_current_A, r.watchdog_trips);
-      for (const auto& [name, st] : r.localization_m) {
-        const long pub = r.estimates_published.count(name) ? r.estimates_published.at(name) : 0;
-        const long good = r.good_estimates.count(name) ? r.good_estimates.at(name) : 0;
-        fmt::print("  {:<10} localization rms {:.3f} mm, max {:.3f} mm{}\n", name,
-                   st.rms * 1e3, st.max * 1e3,
-                   name == "optotrak" ? std::string()
-                                      : fmt::format(", good {}/{}", good, pub));
+      for (const auto& [name, st] : r.localizers) {
+        fmt::print("  {:<10} localization rms {:.3f} mm, max {:.3f} mm, good {}/{}\n", name,
+                   st.position_m.rms * 1e3, st.position_m.max * 1e3, st.good, st.estimates);
       }
+      fmt::print("  {}\n", DeadlineLine(r));
+      if (!r.realtime.warning.empty()) fmt::print("  warning: {}\n", r.realtime.warning);
       if (!r.stable) fmt::print("  failure: {}\n", r.failure);
     }
     if (viewer > 0) {

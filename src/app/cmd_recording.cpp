@@ -18,13 +18,13 @@
 
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "levitation_app.h"
 #include "magloc/bus/recording.h"
 #include "magloc/calib/array_fit.h"
 #include "magloc/calib/calibration.h"
 #include "magloc/calib/coil_test.h"
 #include "magloc/calib/pose_fit.h"
 #include "magloc/calib/sim_session.h"
-#include "magloc/control/levitation_sim.h"
 #include "magloc/localize/lm_localizer.h"
 #include "magloc/core/units.h"
 #include "magloc/hw/hardware_sensor_array.h"
@@ -184,13 +184,13 @@ void RunRecordHardware(const RecordFlags& f) {
   }
 }
 
-// A levitation run (control::RunLevitation, controller on the simulated Optotrak) recorded as
+// A levitation run (the runtime in lockstep, controller on the simulated Optotrak) recorded as
 // the lab would: raw frames (with the injected sensor errors applied to the simulated readings;
 // sensor position offsets cannot be applied after the fact and are left out), the amplifiers'
 // currents, the Optotrak and true poses, and the estimates of the magnetic localizers.
 void RunRecordLevitation(const RecordFlags& f) {
   const Rig rig = LoadRigOrDefault(f.rig);
-  control::LevitationSimConfig cfg;
+  LevitationSimConfig cfg;
   cfg.duration_s = f.duration_s;
   cfg.seed = f.seed;
   cfg.path.centre_m = Eigen::Vector3d(0.0, 0.0, rig.coil_top_z_m() + 0.040);
@@ -222,15 +222,15 @@ void RunRecordLevitation(const RecordFlags& f) {
     if (o.kind == localize::LocalizerKind::kDipole) return localize::MakeLocalizer(model_rig, o);
     return localize::MakeLocalizer(model_rig, o, gain);
   };
-  auto observer = [&](const control::CycleSnapshot& c) {
+  auto observer = [&](const runtime::CycleSnapshot& c) {
     progress.Update(static_cast<long>(c.t_s * 10));
     if (!c.new_frame || c.frame == nullptr) return true;
     const std::int64_t t = c.frame->utime_sample;
-    currents = *c.actual_currents_A;
+    currents = *c.frame_currents_A;
     bus::CurrentsToLcm(currents, t, true, &cmsg);
     writer.Write(bus::kChannelCurrents, t, cmsg);
     if (c.truth != nullptr) {
-      bus::PoseToLcm(c.truth->pose, t, t, "truth", &pmsg);
+      bus::PoseToLcm(*c.truth, t, t, "truth", &pmsg);
       writer.Write(bus::kChannelTruth, t, pmsg);
     }
     if (c.latest != nullptr) {
@@ -260,9 +260,9 @@ void RunRecordLevitation(const RecordFlags& f) {
     ++frames;
     return true;
   };
-  control::LevitationResult r;
+  LevitationResult r;
   try {
-    r = control::RunLevitation(rig, cfg, factory, observer);
+    r = RunSimulated(rig, cfg, factory, Scheduler::kLockstep, observer);
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }

@@ -16,6 +16,8 @@
 #include "magloc/calib/calibration.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "levitation_app.h"
+#include "magloc/bus/lcm_bus.h"
 #include "magloc/core/units.h"
 #include "magloc/hw/hardware_sensor_array.h"
 #include "magloc/hw/virtual_board.h"
@@ -445,12 +447,51 @@ void RegisterVirtualBoard(CLI::App& root) {
   auto scene = std::make_shared<SceneFlags>();
   cmd->add_option("--link", *link, "Make PATH a symlink to the pty (removed on exit)")->required();
   scene->Add(cmd);
+  auto plant = std::make_shared<PlantBoardFlags>();
+  cmd->add_flag("--plant", plant->enabled,
+                "Run the simulated rig behind the board: coil currents from MAGLOC_CURRENTS, the "
+                "magnet integrated over the real coils, the chips fed its field; publishes "
+                "MAGLOC_CURRENTS_MEASURED, MAGLOC_POSE_OPTOTRAK, MAGLOC_TRUTH (the scene flags "
+                "--magnet/--circle/--currents do not apply)");
+  cmd->add_option("--lcm", plant->lcm_url, "With --plant: LCM provider URL")->capture_default_str();
+  cmd->add_option("--path", plant->path,
+                  "With --plant: the magnet starts at the start of this path (hold|circle, as "
+                  "given to `magloc levitate`)")
+      ->check(CLI::IsMember({"hold", "circle"}))
+      ->capture_default_str();
+  cmd->add_option("--height-mm", plant->height_mm,
+                  "With --plant: path height above the coil tops (mm, as `magloc levitate`)")
+      ->check(CLI::Range(15.0, 70.0))
+      ->capture_default_str();
+  cmd->add_option("--coil-model-error", plant->coil_model_error,
+                  "With --plant: how the real coils differ from the model (none|realistic|FRACTION)")
+      ->capture_default_str();
+  cmd->add_option("--latency-ms", plant->latency_ms,
+                  "With --plant: command -> current applied at the amplifiers (ms)")
+      ->check(CLI::NonNegativeNumber);
   cmd->footer(
       "Runs until SIGINT/SIGTERM. A host closing the port counts as an unplug (the next host "
       "is greeted again).\nExample:\n  magloc virtual-board --link /tmp/due --magnet 10,0,80,0,0,1 "
       "--circle 15,4\n  magloc sensors --source serial:/tmp/due --stream --json");
-  cmd->callback([link, scene] {
+  cmd->callback([link, scene, plant] {
     const Rig rig = LoadRigOrDefault(scene->rig_path);
+    if (plant->enabled) {
+      StopOnSignals signals;
+      fmt::print(stderr, "magloc virtual-board: the simulated plant behind {} on {}; Ctrl-C to "
+                 "stop\n", *link, plant->lcm_url);
+      PlantBoardResult r;
+      try {
+        r = RunPlantBoard(rig, *plant, scene->Options(), scene->seed, *link, g_stop);
+      } catch (const bus::BusError& e) {
+        throw RunError(std::string("virtual-board: ") + e.what());
+      } catch (const std::runtime_error& e) {
+        throw RunError(std::string("virtual-board: ") + e.what());
+      }
+      fmt::print(stderr, "magloc virtual-board: stopped after {} frames, {} current commands "
+                 "({} bad), {} plant steps{}\n", r.frames, r.commands, r.bad_commands, r.steps,
+                 r.realtime ? ", SCHED_FIFO" : "; warning: " + r.warning);
+      return;
+    }
     const hw::MagnetScene s = scene->Scene(rig);
     hw::VirtualBoard board(hw::MakeMagnetSceneField(rig, s), scene->Options());
     hw::Pty pty;

@@ -1,16 +1,29 @@
 // Shared pieces of the levitation subcommands (sim levitate, sim study, bench control, demo).
 #pragma once
 
+#include <atomic>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
-#include "magloc/control/levitation_sim.h"
+#include "magloc/app/cli.h"
+#include "magloc/hw/virtual_board.h"
+#include "magloc/runtime/lcm_devices.h"
+#include "magloc/runtime/runtime.h"
+#include "magloc/sim/sim_run.h"
 
 namespace magloc::app {
+
+using sim::LevitationSimConfig;
+using sim::LocalizerFactory;
+using sim::RunSimulated;
+using sim::Scheduler;
+using LevitationResult = runtime::RunResult;
 
 /// Flags shared by the levitation subcommands (defaults are `magloc sim levitate`'s).
 struct LevitationOptions {
@@ -38,26 +51,56 @@ struct LevitationOptions {
   /// "calibrated[:FRAMES]" (run the coil test of section 4.2.2 on the simulated plant first and
   /// use the fitted empirical G, FRAMES frames per step), or a file from coil-test --save-model.
   std::string coil_model = "physical";
+  /// Real-time runs: no SCHED_FIFO / mlockall attempt (plain threads).
+  bool no_realtime = false;
 };
 
 /// The gain matrix the localizers get instead of the physical model's, or null for "physical".
 /// "calibrated" prints one line about the in-place coil test unless `quiet`.
 std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
-                                                        const control::LevitationSimConfig& cfg,
+                                                        const LevitationSimConfig& cfg,
                                                         bool quiet);
 
 void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o);
-control::LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
+LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
                                             std::uint64_t seed);
 /// `gain_override`: the localizers subtract this G instead of the model rig's (null: model).
-control::LocalizerFactory MakeLocalizerFactory(
+LocalizerFactory MakeLocalizerFactory(
     double coil_model_error_fraction,
     std::shared_ptr<const Eigen::MatrixXd> gain_override = nullptr);
-nlohmann::json ResultJson(const control::LevitationSimConfig& c,
-                          const control::LevitationResult& r);
-void PrintSummary(const control::LevitationSimConfig& c, const control::LevitationResult& r);
+/// The one JSON layout of a run (sim levitate, demo, levitate): the historical keys of
+/// `sim levitate --json` plus "scheduler", "deadlines" and "realtime".
+nlohmann::json ResultJson(const LevitationSimConfig& c, const LevitationResult& r);
+void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r);
+/// One line of deadline figures ("deadlines: 8000 cycles, 3 late (> 0.62 ms), ...").
+std::string DeadlineLine(const LevitationResult& r);
 /// Runs the lockstep sim, paced to the wall clock unless o.lockstep; optional status line.
-control::LevitationResult RunWithPacing(const Rig& rig, const control::LevitationSimConfig& cfg,
-                                        const LevitationOptions& o, bool status_line);
+LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
+                               const LevitationOptions& o, bool status_line);
+
+/// `magloc virtual-board --plant`: the simulated rig behind the virtual board (both bridges of
+/// the bus contract for the simulated world).
+struct PlantBoardFlags {
+  bool enabled = false;
+  std::string lcm_url = kDefaultLcmUrl;
+  std::string path = "circle";   ///< Where the magnet starts: the start of this path...
+  double height_mm = 40.0;       ///< ...at this height above the coil tops (as `levitate`).
+  std::string coil_model_error = "realistic";
+  double latency_ms = 0.5;
+  double supply_V = 48.0;
+};
+struct PlantBoardResult {
+  long commands = 0, bad_commands = 0, steps = 0;
+  std::uint32_t frames = 0;
+  bool realtime = false;
+  std::string warning;
+};
+/// Runs the plant, its bus bridge and the virtual board on `link` until `stop`: takes
+/// MAGLOC_CURRENTS, integrates the magnet and the coils, feeds the 16 chips the field at their
+/// positions, publishes MAGLOC_CURRENTS_MEASURED (1 kHz), MAGLOC_POSE_OPTOTRAK and MAGLOC_TRUTH
+/// (800 Hz).
+PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& flags,
+                               hw::VirtualBoardOptions board_options, std::uint64_t seed,
+                               const std::string& link, const std::atomic<bool>& stop);
 
 }  // namespace magloc::app

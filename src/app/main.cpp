@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
              "Each subcommand has --help with an example.");
 
   RegisterDemo(app);
+  RegisterLevitate(app);
   RegisterWizard(app);
   RegisterRig(app);
   RegisterField(app);

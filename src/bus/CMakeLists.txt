@@ -1,1 +1,1 @@
-magloc_module(bus DEPS magloc_localize magloc_control magloc_lcmtypes Threads::Threads)
+magloc_module(bus DEPS magloc_localize magloc_lcmtypes fmt::fmt Threads::Threads)

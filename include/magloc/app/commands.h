@@ -19,6 +19,8 @@ void RegisterSimLevitate(CLI::App& sim);
 void RegisterSimStudy(CLI::App& sim);
 void RegisterBenchControl(CLI::App& bench);
 void RegisterDemo(CLI::App& root);
+// The closed loop on the rig (live board, bus coils and tracker).
+void RegisterLevitate(CLI::App& root);
 // Recording, replay, calibration (issue 5).
 void RegisterRecord(CLI::App& root);
 void RegisterReplay(CLI::App& root);

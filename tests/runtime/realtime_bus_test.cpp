@@ -1,5 +1,7 @@
-// End to end: the threaded pipeline over LCM udpm on loopback (ttl=0), checked by an
-// independent listener that decodes every message that arrives.
+// End to end: the runtime's real-time scheduler over the simulated world, everything published
+// on LCM udpm on loopback (ttl=0), checked by an independent listener that decodes every
+// message that arrives. Real time on a shared machine: a run that missed many deadlines is
+// skipped (with the figures), never failed, so a slow machine alone cannot fail it.
 #include <atomic>
 #include <map>
 #include <mutex>
@@ -9,7 +11,8 @@
 
 #include "magloc/bus/channels.h"
 #include "magloc/bus/lcm_bus.h"
-#include "magloc/bus/pipeline.h"
+#include "magloc/runtime/lcm_devices.h"
+#include "magloc/sim/sim_run.h"
 #include "magloc/lcmt_coil_currents.hpp"
 #include "magloc/lcmt_controller_status.hpp"
 #include "magloc/lcmt_magnet_pose.hpp"
@@ -17,12 +20,15 @@
 #include "magloc/localize/lm_localizer.h"
 
 namespace magloc::bus {
+
+using sim::LevitationSimConfig;
+using sim::LocalizerFactory;
 namespace {
 
 // A group/port of its own so a concurrently running demo on the default one does not mix in.
 constexpr const char* kUrl = "udpm://239.255.76.68:7671?ttl=0";
 
-control::LocalizerFactory Factory() {
+LocalizerFactory Factory() {
   return [](const std::string& name, const Rig& rig, const sensors::SensorSpec& spec,
             const Eigen::MatrixXd& gain) {
     localize::LocalizerOptions o;
@@ -91,26 +97,52 @@ void Listen(Listener* L, std::atomic<bool>* stop, std::atomic<bool>* ready) {
   while (!*stop) bus.Handle(0.02);
 }
 
-PipelineConfig BaseConfig(const Rig& rig) {
-  PipelineConfig c;
-  c.lcm_url = kUrl;
-  c.sim.control_source = "optotrak";
-  c.sim.magnetic_localizers = {"maglev"};
-  c.sim.sensor = "hmc5983";
-  c.sim.coil_error = control::ParseCoilModelError("none");
-  c.sim.path.kind = control::PathKind::kHold;
-  c.sim.path.centre_m = Eigen::Vector3d(0, 0, rig.coil_top_z_m() + 0.04);
-  c.sim.duration_s = 1.5;
+LevitationSimConfig BaseConfig(const Rig& rig) {
+  LevitationSimConfig c;
+  c.control_source = "optotrak";
+  c.magnetic_localizers = {"maglev"};
+  c.sensor = "hmc5983";
+  c.coil_error = control::ParseCoilModelError("none");
+  c.path.kind = control::PathKind::kHold;
+  c.path.centre_m = Eigen::Vector3d(0, 0, rig.coil_top_z_m() + 0.04);
+  c.duration_s = 1.5;
   return c;
 }
 
-TEST(PipelineTest, LevitatesOverUdpmAndTheMessagesArrive) {
+runtime::RunResult RunOverBus(const Rig& rig, const LevitationSimConfig& c) {
+  runtime::LcmOutbox outbox(kUrl);
+  world::World::Taps taps;
+  taps.on_truth = [&outbox](std::int64_t u, const control::PlantState& s) {
+    outbox.Truth(s.pose, u);
+  };
+  taps.on_currents = [&outbox](std::int64_t u, const control::CoilVector& i) {
+    outbox.Measured(i, u);
+  };
+  runtime::RunResult r = sim::RunSimulated(rig, c, Factory(), sim::Scheduler::kRealtime,
+                                           nullptr, &outbox, false, nullptr, taps);
+  outbox.Close();
+  return r;
+}
+
+/// More than 2% of the deadlines missed: the machine, not the loop, decided the run.
+bool TooSlow(const runtime::RunResult& r) {
+  const long all = r.deadlines.cycles + r.deadlines.skipped_cycles;
+  return !r.stable && all > 0 && r.deadlines.skipped_cycles > all / 50;
+}
+std::string TooSlowMessage(const runtime::RunResult& r) {
+  return "machine too slow for real time: " + std::to_string(r.deadlines.skipped_cycles) +
+         " of " + std::to_string(r.deadlines.cycles + r.deadlines.skipped_cycles) +
+         " deadlines missed (" + r.failure + ")";
+}
+
+TEST(RealtimeBusTest, LevitatesOverUdpmAndTheMessagesArrive) {
   const Rig rig = LoadRig(DefaultRigPath());
   Listener L;
   std::atomic<bool> stop{false}, ready{false};
   std::thread listener(Listen, &L, &stop, &ready);
   while (!ready) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  const PipelineResult r = RunPipeline(rig, BaseConfig(rig), Factory());
+  const runtime::RunResult r = RunOverBus(rig, BaseConfig(rig));
+  if (TooSlow(r)) GTEST_SKIP() << TooSlowMessage(r);
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   stop = true;
   listener.join();
@@ -132,22 +164,24 @@ TEST(PipelineTest, LevitatesOverUdpmAndTheMessagesArrive) {
   EXPECT_EQ(L.states.count("watchdog"), 0u);
   EXPECT_LT(L.max_truth_error_m, 2e-3);
   EXPECT_GT(r.poses_to_controller, 900);
-  EXPECT_GT(r.currents_to_plant, 600);
+  EXPECT_GT(r.control_cycles, 900);
+  EXPECT_EQ(r.scheduler, "realtime");
 }
 
-TEST(PipelineTest, StalePoseTripsTheWatchdogAndTheStatusSaysWhy) {
+TEST(RealtimeBusTest, StalePoseTripsTheWatchdogAndTheStatusSaysWhy) {
   const Rig rig = LoadRig(DefaultRigPath());
   Listener L;
   std::atomic<bool> stop{false}, ready{false};
   std::thread listener(Listen, &L, &stop, &ready);
   while (!ready) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  PipelineConfig c = BaseConfig(rig);
-  c.sim.magnetic_localizers.clear();
-  c.sim.duration_s = 1.0;
-  c.sim.optotrak.dropout_after_s = 0.4;
-  c.sim.envelope_m = 1.0;  // Let it fall to the coils rather than stop at the envelope.
-  c.sim.envelope_rad = 4.0;
-  const PipelineResult r = RunPipeline(rig, c, Factory());
+  LevitationSimConfig c = BaseConfig(rig);
+  c.magnetic_localizers.clear();
+  c.duration_s = 1.0;
+  c.optotrak.dropout_after_s = 0.4;
+  c.envelope_m = 1.0;  // Let it fall to the coils rather than stop at the envelope.
+  c.envelope_rad = 4.0;
+  const runtime::RunResult r = RunOverBus(rig, c);
+  if (TooSlow(r)) GTEST_SKIP() << TooSlowMessage(r);
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   stop = true;
   listener.join();

@@ -1,0 +1,136 @@
+// The bus side of the runtime's devices (LCM, any provider URL; see bus/channels.h):
+//   LcmCoilDriver     control::CoilDriver: publishes the limit-checked commands on
+//                     MAGLOC_CURRENTS for the amplifier bridge (or `magloc virtual-board --plant`)
+//   LcmTracker        control::Tracker: the newest pose on MAGLOC_POSE_OPTOTRAK (the Optotrak
+//                     bridge)
+//   LcmCurrentMonitor devices::CurrentMonitor: the amplifiers' MAGLOC_CURRENTS_MEASURED, kept as
+//                     a time-stamped history
+//   LcmTruthSource    devices::TruthSource: MAGLOC_TRUTH (a simulated world), with history
+//   LcmOutbox         runtime::Outbox: publishes frames, poses, commands and MAGLOC_STATUS from
+//                     its own thread (the stages only enqueue), dropping the oldest when behind
+// Each owns its own lcm::LCM instance (one per thread of use) and takes it in its calls.
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "magloc/bus/channels.h"
+#include "magloc/bus/lcm_bus.h"
+#include "magloc/control/coil_driver.h"
+#include "magloc/control/tracker.h"
+#include "magloc/devices/devices.h"
+#include "magloc/runtime/runtime.h"
+
+namespace magloc::runtime {
+
+class LcmCoilDriver final : public control::CoilDriver {
+ public:
+  /// Opens its own bus on `url`. Limits from the rig. @throws bus::BusError.
+  LcmCoilDriver(const std::string& url, const Rig& rig,
+                std::string channel = bus::channels::kCurrents);
+  int num_coils() const override { return static_cast<int>(limits_.size()); }
+  void Command(const control::CoilVector& currents_A, std::int64_t utime) override;
+  const control::DriverFaults& faults() const override { return faults_; }
+  /// Feasibility flag carried by the next message.
+  void set_feasible(bool f) { feasible_ = f; }
+  long published() const { return published_; }
+
+ private:
+  bus::LcmBus bus_;
+  std::string channel_;
+  control::CoilVector limits_, work_;
+  control::DriverFaults faults_;
+  bool feasible_ = true;
+  long published_ = 0;
+};
+
+class LcmTracker final : public control::Tracker {
+ public:
+  explicit LcmTracker(const std::string& url,
+                      std::string channel = bus::channels::PoseChannel("optotrak"));
+  /// The newest pose received since the last Read (older ones are dropped).
+  bool Read(localize::PoseEstimate* out, double timeout_s) override;
+  std::string Describe() const override { return "lcm " + channel_; }
+  long received() const { return received_; }
+
+ private:
+  bus::LcmBus bus_;
+  std::string channel_;
+  bool has_ = false;
+  localize::PoseEstimate latest_;
+  long received_ = 0;
+};
+
+class LcmCurrentMonitor final : public devices::CurrentMonitor {
+ public:
+  explicit LcmCurrentMonitor(const std::string& url, int num_coils, double history_s = 0.5,
+                             std::string channel = bus::channels::kCurrentsMeasured);
+  bool Currents(std::int64_t from_utime, std::int64_t to_utime,
+                Eigen::VectorXd* currents_A) override;
+  long received() const;
+
+ private:
+  void PumpLocked();
+  std::mutex mutex_;
+  bus::LcmBus bus_;
+  int num_coils_;
+  std::int64_t history_us_;
+  std::deque<std::pair<std::int64_t, Eigen::VectorXd>> history_;
+  long received_ = 0;
+};
+
+class LcmTruthSource final : public devices::TruthSource {
+ public:
+  explicit LcmTruthSource(const std::string& url, double history_s = 0.5);
+  bool TruthAt(std::int64_t utime, MagnetPose* pose) override;
+  long received();
+
+ private:
+  void PumpLocked();
+  std::mutex mutex_;
+  bus::LcmBus bus_;
+  std::int64_t history_us_;
+  std::deque<std::pair<std::int64_t, MagnetPose>> history_;
+  long received_ = 0;
+};
+
+class LcmOutbox final : public Outbox {
+ public:
+  /// @throws bus::BusError.
+  explicit LcmOutbox(const std::string& url, int realtime_priority = 0);
+  ~LcmOutbox() override;
+  void Frame(const sensors::SensorFrame& calibrated, const std::string& source) override;
+  void Pose(const std::string& source, const localize::PoseEstimate& e) override;
+  void Commanded(const control::CoilVector& currents_A, std::int64_t utime,
+                 bool feasible) override;
+  void PublishStatus(const Status& s) override;
+  /// Publishes a truth pose (a world bridge) and measured currents.
+  void Truth(const MagnetPose& pose, std::int64_t utime);
+  void Measured(const control::CoilVector& currents_A, std::int64_t utime);
+  /// Publishes what is queued and stops the thread.
+  void Close();
+  long dropped() const;
+
+ private:
+  struct Item {
+    std::string channel;
+    std::vector<std::uint8_t> bytes;
+  };
+  template <typename T>
+  void Enqueue(const std::string& channel, const T& msg);
+  bus::LcmBus bus_;
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<Item> queue_;
+  bool closed_ = false;
+  long dropped_ = 0;
+  std::thread thread_;
+};
+
+}  // namespace magloc::runtime

@@ -1,0 +1,186 @@
+// World: the simulated rig behind the device interfaces. It owns the plant (the magnet as a
+// rigid body over the REAL coils: the model's coils perturbed by `coil_error` with `seed`), the
+// amplifiers (R-L coils behind current-mode amplifiers, with the command latency), the
+// simulated Optotrak, an IMU (truth plus noise, for the given-orientation localizer) and the
+// simulated magnetometer array, and it exposes them only as devices:
+//
+//   sensor_array()     sensors::SensorArray   frames, one per frame schedule tick
+//   coil_driver()      control::CoilDriver    current commands -> amplifiers
+//   tracker()          control::Tracker       Optotrak poses at its rate (until a dropout)
+//   current_monitor()  devices::CurrentMonitor  the currents actually flowing, with history
+//   imu()              devices::DirectionSource the direction at each frame's sample time
+//   truth()            devices::TruthSource     the true pose, with history (scoring only)
+//
+// Nothing here knows the controller or the localizers. The world is a devices::Environment:
+// a scheduler calls Sample() then Integrate() once per plant step (lockstep), or paces the same
+// calls to the wall clock in a thread (real time). Readers on other threads block in Read()
+// until the world has produced a sample (a condition variable), so the same devices serve both.
+//
+// Time line of one step at t = epoch + n dt (integer microseconds):
+//   Sample():    an Optotrak sample every 1/rate (n % steps == 0), visible until the dropout;
+//                a frame when the frame schedule is due: the array reads the plant's pose and
+//                the currents flowing now (plus Earth's field); the IMU draws its reading.
+//   Integrate(): the amplifiers advance the coil currents with the commands due by t, and the
+//                plant integrates over dt once released (the magnet rests in its launch fixture
+//                until the first current command arrives).
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "magloc/control/coil_driver.h"
+#include "magloc/control/coil_model_error.h"
+#include "magloc/control/plant.h"
+#include "magloc/control/tracker.h"
+#include "magloc/core/rig.h"
+#include "magloc/devices/devices.h"
+#include "magloc/physics/coil_field.h"
+#include "magloc/sensors/sensor_spec.h"
+#include "magloc/sensors/simulated_array.h"
+
+namespace magloc::world {
+
+struct FrameSchedule {
+  /// A frame every period (s); 0 = the sensor's rate (spec.rate_Hz).
+  double period_s = 0.0;
+  /// With a first sample time > 0 (alternation: settle into each window), frames come at
+  /// first_s + k period_s; otherwise on the plant steps that are multiples of the period.
+  double first_s = 0.0;
+};
+
+struct WorldConfig {
+  std::string sensor = "hmc5983";  ///< hmc5983 | future | ideal (sensors::SensorSpecByName).
+  bool sensors_enabled = true;     ///< False: no magnetometer frames at all.
+  FrameSchedule frames;
+  control::CoilModelError coil_error = control::ParseCoilModelError("realistic");
+  std::uint64_t seed = 1;
+  double plant_dt_s = 125e-6;
+  physics::CoilModelKind plant_field = physics::CoilModelKind::kTable;
+  control::PlantConfig plant;
+  control::AmplifierConfig amplifier;
+  control::OptotrakConfig optotrak;
+  double imu_noise_rad = 2e-3;  ///< 1 sigma of the IMU direction (rad).
+  control::PlantState initial;  ///< Where the magnet starts (the launch fixture).
+  /// History kept for the current monitor and the truth (s).
+  double history_s = 0.5;
+  /// @return "" if valid, else "key: what is wrong".
+  std::string Validate() const;
+};
+
+/// What the world saw during a run (the truth side of the result).
+struct WorldReport {
+  double max_abs_current_A = 0.0;
+  long frames = 0;
+  long saturated_axes = 0, total_axes = 0;
+  long commands = 0;
+};
+
+class World final : public devices::Environment {
+ public:
+  /// `model_rig` is the lab's model (nominal coils); the plant's coils are derived from it.
+  /// @throws std::invalid_argument for an invalid config.
+  World(const Rig& model_rig, const WorldConfig& config);
+  ~World() override;
+  World(const World&) = delete;
+  World& operator=(const World&) = delete;
+
+  // devices::Environment
+  std::int64_t step_us() const override { return dt_us_; }
+  std::int64_t utime() const override;
+  void Sample() override;
+  void Integrate() override;
+
+  /// Shifts the world's time base: step n is at epoch + n dt (call before the first step).
+  void set_epoch_us(std::int64_t epoch) { epoch_us_ = epoch; }
+
+  sensors::SensorArray& sensor_array();
+  control::CoilDriver& coil_driver();
+  control::Tracker& tracker();
+  devices::CurrentMonitor& current_monitor();
+  devices::DirectionSource& imu();
+  devices::TruthSource& truth();
+
+  /// Called (on the stepping thread, world locked) for each Optotrak sample and each frame:
+  /// for a bus bridge that publishes them. Set before the first step.
+  struct Taps {
+    std::function<void(std::int64_t utime, const control::PlantState& truth)> on_truth;
+    std::function<void(std::int64_t utime, const control::CoilVector& currents_A)> on_currents;
+  };
+  void set_taps(Taps taps) { taps_ = std::move(taps); }
+
+  /// Ends blocking reads (they return kEnd / false); for shutting down a threaded run.
+  void Close();
+
+  /// The plant's coils (the truth; for in-place calibration sessions and tests).
+  const Rig& plant_rig() const { return plant_rig_; }
+  const sensors::SensorSpec& spec() const { return spec_; }
+  /// Snapshot of the state (locks).
+  control::PlantState state() const;
+  control::CoilVector currents_A() const;
+  WorldReport report() const;
+  /// The field (T) the board's sensor `s` sees now on its ideal axes: magnet (cylinder) +
+  /// coils x currents + background (for the virtual board's chips).
+  Eigen::Vector3d FieldAtSensor(int s) const;
+
+ private:
+  class ArrayDevice;
+  class DriverDevice;
+  class TrackerDevice;
+  class MonitorDevice;
+  class ImuDevice;
+  class TruthDevice;
+  struct Stamped {
+    std::int64_t utime = 0;
+    control::CoilVector currents_A;
+    MagnetPose pose;
+  };
+  const Stamped* Find(std::int64_t utime) const;  // locked
+
+  Rig model_rig_, plant_rig_;
+  WorldConfig config_;
+  sensors::SensorSpec spec_;
+  std::shared_ptr<const physics::CoilArrayField> plant_coils_;
+  Eigen::MatrixXd plant_gain_;
+  std::unique_ptr<control::MagnetPlant> plant_;
+  std::unique_ptr<control::SimulatedCoilDriver> amps_;
+  std::unique_ptr<control::SimulatedOptotrak> optotrak_;
+  std::unique_ptr<sensors::SimulatedSensorArray> array_;
+  std::mt19937_64 imu_rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
+
+  std::int64_t dt_us_ = 125, epoch_us_ = 0;
+  long n_ = 0;
+  long opt_steps_ = 1, sensor_steps_ = 1;
+  double next_alt_s_ = 0.0;
+  bool released_ = false;
+  bool closed_ = false;
+  Taps taps_;
+  WorldReport report_;
+
+  // Mailboxes (single slot: the newest sample wins) and histories, under mutex_.
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  bool frame_ready_ = false;
+  sensors::SensorFrame frame_;
+  bool pose_ready_ = false;
+  localize::PoseEstimate pose_;
+  std::vector<Stamped> history_;  ///< Ring, one entry per step.
+  std::size_t history_head_ = 0, history_count_ = 0;
+  std::vector<std::pair<std::int64_t, Eigen::Vector3d>> imu_ring_;
+  std::size_t imu_head_ = 0;
+
+  std::unique_ptr<ArrayDevice> array_dev_;
+  std::unique_ptr<DriverDevice> driver_dev_;
+  std::unique_ptr<TrackerDevice> tracker_dev_;
+  std::unique_ptr<MonitorDevice> monitor_dev_;
+  std::unique_ptr<ImuDevice> imu_dev_;
+  std::unique_ptr<TruthDevice> truth_dev_;
+};
+
+}  // namespace magloc::world

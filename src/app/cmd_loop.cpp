@@ -1,0 +1,295 @@
+// `magloc levitate`: the closed loop on a live sensor board, coils and tracker on the bus (or the
+// simulated world in process); and the plant bridge behind `magloc virtual-board --plant`.
+//
+// The coil side is the bus contract (README, "The hardware loop"): the controller publishes
+// MAGLOC_CURRENTS; an amplifier bridge applies them and publishes MAGLOC_CURRENTS_MEASURED; the
+// Optotrak bridge publishes MAGLOC_POSE_OPTOTRAK. `virtual-board --plant` is both bridges for
+// the simulated rig, plus MAGLOC_TRUTH.
+#include <signal.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "levitation_app.h"
+#include "magloc/app/cli.h"
+#include "magloc/app/commands.h"
+#include "magloc/bus/channels.h"
+#include "magloc/bus/lcm_bus.h"
+#include "magloc/bus/recording.h"
+#include "magloc/hw/hardware_sensor_array.h"
+#include "magloc/hw/transport.h"
+#include "magloc/hw/virtual_board.h"
+#include "magloc/lcmt_coil_currents.hpp"
+#include "magloc/physics/coil_field.h"
+#include "magloc/runtime/lcm_devices.h"
+
+namespace magloc::app {
+
+namespace {
+
+std::atomic<bool> g_loop_stop{false};
+void OnLoopSignal(int) { g_loop_stop.store(true); }
+
+/// SIGINT/SIGTERM set g_loop_stop while this is alive.
+class LoopSignals {
+ public:
+  LoopSignals() {
+    g_loop_stop.store(false);
+    struct sigaction sa {};
+    sa.sa_handler = OnLoopSignal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~LoopSignals() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
+constexpr int kBridgePriority = 70;  ///< The plant bridge's SCHED_FIFO priority.
+
+runtime::CycleHook LoopStatusHook(bool enabled) {
+  if (!enabled) return nullptr;
+  auto last = std::make_shared<double>(-1.0);
+  return [last](const runtime::CycleSnapshot& s) {
+    if (s.t_s - *last < 1.0) return true;
+    *last = s.t_s;
+    const runtime::DeadlineStats& d = *s.deadlines;
+    std::fprintf(stderr, "t %5.1f s  %-14s tracking error %6.3f mm  %5.0f Hz  late %ld skipped %ld\n",
+                 s.t_s, control::ToString(s.control->state), s.tracking_error_m * 1e3,
+                 d.measured_rate_hz, d.late_cycles, d.skipped_cycles);
+    return true;
+  };
+}
+
+struct LoopFlags {
+  LevitationOptions o;
+  std::string rig_path;
+  std::string sensors = "sim";
+  std::string coils = "sim";
+  std::string tracker;  // default: sim with sim coils, else lcm
+  std::string lcm_url = kDefaultLcmUrl;
+  std::uint64_t seed = 1;
+  bool json = false;
+};
+
+void RunLoop(const LoopFlags& f) {
+  const Rig rig = LoadRigOrDefault(f.rig_path);
+  LevitationSimConfig cfg = BuildSimConfig(rig, f.o, f.seed);
+  const std::string tracker = f.tracker.empty() ? (f.coils == "sim" ? "sim" : "lcm") : f.tracker;
+  const bool sim_sensors = f.sensors == "sim";
+  if (f.coils != "sim" && f.coils != "lcm") throw UsageError("--coils: lcm or sim, got '" + f.coils + "'");
+  if (tracker != "sim" && tracker != "lcm" && tracker != "none") {
+    throw UsageError("--tracker: lcm, sim or none, got '" + tracker + "'");
+  }
+  if (sim_sensors != (f.coils == "sim")) {
+    throw UsageError("--sensors sim goes with --coils sim (the simulated world in process); a "
+                     "live board goes with --coils lcm (the amplifier bridge)");
+  }
+  if (f.coils == "lcm" && tracker == "sim") {
+    throw UsageError("--tracker sim needs the world in process (--coils sim); use lcm or none");
+  }
+  if (cfg.control_source == "optotrak" && tracker == "none") {
+    throw UsageError("--tracker none: the controller follows the Optotrak (--localizer optotrak)");
+  }
+  LevitationResult r;
+  auto outbox = std::make_unique<runtime::LcmOutbox>(f.lcm_url, f.o.no_realtime ? 0 : 50);
+  LoopSignals signals;
+  const runtime::CycleHook hook = LoopStatusHook(!f.json);
+  if (sim_sensors) {
+    cfg.tracker_enabled = tracker != "none";
+    if (const std::string e = cfg.Validate(); !e.empty()) throw UsageError(e);
+    world::World::Taps taps;
+    runtime::LcmOutbox* ob = outbox.get();
+    taps.on_truth = [ob](std::int64_t u, const control::PlantState& s) { ob->Truth(s.pose, u); };
+    taps.on_currents = [ob](std::int64_t u, const control::CoilVector& c) { ob->Measured(c, u); };
+    r = RunSimulated(rig, cfg,
+                     MakeLocalizerFactory(cfg.coil_error.gain_sigma,
+                                          ResolveCoilModel(rig, f.o, cfg, f.json)),
+                     Scheduler::kRealtime, hook, ob, false, &g_loop_stop, taps);
+  } else {
+    if (f.o.coil_model.rfind("calibrated", 0) == 0) {
+      throw UsageError("--coil-model calibrated runs the coil test on the simulated plant; on a "
+                       "live rig give the model file of `magloc coil-test --save-model`");
+    }
+    runtime::RuntimeConfig rc = cfg.ToRuntime();
+    rc.path_starts_at_first_pose = true;
+    if (const std::string e = rc.Validate(); !e.empty()) throw UsageError(e);
+    std::string error;
+    std::unique_ptr<hw::Transport> transport = hw::MakeTransport(f.sensors, &error);
+    if (!transport) throw UsageError("--sensors: " + error);
+    hw::HardwareSensorArray array(std::move(transport));
+    if (!array.Connect(&error)) throw RunError("--sensors " + f.sensors + ": " + error);
+    runtime::LcmCoilDriver coils(f.lcm_url, rig);
+    runtime::LcmCurrentMonitor monitor(f.lcm_url, rig.num_coils());
+    runtime::LcmTruthSource truth(f.lcm_url);
+    std::unique_ptr<runtime::LcmTracker> lcm_tracker;
+    if (tracker == "lcm") lcm_tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
+    auto model_coils = std::make_shared<const physics::CoilArrayField>(
+        physics::MakeCoilArray(rig, cfg.model_field));
+    const LocalizerFactory factory = MakeLocalizerFactory(
+        cfg.coil_error.gain_sigma, ResolveCoilModel(rig, f.o, cfg, f.json));
+    const sensors::SensorSpec spec = sensors::SensorSpecByName(cfg.sensor);
+    const Eigen::MatrixXd gain = physics::GainMatrix(rig, *model_coils);
+    std::vector<runtime::NamedLocalizer> locs;
+    for (const std::string& n : cfg.LocalizerNames()) locs.push_back({n, factory(n, rig, spec, gain)});
+    devices::WallClock clock;
+    runtime::Devices d;
+    d.clock = &clock;
+    d.coils = &coils;
+    d.sensors = &array;
+    d.currents = &monitor;
+    d.tracker = lcm_tracker.get();
+    d.truth = &truth;
+    d.outbox = outbox.get();
+    d.publish_tracker = false;   // already on the bus
+    d.publish_commands = false;  // the driver publishes them
+    d.frame_source = array.Describe();
+    runtime::Runtime rt(rig, model_coils, rc, d, std::move(locs));
+    if (!f.json) {
+      fmt::print(stderr, "magloc levitate: sensors {}, coils on {} (MAGLOC_CURRENTS), tracker {}, "
+                 "controller on {}, {:.0f} s\n", array.Describe(), f.lcm_url, tracker,
+                 cfg.control_source, cfg.duration_s);
+    }
+    r = rt.RunRealtime(nullptr, &g_loop_stop, hook);
+    if (monitor.received() == 0) {
+      r.failure += r.failure.empty() ? "" : "; ";
+      r.failure += "no MAGLOC_CURRENTS_MEASURED arrived (is the amplifier bridge running?)";
+      r.stable = false;
+    }
+  }
+  outbox->Close();
+  if (f.json) {
+    nlohmann::json j = ResultJson(cfg, r);
+    j["lcm_url"] = f.lcm_url;
+    j["sensors"] = f.sensors;
+    j["coils"] = f.coils;
+    j["tracker"] = tracker;
+    std::cout << j.dump(2) << "\n";
+  } else {
+    PrintSummary(cfg, r);
+    if (r.scheduler == "realtime" && !r.realtime.warning.empty()) {
+      fmt::print("  warning: {}\n", r.realtime.warning);
+    }
+  }
+  if (!r.stable) throw RunError("levitation failed: " + r.failure);
+}
+
+}  // namespace
+
+void RegisterLevitate(CLI::App& root) {
+  CLI::App* cmd = root.add_subcommand(
+      "levitate", "The closed loop on the rig: live sensor board, coils and Optotrak on the bus");
+  auto f = std::make_shared<LoopFlags>();
+  f->o.alongside = "none";
+  AddRigOption(cmd, &f->rig_path);
+  AddJsonOption(cmd, &f->json);
+  AddSeedOption(cmd, &f->seed);
+  AddLcmOption(cmd, &f->lcm_url);
+  cmd->add_option("--sensors", f->sensors,
+                  "serial:PATH (the board, or a virtual board's link), usb[:BUS.ADDR], or sim "
+                  "(the simulated world in process)")
+      ->capture_default_str();
+  cmd->add_option("--coils", f->coils,
+                  "lcm: publish MAGLOC_CURRENTS for the amplifier bridge and take "
+                  "MAGLOC_CURRENTS_MEASURED back; sim: the simulated world's amplifiers")
+      ->capture_default_str();
+  cmd->add_option("--tracker", f->tracker,
+                  "lcm (MAGLOC_POSE_OPTOTRAK from the Optotrak bridge), sim, or none "
+                  "(default: sim with --coils sim, else lcm)");
+  AddLevitationOptions(cmd, &f->o);
+  cmd->footer(
+      "Real time (SCHED_FIFO and locked memory where permitted). Stops at --duration, on a\n"
+      "failure (truth from MAGLOC_TRUTH when a simulated plant publishes it, else the\n"
+      "controller's own estimate against the envelope), or on SIGINT/SIGTERM.\n"
+      "Example (the rig rehearsed on the virtual board):\n"
+      "  magloc virtual-board --link /tmp/due --plant &\n"
+      "  magloc levitate --sensors serial:/tmp/due --coils lcm --tracker lcm --duration 30\n"
+      "  magloc levitate --sensors sim --coils sim --localizer maglev --sensor future");
+  cmd->callback([f] { RunLoop(*f); });
+}
+
+PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
+                               hw::VirtualBoardOptions board_options, std::uint64_t seed,
+                               const std::string& link, const std::atomic<bool>& stop) {
+  LevitationOptions o;
+  o.path = p.path;
+  o.height_mm = p.height_mm;
+  o.coil_model_error = p.coil_model_error;
+  o.latency_ms = p.latency_ms;
+  o.supply_V = p.supply_V;
+  o.alongside = "none";
+  const LevitationSimConfig cfg = BuildSimConfig(rig, o, seed);
+  world::WorldConfig wc = cfg.ToWorld();
+  wc.sensors_enabled = false;  // the board's chips are the sensors
+  if (const std::string e = wc.Validate(); !e.empty()) throw UsageError(e);
+  world::World world(rig, wc);
+  devices::WallClock clock;
+  runtime::LcmOutbox outbox(p.lcm_url, kBridgePriority - 5);
+  world::World::Taps taps;
+  taps.on_truth = [&outbox](std::int64_t u, const control::PlantState& s) {
+    outbox.Truth(s.pose, u);
+  };
+  world.set_taps(taps);
+  bus::LcmBus commands(p.lcm_url);
+  PlantBoardResult res;
+  commands.Subscribe<magloc::lcmt_coil_currents>(
+      bus::channels::kCurrents, [&](const magloc::lcmt_coil_currents& m) {
+        const Eigen::VectorXd c = bus::CurrentsFromLcm(m);
+        if (c.size() != rig.num_coils()) {
+          ++res.bad_commands;
+          return;
+        }
+        world.coil_driver().Command(control::CoilVector(c), m.utime);
+        ++res.commands;
+      });
+  hw::VirtualBoard board([&world](int s, double) { return world.FieldAtSensor(s); },
+                         std::move(board_options));
+  hw::Pty pty;
+  hw::CreateLink(pty.slave_path(), link);
+  std::atomic<bool> board_stop{false};
+  std::thread board_thread([&] {
+    runtime::SetThreadFifo(kBridgePriority - 10, nullptr);
+    board.Run(&pty, board_stop);
+  });
+  std::string why;
+  res.realtime = runtime::SetThreadFifo(kBridgePriority, &why);
+  if (!res.realtime) res.warning = why;
+  world.set_epoch_us(clock.NowMicros());
+  const long measured_every = std::max<long>(1, 1000 / world.step_us());  // ~1 kHz
+  long steps = 0;
+  localize::PoseEstimate e;
+  while (!stop.load()) {
+    const std::int64_t now = clock.NowMicros();
+    commands.Handle(0.0);
+    while (world.utime() <= now) {
+      world.Sample();
+      if (world.tracker().Read(&e, 0.0)) outbox.Pose("optotrak", e);
+      if (steps % measured_every == 0) outbox.Measured(world.currents_A(), world.utime());
+      world.Integrate();
+      ++steps;
+    }
+    clock.SleepUntilMicros(now + 250);
+  }
+  board_stop = true;
+  board_thread.join();
+  hw::RemoveLink(pty.slave_path(), link);
+  outbox.Close();
+  res.frames = board.frames_sent();
+  res.steps = steps;
+  return res;
+}
+
+}  // namespace magloc::app

@@ -1,0 +1,117 @@
+// The one result layout of a levitation run (JSON and summary), whichever scheduler.
+#include <algorithm>
+#include <cstdio>
+#include <stdexcept>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "levitation_app.h"
+#include "magloc/localize/lm_localizer.h"
+#include "magloc/physics/coil_field.h"
+
+namespace magloc::app {
+
+using nlohmann::json;
+
+namespace {
+
+json StatsJson(const runtime::ErrorStats& s, double scale) {
+  return json{{"rms", s.rms * scale}, {"max", s.max * scale}};
+}
+
+}  // namespace
+
+json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
+  json loc = json::object();
+  json dir = json::object();
+  for (const auto& [name, st] : r.localizers) {
+    loc[name] = StatsJson(st.position_m, 1e3);
+    loc[name]["good_fraction"] =
+        st.estimates > 0 ? static_cast<double>(st.good) / static_cast<double>(st.estimates) : 0.0;
+    loc[name]["estimates"] = st.estimates;
+    loc[name]["rejected"] = st.rejected;
+    dir[name] = StatsJson(st.direction_rad, 1.0);
+  }
+  json j;
+  j["stable"] = r.stable;
+  j["failure"] = r.failure;
+  j["tracking_error_mm"] = StatsJson(r.tracking_m, 1e3);
+  j["orientation_error_rad"] = StatsJson(r.orientation_rad, 1.0);
+  j["localization_error_mm"] = loc;
+  j["localization_direction_error_rad"] = dir;
+  j["saturated_axis_fraction"] = r.saturated_axis_fraction;
+  j["control_rate_hz"] = r.control_rate_hz;
+  j["max_abs_current_A"] = r.max_abs_current_A;
+  j["watchdog_trips"] = r.watchdog_trips;
+  j["realtime_factor"] = r.realtime_factor;
+  j["infeasible_cycle_fraction"] =
+      r.control_cycles > 0 ? static_cast<double>(r.infeasible_cycles) /
+                                 static_cast<double>(r.control_cycles)
+                           : 0.0;
+  j["sim_time_s"] = r.sim_time_s;
+  j["frames"] = r.frames;
+  j["config"] = {{"localizer", c.control_source},
+                 {"sensor", c.sensor},
+                 {"coil_model_error", c.coil_error.label},
+                 {"alternation", c.controller.alternation.enabled},
+                 {"path", control::ToString(c.path.kind)},
+                 {"duration_s", c.duration_s},
+                 {"seed", c.seed}};
+  j["scheduler"] = r.scheduler;
+  j["truth_scored"] = r.truth_scored;
+  j["control_cycles"] = r.control_cycles;
+  j["poses_to_controller"] = r.poses_to_controller;
+  j["fell_at_s"] = r.fell_at_s;
+  j["deadlines"] = {{"cycles", r.deadlines.cycles},
+                    {"late_cycles", r.deadlines.late_cycles},
+                    {"skipped_cycles", r.deadlines.skipped_cycles},
+                    {"worst_lateness_ms", r.deadlines.worst_lateness_s * 1e3},
+                    {"p99_lateness_ms", r.deadlines.p99_lateness_s * 1e3},
+                    {"late_threshold_ms", r.deadlines.late_threshold_s * 1e3},
+                    {"measured_rate_hz", r.deadlines.measured_rate_hz}};
+  j["realtime"] = {{"requested", r.realtime.requested},
+                   {"sched_fifo", r.realtime.fifo},
+                   {"priority", r.realtime.priority},
+                   {"memory_locked", r.realtime.memory_locked},
+                   {"warning", r.realtime.warning}};
+  j["driver_faults"] = {{"non_finite", r.driver_faults.non_finite},
+                        {"clamped", r.driver_faults.clamped}};
+  return j;
+}
+
+std::string DeadlineLine(const LevitationResult& r) {
+  const runtime::DeadlineStats& d = r.deadlines;
+  return fmt::format(
+      "deadlines: {} cycles at {:.1f} Hz (clock), {} late (> {:.2f} ms), {} skipped, worst "
+      "{:.2f} ms, p99 {:.2f} ms; {}",
+      d.cycles, d.measured_rate_hz, d.late_cycles, d.late_threshold_s * 1e3, d.skipped_cycles,
+      d.worst_lateness_s * 1e3, d.p99_lateness_s * 1e3,
+      !r.realtime.requested ? std::string("real-time scheduling off")
+      : r.realtime.fifo && r.realtime.memory_locked
+          ? fmt::format("SCHED_FIFO {} and memory locked", r.realtime.priority)
+          : "NOT real-time: " + r.realtime.warning);
+}
+
+void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
+  fmt::print("levitation: {} along '{}' for {:.1f} s, controller on {}, sensor {}, coil model "
+             "error {}{}\n",
+             r.stable ? "STABLE" : "FAILED", control::ToString(c.path.kind), r.sim_time_s,
+             c.control_source, c.sensor, c.coil_error.label,
+             c.controller.alternation.enabled ? ", alternation on" : "");
+  if (!r.stable) fmt::print("  failure: {} at t = {:.3f} s\n", r.failure, r.fell_at_s);
+  fmt::print("  tracking error  rms {:.3f} mm, max {:.3f} mm; orientation rms {:.4f} rad\n",
+             r.tracking_m.rms * 1e3, r.tracking_m.max * 1e3, r.orientation_rad.rms);
+  for (const auto& [name, st] : r.localizers) {
+    fmt::print("  {:<18} localization rms {:.3f} mm, max {:.3f} mm, good {}/{}\n", name,
+               st.position_m.rms * 1e3, st.position_m.max * 1e3, st.good, st.estimates);
+    for (const auto& [why, count] : st.rejected) fmt::print("      rejected {:>6}  {}\n", count, why);
+  }
+  fmt::print("  saturated axes {:.1f}%, control {:.0f} Hz, max |I| {:.2f} A, watchdog trips {}, "
+             "{:.1f}x real time\n",
+             100.0 * r.saturated_axis_fraction, r.control_rate_hz, r.max_abs_current_A,
+             r.watchdog_trips, r.realtime_factor);
+  if (r.scheduler == "realtime") fmt::print("  {}\n", DeadlineLine(r));
+}
+
+}  // namespace magloc::app

@@ -1,0 +1,621 @@
+// The closed-loop runtime: stages and the two schedulers (see runtime.h).
+#include "magloc/runtime/runtime.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+
+#include "magloc/core/units.h"
+
+namespace magloc::runtime {
+
+void ErrorStats::Add(double e) {
+  sum_sq += e * e;
+  ++count;
+  if (e > max) max = e;
+}
+void ErrorStats::Finish() {
+  rms = count > 0 ? std::sqrt(sum_sq / static_cast<double>(count)) : 0.0;
+}
+
+std::string RuntimeConfig::Validate() const {
+  if (control_source.empty()) return "control_source: empty";
+  if (!(duration_s > 0.0)) return "duration_s: must be positive";
+  if (!(envelope_m > 0.0) || !(envelope_rad > 0.0)) return "envelope: must be positive";
+  if (!(score_after_s >= 0.0)) return "score_after_s: must be >= 0";
+  if (!(status_rate_hz > 0.0)) return "status_rate_hz: must be positive";
+  if (!(realtime.late_fraction > 0.0)) return "realtime.late_fraction: must be positive";
+  if (const std::string e = controller.Validate(); !e.empty()) return "controller: " + e;
+  if (!(path.direction.norm() > 0.0) || !path.centre_m.allFinite()) return "path: bad pose";
+  return "";
+}
+
+namespace {
+
+long StepsPer(double period_s, double dt_s) {
+  const long n = std::lround(period_s / dt_s);
+  return n < 1 ? 1 : n;
+}
+
+double SecondsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+struct Runtime::LocalizerStage {
+  std::string name;
+  std::unique_ptr<localize::Localizer> localizer;
+  bool in_loop = false;
+  LocalizerStats stats;
+  Eigen::VectorXd currents;
+};
+
+Runtime::Runtime(const Rig& model_rig, std::shared_ptr<const physics::CoilArrayField> model_coils,
+                 const RuntimeConfig& config, Devices devices,
+                 std::vector<NamedLocalizer> localizers)
+    : model_rig_(model_rig), config_(config), dev_(std::move(devices)), path_(config.path) {
+  if (const std::string e = config_.Validate(); !e.empty()) {
+    throw std::invalid_argument("runtime config: " + e);
+  }
+  if (dev_.clock == nullptr) throw std::invalid_argument("runtime: no clock");
+  if (dev_.coils == nullptr) throw std::invalid_argument("runtime: no coil driver");
+  if (dev_.coils->num_coils() != model_rig.num_coils()) {
+    throw std::invalid_argument("runtime: the coil driver has " +
+                                std::to_string(dev_.coils->num_coils()) +
+                                " coils, the rig " + std::to_string(model_rig.num_coils()));
+  }
+  control_is_tracker_ = config_.control_source == "optotrak";
+  if (control_is_tracker_ && dev_.tracker == nullptr) {
+    throw std::invalid_argument("runtime: the controller follows the tracker, but there is none");
+  }
+  bool found = control_is_tracker_;
+  for (NamedLocalizer& l : localizers) {
+    if (!l.localizer) throw std::invalid_argument("runtime: localizer '" + l.name + "' is null");
+    for (const auto& s : stages_) {
+      if (s->name == l.name) throw std::invalid_argument("runtime: localizer '" + l.name + "' twice");
+    }
+    auto st = std::make_unique<LocalizerStage>();
+    st->name = l.name;
+    st->localizer = std::move(l.localizer);
+    st->in_loop = l.name == config_.control_source;
+    found = found || st->in_loop;
+    st->currents = Eigen::VectorXd::Zero(model_rig.num_coils());
+    if (l.name == "maglev" && dev_.currents == nullptr) {
+      throw std::invalid_argument("runtime: the maglev localizer needs a current monitor");
+    }
+    stages_.push_back(std::move(st));
+  }
+  if (!found) {
+    throw std::invalid_argument("runtime: the controller follows '" + config_.control_source +
+                                "', which is neither the tracker nor a localizer");
+  }
+  if (!stages_.empty() && dev_.sensors == nullptr) {
+    throw std::invalid_argument("runtime: magnetic localizers need a sensor array");
+  }
+  controller_ = std::make_unique<control::LevitationController>(model_rig, std::move(model_coils),
+                                                                 config_.controller);
+  floor_z_m_ = model_rig.coil_top_z_m() + 0.5 * model_rig.magnet.length_m;
+}
+
+Runtime::~Runtime() = default;
+
+void Runtime::CalibrateFrame(sensors::SensorFrame* frame) const {
+  if (config_.subtract_background) {
+    const int n = std::min(frame->num_sensors, model_rig_.num_sensors());
+    for (int s = 0; s < n; ++s) {
+      const Eigen::Vector3d bg = model_rig_.sensors[static_cast<std::size_t>(s)].axes *
+                                 config_.controller.background_field_T;
+      for (int a = 0; a < 3; ++a) {
+        if (frame->valid[static_cast<std::size_t>(3 * s + a)]) frame->field_T(3 * s + a) -= bg(a);
+      }
+    }
+  }
+  if (dev_.frame_calibration) dev_.frame_calibration(frame);
+}
+
+localize::PoseEstimate Runtime::Solve(LocalizerStage* stage, const sensors::SensorFrame& frame,
+                                      Eigen::VectorXd* currents) {
+  Eigen::VectorXd& c = stage->currents;
+  if (dev_.currents != nullptr) {
+    dev_.currents->Currents(frame.utime_sample, frame.utime_sample, &c);
+    if (c.size() != model_rig_.num_coils()) c = Eigen::VectorXd::Zero(model_rig_.num_coils());
+  }
+  Eigen::Vector3d given;
+  if (dev_.imu == nullptr || !dev_.imu->DirectionAt(frame.utime_sample, &given)) {
+    given = path_.At(1e-6 * static_cast<double>(frame.utime_sample - epoch_us_)).direction;
+  }
+  localize::LocalizerInput in;
+  in.frame = &frame;
+  in.currents_A = &c;
+  in.given_direction = &given;
+  const auto s0 = std::chrono::steady_clock::now();
+  localize::PoseEstimate e = stage->localizer->Solve(in);
+  const double solve_s = SecondsSince(s0);
+  e.utime_sample = frame.utime_sample;
+  if (e.solve_time_s <= 0.0) e.solve_time_s = solve_s;
+  if (currents != nullptr) *currents = c;
+  return e;
+}
+
+void Runtime::Score(LocalizerStats* st, const localize::PoseEstimate& e) {
+  ++st->estimates;
+  st->solve_time_s += e.solve_time_s;
+  if (e.good() || e.status == localize::EstimateStatus::kColdStart) {
+    ++st->good;
+    MagnetPose truth;
+    const double t = 1e-6 * static_cast<double>(e.utime_sample - epoch_us_);
+    if (t >= config_.score_after_s && dev_.truth != nullptr &&
+        dev_.truth->TruthAt(e.utime_sample, &truth)) {
+      st->position_m.Add((e.pose.position_m - truth.position_m).norm());
+      st->direction_rad.Add(AngleBetween(e.pose.direction, truth.direction));
+    }
+  } else {
+    ++st->rejected[std::string(localize::ToString(e.status)) +
+                   (e.reason.empty() ? "" : ": " + e.reason)];
+  }
+}
+
+localize::PoseEstimate Runtime::Rebased(const localize::PoseEstimate& e) const {
+  localize::PoseEstimate r = e;
+  r.utime_sample -= epoch_us_;
+  return r;
+}
+
+void Runtime::Deliver(const localize::PoseEstimate& e) {
+  controller_->OnPose(Rebased(e));
+  if (e.good() || e.status == localize::EstimateStatus::kColdStart) pose_delivered_ = true;
+}
+
+std::string Runtime::ControlCycle(double t, std::int64_t utime, RunResult* res,
+                                  control::Setpoint* sp, const control::ControlOutput** out_p,
+                                  MagnetPose* truth, bool* have_truth, double* err_m) {
+  double path_t = t;
+  if (config_.path_starts_at_first_pose) {
+    if (path_t0_s_ < 0.0 && pose_delivered_) path_t0_s_ = t;
+    path_t = path_t0_s_ < 0.0 ? 0.0 : t - path_t0_s_;
+  }
+  *sp = path_.At(path_t);
+  const control::ControlOutput& out = controller_->Step(t, *sp);
+  *out_p = &out;
+  if (out.state != control::ControllerState::kIdle) {
+    dev_.coils->Command(out.currents_A, utime);
+    if (dev_.outbox != nullptr && dev_.publish_commands) {
+      dev_.outbox->Commanded(out.currents_A, utime, out.feasible);
+    }
+  }
+  ++res->control_cycles;
+  if (!out.feasible) ++res->infeasible_cycles;
+  res->last_state = control::ToString(out.state);
+  *have_truth = dev_.truth != nullptr && dev_.truth->TruthAt(utime, truth);
+  if (*have_truth) ++res->truth_cycles;
+  const bool idle = out.state == control::ControllerState::kIdle;
+  if (!*have_truth && idle) return "";
+  const MagnetPose& pose = *have_truth ? *truth : out.estimate;
+  const double pos_err = (pose.position_m - sp->position_m).norm();
+  const double ang_err = AngleBetween(pose.direction, sp->direction);
+  *err_m = pos_err;
+  if (t >= config_.score_after_s) {
+    res->tracking_m.Add(pos_err);
+    res->orientation_rad.Add(ang_err);
+  }
+  if (dev_.currents != nullptr) {
+    Eigen::VectorXd c;
+    if (dev_.currents->Currents(utime, utime, &c) && c.size() > 0) {
+      res->max_abs_current_A = std::max(res->max_abs_current_A, c.cwiseAbs().maxCoeff());
+    }
+  }
+  std::string failure;
+  if (!pose.position_m.allFinite() || pose.position_m.z() < floor_z_m_) {
+    failure = "the magnet fell onto the coils";
+  } else if (pos_err > config_.envelope_m) {
+    failure = "left the position envelope around the setpoint";
+  } else if (ang_err > config_.envelope_rad) {
+    failure = "tilted beyond the orientation envelope";
+  }
+  if (!failure.empty() && out.state == control::ControllerState::kWatchdog) {
+    failure += " (watchdog: " + std::string(out.reason) + ")";
+  }
+  return failure;
+}
+
+void Runtime::Finish(RunResult* res) const {
+  res->tracking_m.Finish();
+  res->orientation_rad.Finish();
+  for (auto& [name, st] : res->localizers) {
+    st.position_m.Finish();
+    st.direction_rad.Finish();
+  }
+  res->truth_scored = res->truth_cycles > 0;
+  res->watchdog_trips = controller_->watchdog_trips();
+  if (res->watchdog_trips > 0 && res->stable) {
+    res->stable = false;
+    res->failure = "watchdog tripped";
+  }
+  res->control_rate_hz = res->sim_time_s > 0.0
+                             ? static_cast<double>(res->control_cycles) / res->sim_time_s
+                             : 0.0;
+  res->driver_faults = dev_.coils->faults();
+}
+
+// ---- Lockstep --------------------------------------------------------------------------------
+
+RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clock,
+                               const CycleHook& hook, bool record_cycle_times) {
+  if (env == nullptr || clock == nullptr || clock != dev_.clock) {
+    throw std::invalid_argument("lockstep: needs the environment and the runtime's SimClock");
+  }
+  const auto wall0 = std::chrono::steady_clock::now();
+  RunResult res;
+  res.scheduler = "lockstep";
+  epoch_us_ = env->utime();
+  const std::int64_t dt_us = env->step_us();
+  const double dt = 1e-6 * static_cast<double>(dt_us);
+  const long total_steps = std::lround(config_.duration_s / dt);
+  const long ctrl_steps = StepsPer(1.0 / config_.controller.rate_hz, dt);
+  if (dev_.tracker != nullptr) res.localizers["optotrak"];
+  for (const auto& s : stages_) res.localizers[s->name];
+  if (record_cycle_times) {
+    res.cycle_compute_s.reserve(static_cast<std::size_t>(total_steps / ctrl_steps + 1));
+  }
+  std::map<std::string, localize::PoseEstimate> latest;
+  sensors::SensorFrame frame;
+  Eigen::VectorXd frame_currents;
+  bool have_frame = false;
+  long saturated = 0, axes = 0;
+  double localize_compute_s = 0.0;
+  localize::PoseEstimate e;
+  control::Setpoint sp;
+  const control::ControlOutput* out = nullptr;
+  MagnetPose truth;
+  for (long n = 0; n <= total_steps; ++n) {
+    const double t = static_cast<double>(n) * dt;
+    const std::int64_t utime = epoch_us_ + static_cast<std::int64_t>(n) * dt_us;
+    clock->Set(utime);
+    env->Sample();
+    bool new_frame = false;
+    if (dev_.tracker != nullptr) {
+      while (dev_.tracker->Read(&e, 0.0)) {
+        Score(&res.localizers["optotrak"], e);
+        latest["optotrak"] = e;
+        if (dev_.outbox != nullptr && dev_.publish_tracker) dev_.outbox->Pose("optotrak", e);
+        if (control_is_tracker_) {
+          Deliver(e);
+          ++res.poses_to_controller;
+        }
+      }
+    }
+    if (dev_.sensors != nullptr && !stages_.empty() &&
+        dev_.sensors->Read(&frame, 0.0) == sensors::ReadStatus::kOk) {
+      ++res.frames;
+      axes += frame.num_axes();
+      saturated += frame.num_axes() - frame.num_valid();
+      CalibrateFrame(&frame);
+      have_frame = new_frame = true;
+      if (dev_.outbox != nullptr) dev_.outbox->Frame(frame, dev_.frame_source);
+      for (std::size_t k = 0; k < stages_.size(); ++k) {
+        LocalizerStage& st = *stages_[k];
+        const localize::PoseEstimate est = Solve(&st, frame, k == 0 ? &frame_currents : nullptr);
+        Score(&res.localizers[st.name], est);
+        latest[st.name] = est;
+        if (dev_.outbox != nullptr) dev_.outbox->Pose(st.name, est);
+        if (st.in_loop) {
+          Deliver(est);
+          ++res.poses_to_controller;
+          localize_compute_s += est.solve_time_s;
+        }
+      }
+    }
+    if (n % ctrl_steps == 0) {
+      bool have_truth = false;
+      double err = 0.0;
+      const std::string failure =
+          ControlCycle(t, utime, &res, &sp, &out, &truth, &have_truth, &err);
+      if (record_cycle_times) res.cycle_compute_s.push_back(out->compute_time_s + localize_compute_s);
+      localize_compute_s = 0.0;
+      if (!failure.empty()) {
+        res.stable = false;
+        res.failure = failure;
+        res.fell_at_s = t;
+        res.sim_time_s = t;
+        break;
+      }
+      if (hook) {
+        CycleSnapshot snap;
+        snap.t_s = t;
+        snap.setpoint = &sp;
+        snap.control = out;
+        snap.truth = have_truth ? &truth : nullptr;
+        snap.tracking_error_m = err;
+        snap.latest = &latest;
+        snap.frame = have_frame ? &frame : nullptr;
+        snap.frame_currents_A = have_frame ? &frame_currents : nullptr;
+        snap.new_frame = new_frame;
+        snap.deadlines = &res.deadlines;
+        if (!hook(snap)) {
+          res.sim_time_s = t;
+          break;
+        }
+      }
+    }
+    env->Integrate();
+    res.sim_time_s = t;
+  }
+  res.saturated_axis_fraction =
+      axes > 0 ? static_cast<double>(saturated) / static_cast<double>(axes) : 0.0;
+  Finish(&res);
+  res.deadlines.cycles = res.control_cycles;
+  res.deadlines.measured_rate_hz = res.control_rate_hz;
+  res.wall_time_s = SecondsSince(wall0);
+  res.realtime_factor = res.wall_time_s > 0.0 ? res.sim_time_s / res.wall_time_s : 0.0;
+  return res;
+}
+
+// ---- Real time -------------------------------------------------------------------------------
+
+struct Runtime::Shared {
+  std::atomic<bool> stop{false};
+  // Newest calibrated frame.
+  std::mutex frame_mutex;
+  std::condition_variable frame_cv;
+  sensors::SensorFrame frame;
+  std::uint64_t frame_seq = 0;
+  // Newest in-loop estimate.
+  std::mutex pose_mutex;
+  localize::PoseEstimate pose;
+  std::uint64_t pose_seq = 0;
+  // Scheduling report.
+  std::mutex report_mutex;
+  RealtimeReport rt;
+  void Fifo(const RealtimeOptions& o, int priority) {
+    if (!o.enabled) return;
+    std::string why;
+    const bool ok = SetThreadFifo(priority, &why);
+    std::lock_guard<std::mutex> lock(report_mutex);
+    if (!ok) {
+      rt.fifo = false;
+      if (rt.warning.empty()) rt.warning = why;
+    }
+  }
+};
+
+RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* stop_ext,
+                               const CycleHook& hook) {
+  const auto wall0 = std::chrono::steady_clock::now();
+  devices::Clock& clock = *dev_.clock;
+  RunResult res;
+  res.scheduler = "realtime";
+  Shared sh;
+  const RealtimeOptions& rto = config_.realtime;
+  sh.rt.requested = rto.enabled;
+  sh.rt.fifo = rto.enabled;
+  sh.rt.priority = rto.enabled ? rto.priority : 0;
+  if (rto.enabled && rto.lock_memory) {
+    std::string why;
+    sh.rt.memory_locked = LockMemory(&why);
+    if (!sh.rt.memory_locked) sh.rt.warning = why;
+  }
+  epoch_us_ = env != nullptr ? env->utime() : clock.NowMicros();
+  if (dev_.tracker != nullptr) res.localizers["optotrak"];
+  for (const auto& s : stages_) res.localizers[s->name];
+  auto should_stop = [&] {
+    return sh.stop.load() || (stop_ext != nullptr && stop_ext->load());
+  };
+
+  // Environment: paced to the clock, never ahead of it.
+  std::thread env_thread;
+  if (env != nullptr) {
+    env_thread = std::thread([&] {
+      sh.Fifo(rto, rto.priority - 5);
+      while (!should_stop()) {
+        const std::int64_t now = clock.NowMicros();
+        while (!should_stop() && env->utime() <= now) {
+          env->Sample();
+          env->Integrate();
+        }
+        clock.SleepUntilMicros(now + 250);
+      }
+    });
+  }
+
+  // Sensor thread: frames -> calibration -> newest-frame slot.
+  long frames = 0, saturated = 0, axes = 0, sensor_faults = 0;
+  std::thread sensor_thread;
+  if (dev_.sensors != nullptr && !stages_.empty()) {
+    sensor_thread = std::thread([&] {
+      sh.Fifo(rto, rto.priority - 8);
+      sensors::SensorFrame f;
+      while (!should_stop()) {
+        const sensors::ReadStatus st = dev_.sensors->Read(&f, 0.05);
+        if (st == sensors::ReadStatus::kEnd) break;
+        if (st == sensors::ReadStatus::kFault) ++sensor_faults;
+        if (st != sensors::ReadStatus::kOk) continue;
+        ++frames;
+        axes += f.num_axes();
+        saturated += f.num_axes() - f.num_valid();
+        CalibrateFrame(&f);
+        if (dev_.outbox != nullptr) dev_.outbox->Frame(f, dev_.frame_source);
+        {
+          std::lock_guard<std::mutex> lock(sh.frame_mutex);
+          sh.frame = f;
+          ++sh.frame_seq;
+        }
+        sh.frame_cv.notify_all();
+      }
+    });
+  }
+
+  // Localizer threads: the newest frame only.
+  std::vector<std::thread> loc_threads;
+  for (auto& stage_ptr : stages_) {
+    LocalizerStage* stage = stage_ptr.get();
+    loc_threads.emplace_back([&, stage] {
+      sh.Fifo(rto, rto.priority - 10);
+      std::uint64_t seen = 0;
+      sensors::SensorFrame f;
+      while (!should_stop()) {
+        {
+          std::unique_lock<std::mutex> lock(sh.frame_mutex);
+          sh.frame_cv.wait_for(lock, std::chrono::milliseconds(50),
+                               [&] { return sh.frame_seq != seen || should_stop(); });
+          if (sh.frame_seq == seen) continue;
+          seen = sh.frame_seq;
+          f = sh.frame;
+        }
+        const localize::PoseEstimate est = Solve(stage, f, nullptr);
+        Score(&stage->stats, est);
+        if (dev_.outbox != nullptr) dev_.outbox->Pose(stage->name, est);
+        if (stage->in_loop) {
+          std::lock_guard<std::mutex> lock(sh.pose_mutex);
+          if (sh.pose_seq == 0 || est.utime_sample > sh.pose.utime_sample) {
+            sh.pose = est;
+            ++sh.pose_seq;
+          }
+        }
+      }
+    });
+  }
+
+  // Controller thread: periodic, newest pose, no catch-up, deadline accounting.
+  LatenessHistogram hist;
+  std::thread ctrl_thread([&] {
+    sh.Fifo(rto, rto.priority);
+    const std::int64_t period_us =
+        std::max<std::int64_t>(1, std::llround(1e6 / config_.controller.rate_hz));
+    const double late_s = rto.late_fraction * 1e-6 * static_cast<double>(period_us);
+    res.deadlines.late_threshold_s = late_s;
+    std::int64_t next = epoch_us_;
+    std::uint64_t pose_seen = 0;
+    std::int64_t last_tracker_sample = INT64_MIN;
+    double last_status = -1e9, last_hook = -1e9;
+    control::ControllerState last_state = control::ControllerState::kIdle;
+    LocalizerStats& opt_stats = res.localizers["optotrak"];
+    control::Setpoint sp;
+    const control::ControlOutput* out = nullptr;
+    MagnetPose truth;
+    localize::PoseEstimate e, newest;
+    double t = 0.0;
+    while (!should_stop()) {
+      clock.SleepUntilMicros(next);
+      const std::int64_t now = clock.NowMicros();
+      std::int64_t lateness = now - next;
+      if (lateness >= period_us) {
+        const std::int64_t missed = lateness / period_us;
+        res.deadlines.skipped_cycles += static_cast<long>(missed);
+        next += missed * period_us;
+        lateness = now - next;
+      }
+      const double late = 1e-6 * static_cast<double>(lateness);
+      hist.Add(late);
+      res.deadlines.worst_lateness_s = std::max(res.deadlines.worst_lateness_s, late);
+      if (late > late_s) ++res.deadlines.late_cycles;
+      t = 1e-6 * static_cast<double>(now - epoch_us_);
+      if (t >= config_.duration_s) break;
+      // Newest tracker pose.
+      bool have_tracker = false;
+      if (dev_.tracker != nullptr) {
+        while (dev_.tracker->Read(&e, 0.0)) {
+          Score(&opt_stats, e);
+          if (dev_.outbox != nullptr && dev_.publish_tracker) dev_.outbox->Pose("optotrak", e);
+          if (e.utime_sample > last_tracker_sample) {
+            newest = e;
+            have_tracker = true;
+          }
+        }
+      }
+      if (control_is_tracker_) {
+        if (have_tracker) {
+          last_tracker_sample = newest.utime_sample;
+          Deliver(newest);
+          ++res.poses_to_controller;
+        }
+      } else {
+        bool fresh = false;
+        {
+          std::lock_guard<std::mutex> lock(sh.pose_mutex);
+          if (sh.pose_seq != pose_seen) {
+            pose_seen = sh.pose_seq;
+            e = sh.pose;
+            fresh = true;
+          }
+        }
+        if (fresh) {
+          Deliver(e);
+          ++res.poses_to_controller;
+        }
+      }
+      bool have_truth = false;
+      double err = 0.0;
+      const std::string failure = ControlCycle(t, now, &res, &sp, &out, &truth, &have_truth, &err);
+      ++res.deadlines.cycles;
+      if (!failure.empty()) {
+        res.stable = false;
+        res.failure = failure;
+        res.fell_at_s = t;
+        break;
+      }
+      if (dev_.outbox != nullptr &&
+          (out->state != last_state || t - last_status >= 1.0 / config_.status_rate_hz)) {
+        last_status = t;
+        last_state = out->state;
+        Outbox::Status s;
+        s.utime = now;
+        s.state = control::ToString(out->state);
+        s.message = out->reason;
+        s.localizer = config_.control_source;
+        s.setpoint = sp;
+        s.tracking_error_m = (out->estimate.position_m - sp.position_m).norm();
+        s.residual = out->residual;
+        s.cycle_time_s = out->compute_time_s;
+        s.watchdog_trips = controller_->watchdog_trips();
+        s.deadlines = res.deadlines;
+        s.deadlines.measured_rate_hz = t > 0.0 ? static_cast<double>(res.deadlines.cycles) / t : 0.0;
+        dev_.outbox->PublishStatus(s);
+      }
+      if (hook && t - last_hook >= 0.1) {
+        last_hook = t;
+        res.deadlines.measured_rate_hz =
+            t > 0.0 ? static_cast<double>(res.deadlines.cycles) / t : 0.0;
+        CycleSnapshot snap;
+        snap.t_s = t;
+        snap.setpoint = &sp;
+        snap.control = out;
+        snap.truth = have_truth ? &truth : nullptr;
+        snap.tracking_error_m = err;
+        snap.deadlines = &res.deadlines;
+        if (!hook(snap)) break;
+      }
+      next += period_us;
+    }
+    res.sim_time_s = std::min(t, config_.duration_s);
+    sh.stop = true;
+  });
+
+  ctrl_thread.join();
+  sh.stop = true;
+  sh.frame_cv.notify_all();
+  if (sensor_thread.joinable()) sensor_thread.join();
+  for (auto& th : loc_threads) th.join();
+  if (env_thread.joinable()) env_thread.join();
+  if (sh.rt.memory_locked) UnlockMemory();
+
+  for (const auto& s : stages_) res.localizers[s->name] = s->stats;
+  if (dev_.tracker == nullptr) res.localizers.erase("optotrak");
+  res.frames = frames;
+  res.saturated_axis_fraction =
+      axes > 0 ? static_cast<double>(saturated) / static_cast<double>(axes) : 0.0;
+  Finish(&res);
+  res.deadlines.p99_lateness_s = hist.Quantile(0.99);
+  res.deadlines.measured_rate_hz =
+      res.sim_time_s > 0.0 ? static_cast<double>(res.deadlines.cycles) / res.sim_time_s : 0.0;
+  res.realtime = sh.rt;
+  res.wall_time_s = SecondsSince(wall0);
+  res.realtime_factor = res.wall_time_s > 0.0 ? res.sim_time_s / res.wall_time_s : 0.0;
+  return res;
+}
+
+}  // namespace magloc::runtime

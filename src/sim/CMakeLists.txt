@@ -1,0 +1,3 @@
+# A simulated levitation run: the world behind the device interfaces, the localizers and the
+# runtime, from one validated config.
+magloc_module(sim DEPS magloc_runtime magloc_world magloc_localize magloc_physics)

@@ -1,0 +1,358 @@
+// The simulated rig behind the device interfaces (see world.h for the time line).
+#include "magloc/world/world.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "magloc/control/allocator.h"
+#include "magloc/control/levitation_controller.h"
+#include "magloc/physics/dipole.h"
+
+namespace magloc::world {
+
+namespace {
+
+long StepsPer(double period_s, double dt_s) {
+  const long n = std::lround(period_s / dt_s);
+  return n < 1 ? 1 : n;
+}
+
+}  // namespace
+
+std::string WorldConfig::Validate() const {
+  if (!(plant_dt_s > 0.0) || plant_dt_s > 1e-3) return "plant_dt_s: must be in (0, 1 ms]";
+  if (!(optotrak.rate_hz > 0.0)) return "optotrak.rate_hz: must be positive";
+  if (!(imu_noise_rad >= 0.0)) return "imu_noise_rad: must be >= 0";
+  if (!(history_s > 0.0)) return "history_s: must be positive";
+  if (!(frames.period_s >= 0.0) || !(frames.first_s >= 0.0)) {
+    return "frames: period and first sample time must be >= 0";
+  }
+  try {
+    const sensors::SensorSpec spec = sensors::SensorSpecByName(sensor);
+    if (sensors_enabled && frames.period_s <= 0.0 && !(spec.rate_Hz > 0.0)) {
+      return "frames.period_s: the sensor '" + sensor + "' has no rate; give a frame period";
+    }
+  } catch (const std::exception& e) {
+    return std::string("sensor: ") + e.what();
+  }
+  return "";
+}
+
+// ---- Devices ---------------------------------------------------------------------------------
+
+class World::ArrayDevice final : public sensors::SensorArray {
+ public:
+  explicit ArrayDevice(World* w) : w_(w) {}
+  int num_sensors() const override { return w_->plant_rig_.num_sensors(); }
+  sensors::ReadStatus Read(sensors::SensorFrame* frame, double timeout_s) override {
+    std::unique_lock<std::mutex> lock(w_->mutex_);
+    if (!w_->frame_ready_ && !w_->closed_ && timeout_s > 0.0) {
+      w_->cv_.wait_for(lock, std::chrono::duration<double>(timeout_s),
+                       [&] { return w_->frame_ready_ || w_->closed_; });
+    }
+    if (w_->frame_ready_) {
+      *frame = w_->frame_;
+      w_->frame_ready_ = false;
+      return sensors::ReadStatus::kOk;
+    }
+    return w_->closed_ ? sensors::ReadStatus::kEnd : sensors::ReadStatus::kTimeout;
+  }
+  std::string Describe() const override {
+    return fmt::format("sim {} (world seed {})", w_->config_.sensor, w_->config_.seed);
+  }
+
+ private:
+  World* w_;
+};
+
+class World::DriverDevice final : public control::CoilDriver {
+ public:
+  explicit DriverDevice(World* w) : w_(w) {}
+  int num_coils() const override { return w_->amps_->num_coils(); }
+  void Command(const control::CoilVector& currents_A, std::int64_t utime) override {
+    std::lock_guard<std::mutex> lock(w_->mutex_);
+    w_->amps_->Command(currents_A, utime);
+    w_->released_ = true;  // Out of the launch fixture once the controller drives the coils.
+    ++w_->report_.commands;
+  }
+  const control::DriverFaults& faults() const override { return w_->amps_->faults(); }
+
+ private:
+  World* w_;
+};
+
+class World::TrackerDevice final : public control::Tracker {
+ public:
+  explicit TrackerDevice(World* w) : w_(w) {}
+  bool Read(localize::PoseEstimate* out, double timeout_s) override {
+    std::unique_lock<std::mutex> lock(w_->mutex_);
+    if (!w_->pose_ready_ && !w_->closed_ && timeout_s > 0.0) {
+      w_->cv_.wait_for(lock, std::chrono::duration<double>(timeout_s),
+                       [&] { return w_->pose_ready_ || w_->closed_; });
+    }
+    if (!w_->pose_ready_) return false;
+    *out = w_->pose_;
+    w_->pose_ready_ = false;
+    return true;
+  }
+  std::string Describe() const override { return w_->optotrak_->Describe(); }
+
+ private:
+  World* w_;
+};
+
+class World::MonitorDevice final : public devices::CurrentMonitor {
+ public:
+  explicit MonitorDevice(World* w) : w_(w) {}
+  bool Currents(std::int64_t from_utime, std::int64_t to_utime,
+                Eigen::VectorXd* currents_A) override {
+    std::lock_guard<std::mutex> lock(w_->mutex_);
+    if (w_->history_count_ == 0) return false;
+    if (to_utime <= from_utime) {
+      *currents_A = w_->Find(to_utime)->currents_A;
+      return true;
+    }
+    Eigen::VectorXd sum = Eigen::VectorXd::Zero(w_->amps_->num_coils());
+    long n = 0;
+    const std::size_t cap = w_->history_.size();
+    for (std::size_t i = 0; i < w_->history_count_; ++i) {
+      const Stamped& s =
+          w_->history_[(w_->history_head_ + cap - w_->history_count_ + i) % cap];
+      if (s.utime >= from_utime && s.utime <= to_utime) {
+        sum += s.currents_A;
+        ++n;
+      }
+    }
+    *currents_A = n > 0 ? Eigen::VectorXd(sum / static_cast<double>(n))
+                        : Eigen::VectorXd(w_->Find(to_utime)->currents_A);
+    return true;
+  }
+
+ private:
+  World* w_;
+};
+
+class World::ImuDevice final : public devices::DirectionSource {
+ public:
+  explicit ImuDevice(World* w) : w_(w) {}
+  bool DirectionAt(std::int64_t utime, Eigen::Vector3d* direction) override {
+    std::lock_guard<std::mutex> lock(w_->mutex_);
+    bool found = false;
+    std::int64_t best = 0;
+    for (const auto& [t, u] : w_->imu_ring_) {
+      if (t <= utime && (!found || t > best) && u.squaredNorm() > 0.0) {
+        best = t;
+        *direction = u;
+        found = true;
+      }
+    }
+    return found;
+  }
+
+ private:
+  World* w_;
+};
+
+class World::TruthDevice final : public devices::TruthSource {
+ public:
+  explicit TruthDevice(World* w) : w_(w) {}
+  bool TruthAt(std::int64_t utime, MagnetPose* pose) override {
+    std::lock_guard<std::mutex> lock(w_->mutex_);
+    if (w_->history_count_ == 0) return false;
+    *pose = w_->Find(utime)->pose;
+    return true;
+  }
+
+ private:
+  World* w_;
+};
+
+// ---- World -----------------------------------------------------------------------------------
+
+World::World(const Rig& model_rig, const WorldConfig& config)
+    : model_rig_(model_rig), plant_rig_(model_rig), config_(config),
+      imu_rng_(config.seed ^ 0x1A1ULL) {
+  if (const std::string e = config_.Validate(); !e.empty()) {
+    throw std::invalid_argument("world config: " + e);
+  }
+  spec_ = sensors::SensorSpecByName(config_.sensor);
+  plant_rig_.coils = control::PerturbCoils(model_rig.coils, config_.coil_error, config_.seed);
+  plant_coils_ = std::make_shared<const physics::CoilArrayField>(
+      physics::MakeCoilArray(plant_rig_, config_.plant_field));
+  amps_ = std::make_unique<control::SimulatedCoilDriver>(plant_rig_, config_.amplifier);
+  plant_ = std::make_unique<control::MagnetPlant>(model_rig.magnet, plant_coils_, config_.plant,
+                                                  config_.initial);
+  optotrak_ = std::make_unique<control::SimulatedOptotrak>(config_.optotrak, config_.seed);
+  if (config_.sensors_enabled) {
+    sensors::SimulatedArrayConfig acfg;
+    acfg.spec = spec_;
+    acfg.noise.background_T = config_.plant.background_field_T;
+    acfg.seed = config_.seed + 17;
+    plant_gain_ = physics::GainMatrix(plant_rig_, *plant_coils_);
+    array_ = std::make_unique<sensors::SimulatedSensorArray>(plant_rig_, acfg, plant_gain_);
+  }
+  const double dt = config_.plant_dt_s;
+  dt_us_ = std::llround(dt * 1e6);
+  opt_steps_ = StepsPer(1.0 / config_.optotrak.rate_hz, dt);
+  const double frame_period =
+      config_.frames.period_s > 0.0 ? config_.frames.period_s : 1.0 / spec_.rate_Hz;
+  sensor_steps_ = config_.sensors_enabled ? StepsPer(frame_period, dt) : 1;
+  next_alt_s_ = config_.frames.first_s;
+  const std::size_t cap =
+      static_cast<std::size_t>(std::max(16L, std::lround(config_.history_s / dt)));
+  history_.resize(cap);
+  for (Stamped& s : history_) s.currents_A.setZero(plant_rig_.num_coils());
+  imu_ring_.assign(64, {0, Eigen::Vector3d::Zero()});
+  array_dev_ = std::make_unique<ArrayDevice>(this);
+  driver_dev_ = std::make_unique<DriverDevice>(this);
+  tracker_dev_ = std::make_unique<TrackerDevice>(this);
+  monitor_dev_ = std::make_unique<MonitorDevice>(this);
+  imu_dev_ = std::make_unique<ImuDevice>(this);
+  truth_dev_ = std::make_unique<TruthDevice>(this);
+}
+
+World::~World() = default;
+
+sensors::SensorArray& World::sensor_array() { return *array_dev_; }
+control::CoilDriver& World::coil_driver() { return *driver_dev_; }
+control::Tracker& World::tracker() { return *tracker_dev_; }
+devices::CurrentMonitor& World::current_monitor() { return *monitor_dev_; }
+devices::DirectionSource& World::imu() { return *imu_dev_; }
+devices::TruthSource& World::truth() { return *truth_dev_; }
+
+std::int64_t World::utime() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return epoch_us_ + static_cast<std::int64_t>(n_) * dt_us_;
+}
+
+const World::Stamped* World::Find(std::int64_t utime) const {
+  // The newest entry at or before `utime` (the oldest if `utime` precedes the history).
+  const std::size_t cap = history_.size();
+  const std::size_t first = (history_head_ + cap - history_count_) % cap;
+  std::size_t lo = 0, hi = history_count_;  // Invariant: entries < lo are <= utime.
+  while (lo < hi) {
+    const std::size_t mid = (lo + hi) / 2;
+    if (history_[(first + mid) % cap].utime <= utime) {
+      lo = mid + 1;
+    } else {
+      hi = mid;
+    }
+  }
+  const std::size_t idx = lo == 0 ? 0 : lo - 1;
+  return &history_[(first + idx) % cap];
+}
+
+void World::Sample() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const double t = static_cast<double>(n_) * config_.plant_dt_s;
+    const std::int64_t t_us = epoch_us_ + static_cast<std::int64_t>(n_) * dt_us_;
+    const control::PlantState& st = plant_->state();
+    const MagnetPose truth = st.pose;
+    Stamped& h = history_[history_head_];
+    h.utime = t_us;
+    h.currents_A = amps_->currents_A();
+    h.pose = truth;
+    history_head_ = (history_head_ + 1) % history_.size();
+    history_count_ = std::min(history_count_ + 1, history_.size());
+
+    if (n_ % opt_steps_ == 0) {
+      const double drop = config_.optotrak.dropout_after_s;
+      if (drop < 0.0 || t < drop) {
+        pose_ = optotrak_->Measure(truth, t_us);
+        pose_ready_ = true;
+      }
+      if (taps_.on_truth) taps_.on_truth(t_us, st);
+    }
+    bool due = false;
+    if (array_) {
+      if (config_.frames.first_s > 0.0) {
+        if (t + 1e-9 >= next_alt_s_) {
+          due = true;
+          next_alt_s_ += config_.frames.period_s > 0.0 ? config_.frames.period_s
+                                                       : 1.0 / spec_.rate_Hz;
+        }
+      } else {
+        due = n_ % sensor_steps_ == 0;
+      }
+    }
+    if (due) {
+      const Eigen::VectorXd currents = amps_->currents_A();
+      array_->SetTruth(truth, currents);
+      array_->Read(&frame_, 0.0);
+      frame_.utime_sample = t_us;
+      frame_ready_ = true;
+      ++report_.frames;
+      report_.total_axes += frame_.num_axes();
+      report_.saturated_axes += frame_.num_axes() - frame_.num_valid();
+      Eigen::Vector3d e1, e2;
+      control::PerpendicularBasis(truth.direction, &e1, &e2);
+      const double a = normal_(imu_rng_), b = normal_(imu_rng_);
+      imu_ring_[imu_head_] = {t_us, control::RotateDirection(
+                                        truth.direction, config_.imu_noise_rad * (a * e1 + b * e2))};
+      imu_head_ = (imu_head_ + 1) % imu_ring_.size();
+      if (taps_.on_currents) taps_.on_currents(t_us, amps_->currents_A());
+    }
+  }
+  cv_.notify_all();
+}
+
+void World::Integrate() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const std::int64_t t_us = epoch_us_ + static_cast<std::int64_t>(n_) * dt_us_;
+  amps_->Advance(t_us, config_.plant_dt_s);
+  if (released_) plant_->Step(amps_->currents_A(), config_.plant_dt_s);
+  report_.max_abs_current_A =
+      std::max(report_.max_abs_current_A, amps_->currents_A().cwiseAbs().maxCoeff());
+  ++n_;
+}
+
+void World::Close() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    closed_ = true;
+  }
+  cv_.notify_all();
+}
+
+control::PlantState World::state() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return plant_->state();
+}
+
+control::CoilVector World::currents_A() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return amps_->currents_A();
+}
+
+WorldReport World::report() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return report_;
+}
+
+Eigen::Vector3d World::FieldAtSensor(int s) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (s < 0 || s >= plant_rig_.num_sensors()) return Eigen::Vector3d::Zero();
+  const SensorSite& site = plant_rig_.sensors[static_cast<std::size_t>(s)];
+  const MagnetPose& p = plant_->state().pose;
+  Eigen::Vector3d b = site.axes * (physics::CylinderMagnetField(model_rig_.magnet, p,
+                                                                site.position_m) +
+                                   config_.plant.background_field_T);
+  const control::CoilVector& I = amps_->currents_A();
+  if (plant_gain_.size() == 0) {
+    // No array was built (sensors disabled): evaluate the coils here.
+    for (int i = 0; i < plant_coils_->num_coils(); ++i) {
+      if (I[i] == 0.0) continue;
+      b += I[i] * (site.axes * plant_coils_->FieldPerAmp(i, site.position_m));
+    }
+  } else {
+    b += plant_gain_.middleRows<3>(3 * s) * Eigen::VectorXd(I);
+  }
+  return b;
+}
+
+}  // namespace magloc::world

@@ -1,0 +1,15 @@
+# The runtime: stages and schedulers over fake devices on simulated clocks (runtime_test,
+# threads for the real-time scheduler), and the closed loop in lockstep over the simulated
+# world (closed_loop_test, single-threaded).
+magloc_test(runtime_test SOURCES runtime_test.cpp DEPS magloc_runtime magloc_world
+  LABELS threads TIMEOUT 60)
+magloc_test(closed_loop_test SOURCES closed_loop_test.cpp DEPS magloc_sim TIMEOUT 120)
+# The real-time scheduler end to end over udpm on loopback (wall clock: realtime, RUN_SERIAL).
+magloc_test(realtime_bus_test SOURCES realtime_bus_test.cpp DEPS magloc_sim magloc_runtime
+  LABELS "realtime;threads;lcm" TIMEOUT 60 RUN_SERIAL)
+# The hardware loop end to end: `magloc virtual-board --plant` and `magloc levitate --sensors
+# serial:PTY --coils lcm` as two processes over udpm on loopback.
+magloc_test(hardware_loop_test SOURCES hardware_loop_test.cpp DEPS nlohmann_json::nlohmann_json
+  LABELS "realtime;threads;lcm;hil" TIMEOUT 120 RUN_SERIAL)
+target_compile_definitions(hardware_loop_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(hardware_loop_test magloc)

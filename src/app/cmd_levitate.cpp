@@ -619,13 +619,15 @@ void RegisterDemo(CLI::App& root) {
   cmd->callback([=] {
     const Rig rig = LoadRigOrDefault(*rig_path);
     const LevitationSimConfig cfg = BuildSimConfig(rig, *o, *seed);
-    fmt::print("magloc demo: levitating along the {} for {:.0f} s, controller on {}, {} beside "
-               "it, sensor {}, coil model error {}\n",
-               o->path, o->duration_s, o->localizer,
-               cfg.magnetic_localizers.empty() ? std::string("nothing")
-                                                : cfg.magnetic_localizers.front(),
-               o->sensor, o->coil_model_error);
-    std::fflush(stdout);
+    if (!*json_out) {
+      fmt::print("magloc demo: levitating along the {} for {:.0f} s, controller on {}, {} beside "
+                 "it, sensor {}, coil model error {}\n",
+                 o->path, o->duration_s, o->localizer,
+                 cfg.magnetic_localizers.empty() ? std::string("nothing")
+                                                  : cfg.magnetic_localizers.front(),
+                 o->sensor, o->coil_model_error);
+      std::fflush(stdout);
+    }
     bool use_pipeline = !o->lockstep && !*in_process;
     if (use_pipeline) {
       try {

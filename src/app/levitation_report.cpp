@@ -75,6 +75,8 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
                    {"priority", r.realtime.priority},
                    {"memory_locked", r.realtime.memory_locked},
                    {"warning", r.realtime.warning}};
+  j["environment"] = {{"slips", r.environment_slips},
+                      {"slipped_ms", r.environment_slipped_s * 1e3}};
   j["driver_faults"] = {{"non_finite", r.driver_faults.non_finite},
                         {"clamped", r.driver_faults.clamped}};
   return j;
@@ -82,15 +84,21 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
 
 std::string DeadlineLine(const LevitationResult& r) {
   const runtime::DeadlineStats& d = r.deadlines;
+  const std::string slips =
+      r.environment_slips > 0
+          ? fmt::format("; the simulator stalled {} times ({:.1f} ms, resynchronized)",
+                        r.environment_slips, r.environment_slipped_s * 1e3)
+          : std::string();
   return fmt::format(
       "deadlines: {} cycles at {:.1f} Hz (clock), {} late (> {:.2f} ms), {} skipped, worst "
-      "{:.2f} ms, p99 {:.2f} ms; {}",
+      "{:.2f} ms, p99 {:.2f} ms; {}{}",
       d.cycles, d.measured_rate_hz, d.late_cycles, d.late_threshold_s * 1e3, d.skipped_cycles,
       d.worst_lateness_s * 1e3, d.p99_lateness_s * 1e3,
       !r.realtime.requested ? std::string("real-time scheduling off")
       : r.realtime.fifo && r.realtime.memory_locked
           ? fmt::format("SCHED_FIFO {} and memory locked", r.realtime.priority)
-          : "NOT real-time: " + r.realtime.warning);
+          : "NOT real-time: " + r.realtime.warning,
+      slips);
 }
 
 void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {

@@ -399,7 +399,11 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
     sh.rt.memory_locked = LockMemory(&why);
     if (!sh.rt.memory_locked) sh.rt.warning = why;
   }
-  epoch_us_ = env != nullptr ? env->utime() : clock.NowMicros();
+  // The run starts now, after the set-up (memory locking can take a while); an environment
+  // whose time line started earlier catches up in its thread (the magnet is still in its
+  // launch fixture: nothing has commanded the coils).
+  epoch_us_ = clock.NowMicros();
+  if (env != nullptr) env->Resync(epoch_us_);
   if (dev_.tracker != nullptr) res.localizers["optotrak"];
   for (const auto& s : stages_) res.localizers[s->name];
   auto should_stop = [&] {
@@ -411,8 +415,15 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
   if (env != nullptr) {
     env_thread = std::thread([&] {
       sh.Fifo(rto, rto.priority - 5);
+      const std::int64_t max_lag = std::llround(rto.environment_max_lag_s * 1e6);
       while (!should_stop()) {
         const std::int64_t now = clock.NowMicros();
+        const std::int64_t lag = now - env->utime();
+        if (lag > max_lag) {
+          env->Resync(now);
+          ++res.environment_slips;
+          res.environment_slipped_s += 1e-6 * static_cast<double>(lag);
+        }
         while (!should_stop() && env->utime() <= now) {
           env->Sample();
           env->Integrate();

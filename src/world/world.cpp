@@ -311,6 +311,12 @@ void World::Integrate() {
   ++n_;
 }
 
+void World::Resync(std::int64_t utime) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const std::int64_t now = epoch_us_ + static_cast<std::int64_t>(n_) * dt_us_;
+  if (utime > now) epoch_us_ += utime - now;
+}
+
 void World::Close() {
   {
     std::lock_guard<std::mutex> lock(mutex_);

@@ -154,6 +154,9 @@ class FakeEnv final : public devices::Environment, public sensors::SensorArray,
     }
   }
   void Integrate() override { t_ += 1000; }
+  void Resync(std::int64_t u) override {
+    if (u > t_.load()) t_ = u;
+  }
   int num_sensors() const override { return 16; }
   sensors::ReadStatus Read(sensors::SensorFrame* f, double timeout_s) override {
     for (int i = 0; i < 2; ++i) {
@@ -418,8 +421,8 @@ TEST(WorldTest, InvalidConfigsSayWhichKey) {
   cfg.sensor = "nope";
   EXPECT_NE(cfg.Validate().find("sensor"), std::string::npos);
   cfg = QuietWorld(rig);
-  cfg.sensor = "ideal";  // no rate of its own
-  EXPECT_NE(cfg.Validate().find("frames.period_s"), std::string::npos);
+  cfg.frames.period_s = -0.01;
+  EXPECT_NE(cfg.Validate().find("frames"), std::string::npos);
   EXPECT_THROW(world::World(rig, cfg), std::invalid_argument);
 }
 

@@ -104,6 +104,10 @@ class Environment {
   virtual std::int64_t utime() const = 0;
   virtual void Sample() = 0;
   virtual void Integrate() = 0;
+  /// Moves the time line forward to `utime` without integrating: for a real-time scheduler
+  /// whose machine stalled the simulator itself (no physics ran, so none is owed). No-op when
+  /// `utime` is not ahead.
+  virtual void Resync(std::int64_t utime) = 0;
 };
 
 }  // namespace magloc::devices

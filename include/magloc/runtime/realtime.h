@@ -17,6 +17,10 @@ struct RealtimeOptions {
   /// A control cycle is late when it starts more than this fraction of a period after its
   /// deadline.
   double late_fraction = 0.5;
+  /// A simulated environment more than this behind the clock was itself not running (the
+  /// machine stalled the simulator): it is resynchronized rather than integrated through the
+  /// stall, and the slip is counted (s).
+  double environment_max_lag_s = 0.003;
 };
 
 struct RealtimeReport {

@@ -138,6 +138,10 @@ struct RunResult {
   std::string last_state;
   DeadlineStats deadlines;
   RealtimeReport realtime;
+  /// Real time with a simulated environment: times its thread found itself more than
+  /// realtime.environment_max_lag_s behind the clock and resynchronized, and the time skipped.
+  long environment_slips = 0;
+  double environment_slipped_s = 0.0;
   std::vector<double> cycle_compute_s;  ///< Localize + control, per cycle (if recorded).
 };
 

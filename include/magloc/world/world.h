@@ -95,6 +95,7 @@ class World final : public devices::Environment {
   std::int64_t utime() const override;
   void Sample() override;
   void Integrate() override;
+  void Resync(std::int64_t utime) override;
 
   /// Shifts the world's time base: step n is at epoch + n dt (call before the first step).
   void set_epoch_us(std::int64_t epoch) { epoch_us_ = epoch; }

@@ -16,3 +16,27 @@ else()
   message(WARNING "arm-none-eabi-g++ not found: the firmware cross-compile test is not registered "
                   "(tools/install-deps.sh installs gcc-arm-none-eabi)")
 endif()
+
+# The flashable Due image (firmware/due) against the real Arduino SAM core: built by the test
+# itself with the cross toolchain (ccache makes a rebuild a few seconds), then checked
+# (due_image.cmake). Skipped, with the reason, when there is no core or no cross compiler.
+include(${MAGLOC_SOURCE_DIR}/firmware/due/cmake/ArduinoSamCore.cmake)
+magloc_find_arduino_sam_core(ARDUINO_SAM_CORE ${MAGLOC_SOURCE_DIR})
+find_program(MAGLOC_ARM_CC arm-none-eabi-gcc)
+set(due_core "${ARDUINO_SAM_CORE}")
+if(NOT MAGLOC_ARM_CC)
+  set(due_core "")
+elseif(ARDUINO_SAM_CORE)
+  magloc_check_arduino_sam_core(${ARDUINO_SAM_CORE} core_error)
+  if(core_error)
+    message(WARNING "ARDUINO_SAM_CORE: ${core_error}; firmware_due_image will fail")
+  endif()
+endif()
+add_test(NAME firmware_due_image
+  COMMAND ${CMAKE_COMMAND} -DCORE=${due_core} -DDUE_SRC=${MAGLOC_SOURCE_DIR}/firmware/due
+    -DBUILD_DIR=${CMAKE_CURRENT_BINARY_DIR}/due
+    -DTOOLCHAIN=${MAGLOC_SOURCE_DIR}/firmware/due/arm-none-eabi.cmake
+    -DTOOLCHAIN_GCC=${MAGLOC_ARM_CC}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/due_image.cmake)
+set_tests_properties(firmware_due_image PROPERTIES TIMEOUT 600 LABELS firmware
+  SKIP_REGULAR_EXPRESSION "\\[SKIPPED\\]")

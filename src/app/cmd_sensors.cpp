@@ -55,6 +55,26 @@ double NowS() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+/// "3,7" -> {3, 7}; every item a sensor index 0..15 ("" -> {}).
+std::vector<int> SensorIndexList(const std::string& text, const std::string& flag) {
+  std::vector<int> out;
+  if (text.empty()) return out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const long v = std::strtol(item.c_str(), &end, 10);
+    if (item.empty() || *end != '\0' || v < 0 || v > 15) {
+      throw UsageError(flag + ": '" + item + "' is not a sensor index 0..15");
+    }
+    out.push_back(static_cast<int>(v));
+  }
+  if (!text.empty() && text.back() == ',') {
+    throw UsageError(flag + ": '' is not a sensor index 0..15");
+  }
+  return out;
+}
+
 /// The virtual board's scene flags, shared by `virtual-board` and `sensors --source sim`.
 struct SceneFlags {
   std::string rig_path;
@@ -62,6 +82,7 @@ struct SceneFlags {
   std::string circle;
   std::string background = "0,0,0";
   std::string absent;
+  std::string faulty_bias;
   std::string currents;
   std::string magnet_model = "dipole";
   int garbage_every = 0;
@@ -86,6 +107,9 @@ struct SceneFlags {
     cmd->add_option("--background-gauss", background, "Uniform background field BX,BY,BZ (G)")
         ->capture_default_str();
     cmd->add_option("--absent", absent, "Sensors not fitted, e.g. 3,7 (their axes read -4096)");
+    cmd->add_option("--faulty-bias", faulty_bias,
+                    "Sensors with a weak bias strap, e.g. 5 (30 % of the nominal self-test "
+                    "response: they fail the self-test)");
     cmd->add_option("--inject-garbage", garbage_every,
                     "Insert random bytes before every Nth frame (fault injection)");
     cmd->add_option("--inject-truncate", truncate_every, "Cut every Nth frame short");
@@ -150,6 +174,7 @@ struct SceneFlags {
         o.absent.push_back(static_cast<int>(v));
       }
     }
+    o.weak_bias = SensorIndexList(faulty_bias, "--faulty-bias");
     return o;
   }
 };
@@ -241,6 +266,7 @@ struct SensorsFlags {
   bool stream = false;
   int sensor = -1;
   bool timing = false;
+  bool self_test = false;
   bool json = false;
   long frames = 0;
   double duration_s = 0.0;
@@ -248,10 +274,117 @@ struct SensorsFlags {
   SceneFlags scene;
 };
 
+/// `sensors --self-test`: command 19, the firmware's bias-strap self-test of every chip. Prints
+/// one row per sensor; exit status 1 (RunError) when any present chip fails.
+void RunSelfTest(hw::HardwareSensorArray* array, bool json) {
+  std::string error;
+  if (!array->SendCommand(fw::kCommandSelfTest, &error)) throw RunError("sensors: " + error);
+  std::vector<std::string> lines;
+  bool started = false;
+  bool done = false;
+  // 16 chips x 2 measurements of up to 250 ms each on a real chip (8-sample average).
+  const double deadline = NowS() + 15.0;
+  while (NowS() < deadline && !g_stop.load() && !done) {
+    std::string line;
+    const sensors::ReadStatus s = array->ReadLine(&line, 0.2);
+    if (s == sensors::ReadStatus::kFault) throw RunError("sensors: " + array->status());
+    if (s != sensors::ReadStatus::kOk) continue;
+    if (!started && line.rfind("self-test: ", 0) != 0) continue;  // greeting
+    started = true;
+    lines.push_back(line);
+    done = line.rfind("self-test done:", 0) == 0;
+  }
+  if (!done) {
+    throw RunError(started ? "sensors: --self-test: the board stopped replying mid-test"
+                           : "sensors: --self-test: no reply from the board (old firmware "
+                             "without command 19, or streaming? reset it)");
+  }
+  struct Row {
+    int index = -1;
+    std::string result;  // pass, fail, absent
+    int xyz[3] = {0, 0, 0};
+    bool timeout = false;
+  };
+  std::vector<Row> rows;
+  int gain = 0, lsb = 0, lo = 0, hi = 0;
+  if (std::sscanf(lines[0].c_str(), "self-test: bias strap, gain %d (%d LSB/Ga), pass %d..%d", &gain,
+                  &lsb, &lo, &hi) != 4) {
+    throw RunError("sensors: --self-test: unexpected reply '" + lines[0] + "'");
+  }
+  for (std::size_t k = 1; k + 1 < lines.size(); ++k) {
+    Row r;
+    char word[16] = {0};
+    const int n = std::sscanf(lines[k].c_str(), "self-test sensor %d: %15s x %d y %d z %d",
+                              &r.index, word, &r.xyz[0], &r.xyz[1], &r.xyz[2]);
+    r.result = word;
+    r.timeout = lines[k].find("[drdy timeout]") != std::string::npos;
+    const bool ok = (n == 2 && r.result == "absent") ||
+                    (n == 5 && (r.result == "pass" || r.result == "fail"));
+    if (!ok || r.index < 0 || r.index >= hw::kBoardSensors) {
+      throw RunError("sensors: --self-test: unexpected reply '" + lines[k] + "'");
+    }
+    rows.push_back(r);
+  }
+  int failed = 0;
+  std::vector<int> absent;
+  for (const Row& r : rows) {
+    if (r.result == "fail") ++failed;
+    if (r.result == "absent") absent.push_back(r.index);
+  }
+  const int passed = static_cast<int>(rows.size()) - failed - static_cast<int>(absent.size());
+  if (json) {
+    nlohmann::ordered_json j;
+    j["gain_code"] = gain;
+    j["lsb_per_gauss"] = lsb;
+    j["limits_lsb"] = {lo, hi};
+    nlohmann::ordered_json list = nlohmann::ordered_json::array();
+    for (const Row& r : rows) {
+      nlohmann::ordered_json e;
+      e["index"] = r.index;
+      e["result"] = r.result;
+      if (r.result != "absent") {
+        e["response_lsb"] = {r.xyz[0], r.xyz[1], r.xyz[2]};
+        e["drdy_timeout"] = r.timeout;
+      }
+      list.push_back(e);
+    }
+    j["sensors"] = list;
+    j["passed"] = passed;
+    j["failed"] = failed;
+    j["absent"] = absent;
+    fmt::print("{}\n", j.dump());
+  } else {
+    fmt::print("bias-strap self-test at gain {} ({} LSB/Ga): pass = every axis in {}..{} LSB "
+               "(datasheet; nominal x/y 1.16 Ga, z 1.08 Ga)\n{:>6}  {:<6} {:>6} {:>6} {:>6}  "
+               "(LSB, sensor axes)\n",
+               gain, lsb, lo, hi, "sensor", "result", "x", "y", "z");
+    for (const Row& r : rows) {
+      if (r.result == "absent") {
+        fmt::print("{:>6}  {:<6}\n", r.index, "absent");
+        continue;
+      }
+      fmt::print("{:>6}  {:<6} {:>6} {:>6} {:>6}{}\n", r.index,
+                 r.result == "pass" ? "pass" : "FAIL", r.xyz[0], r.xyz[1], r.xyz[2],
+                 r.timeout ? "  (drdy timeout)" : "");
+    }
+    std::string names;
+    for (int a : absent) names += (names.empty() ? "" : ", ") + std::to_string(a);
+    fmt::print("self-test: {} pass, {} fail, {} absent{}\n", passed, failed, absent.size(),
+               absent.empty() ? "" : " (" + names + ")");
+  }
+  std::fflush(stdout);
+  if (failed > 0) {
+    throw RunError(fmt::format("sensors: --self-test: {} of {} sensors failed", failed,
+                               rows.size() - absent.size()));
+  }
+}
+
 void RunSensors(const SensorsFlags& flags) {
   const int modes = (flags.once ? 1 : 0) + (flags.stream ? 1 : 0) + (flags.sensor >= 0 ? 1 : 0) +
-                    (flags.timing ? 1 : 0);
-  if (modes > 1) throw UsageError("sensors: choose one of --once, --stream, --sensor, --timing");
+                    (flags.timing ? 1 : 0) + (flags.self_test ? 1 : 0);
+  if (modes > 1) {
+    throw UsageError("sensors: choose one of --once, --stream, --sensor, --timing, --self-test");
+  }
   const bool stream = flags.stream;
   std::unique_ptr<InProcessBoard> sim;
   std::unique_ptr<hw::Transport> transport;
@@ -272,6 +405,10 @@ void RunSensors(const SensorsFlags& flags) {
   if (!array.Connect(&error)) throw RunError("sensors: " + error);
   StopOnSignals signals;
 
+  if (flags.self_test) {
+    RunSelfTest(&array, flags.json);
+    return;
+  }
   if (flags.sensor >= 0 || flags.timing) {
     const int command = flags.timing ? fw::kCommandTimingTest : flags.sensor;
     if (!array.SendCommand(command, &error)) throw RunError("sensors: " + error);
@@ -420,6 +557,9 @@ void RegisterSensors(CLI::App& root) {
   cmd->add_option("--sensor", flags->sensor, "Read one sensor (command 0..15)")
       ->check(CLI::Range(0, 15));
   cmd->add_flag("--timing", flags->timing, "Run the board's timing test (command 16)");
+  cmd->add_flag("--self-test", flags->self_test,
+                "Run the bias-strap self-test of every chip (command 19): pass/fail and the "
+                "response per axis against the datasheet limits; exit 1 if any chip fails");
   cmd->add_option("--calibration", flags->calibration,
                   "Apply this array calibration (from magloc calibrate) to every frame");
   AddJsonOption(cmd, &flags->json);

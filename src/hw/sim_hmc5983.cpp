@@ -146,15 +146,23 @@ void SimHmc5983::Complete(double t_s) {
   const std::uint8_t cra = regs_[Addr(Register::kConfigA)];
   const std::uint8_t gain_code = regs_[Addr(Register::kConfigB)] >> fw::kCrbGainShift;
   const double lsb_per_gauss = fw::GainLsbPerGauss(gain_code);
-  Eigen::Vector3d b_gauss = field_(t_s) * kGaussPerTesla;
+  const Eigen::Vector3d b_gauss = field_(t_s) * kGaussPerTesla;
   const std::uint8_t bias = cra & fw::kCraBiasMask;
-  if (bias == fw::kCraBiasPositive) b_gauss += options_.bias_gauss;
-  if (bias == fw::kCraBiasNegative) b_gauss -= options_.bias_gauss;
+  // With a bias selected the chip makes a second acquisition with the strap driven and
+  // reports the difference (datasheet "Self Test Operation"); either acquisition saturating
+  // overflows the axis.
+  Eigen::Vector3d strap = Eigen::Vector3d::Zero();
+  if (bias == fw::kCraBiasPositive) strap = options_.bias_gauss;
+  if (bias == fw::kCraBiasNegative) strap = -options_.bias_gauss;
+  const bool biased = bias == fw::kCraBiasPositive || bias == fw::kCraBiasNegative;
+  auto in_range = [](double c) { return c >= fw::kMinValidCount && c <= fw::kMaxValidCount; };
   for (int a = 0; a < 3; ++a) {
-    const double c = std::round(b_gauss[a] * lsb_per_gauss);
+    const double external = std::round(b_gauss[a] * lsb_per_gauss);
+    const double with_strap = std::round((b_gauss[a] + strap[a]) * lsb_per_gauss);
+    const double c = biased ? with_strap - external : external;
+    const bool ok = in_range(external) && in_range(with_strap) && in_range(c);
     last_counts_[static_cast<std::size_t>(a)] =
-        (c < fw::kMinValidCount || c > fw::kMaxValidCount) ? fw::kOverflowCode
-                                                            : static_cast<std::int16_t>(c);
+        ok ? static_cast<std::int16_t>(c) : fw::kOverflowCode;
   }
   // Register order X, Z, Y.
   const std::int16_t order[3] = {last_counts_[0], last_counts_[2], last_counts_[1]};

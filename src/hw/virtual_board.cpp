@@ -138,6 +138,10 @@ VirtualBoard::VirtualBoard(BoardFieldFn field, VirtualBoardOptions options)
   bus_ = std::make_unique<SimSensorBus>(
       &clock_, [f](int s, double t) { return BoardToChip(f(s, t)); }, options_.chip,
       options_.absent);
+  for (int i : options_.weak_bias) {
+    SimHmc5983* chip = i >= 0 && i < fw::kNumSensors ? bus_->chip(i) : nullptr;
+    if (chip) chip->set_bias_gauss(kWeakBiasFraction * options_.chip.bias_gauss);
+  }
 }
 
 VirtualBoard::~VirtualBoard() = default;

@@ -29,6 +29,9 @@ TEST(FirmwareStep, TransitionTable) {
   }
   EXPECT_EQ(Step(State::kIdle, Event::kCommand, 16).action, Action::kTimingTest);
   EXPECT_EQ(Step(State::kIdle, Event::kCommand, 17).action, Action::kSnapshot);
+  EXPECT_EQ(Step(State::kIdle, Event::kCommand, 19).action, Action::kSelfTest);
+  EXPECT_EQ(Step(State::kIdle, Event::kCommand, 19).next, State::kIdle);
+  EXPECT_EQ(Step(State::kStreaming, Event::kCommand, 19).action, Action::kNone);
   const Transition stream = Step(State::kIdle, Event::kCommand, 18);
   EXPECT_EQ(stream.next, State::kStreaming);
   EXPECT_EQ(stream.action, Action::kStartStream);
@@ -47,7 +50,8 @@ TEST(FirmwareStep, ParseCommand) {
   EXPECT_EQ(ParseCommand("0", 1), 0);
   EXPECT_EQ(ParseCommand("15", 2), 15);
   EXPECT_EQ(ParseCommand("18", 2), 18);
-  EXPECT_EQ(ParseCommand("19", 2), -1);
+  EXPECT_EQ(ParseCommand("19", 2), 19);
+  EXPECT_EQ(ParseCommand("20", 2), -1);
   EXPECT_EQ(ParseCommand("-1", 2), -1);
   EXPECT_EQ(ParseCommand("1a", 2), -1);
   EXPECT_EQ(ParseCommand("", 0), -1);
@@ -160,8 +164,10 @@ TEST(Hmc5983Driver, SelfTestPassesAndFails) {
   chip.Configure(kCraAverage1 | kCraRate220Hz, 7);
   SelfTestResult r = chip.SelfTest(&clock, 50000);
   EXPECT_TRUE(r.passed);
-  EXPECT_EQ(r.delta[0], 452);  // 1.16 G * 390 LSB/G
-  EXPECT_EQ(r.delta[2], 421);  // 1.08 G * 390
+  EXPECT_FALSE(r.timed_out);
+  EXPECT_EQ(r.response[0], 452);  // 1.16 G * 390 LSB/G
+  EXPECT_EQ(r.response[1], 452);
+  EXPECT_EQ(r.response[2], 421);  // 1.08 G * 390
   EXPECT_TRUE(chip.VerifyConfiguration()) << "self-test must restore CRA/CRB";
   // A chip whose bias strap is dead fails.
   hw::SimChipOptions dead;
@@ -171,6 +177,38 @@ TEST(Hmc5983Driver, SelfTestPassesAndFails) {
   chip2.Begin();
   chip2.Configure(kCraAverage1 | kCraRate220Hz, 7);
   EXPECT_FALSE(chip2.SelfTest(&clock, 50000).passed);
+  // A weak one (30 %: 136 LSB) too, and one just inside the window passes.
+  bad.chip(0)->set_bias_gauss(Eigen::Vector3d(0.348, 0.348, 0.324));
+  EXPECT_FALSE(chip2.SelfTest(&clock, 50000).passed);
+  bad.chip(0)->set_bias_gauss(Eigen::Vector3d(0.63, 0.63, 0.63));  // 246 LSB
+  EXPECT_TRUE(chip2.SelfTest(&clock, 50000).passed);
+  bad.chip(0)->set_bias_gauss(Eigen::Vector3d(0.60, 0.60, 0.60));  // 234 LSB
+  EXPECT_FALSE(chip2.SelfTest(&clock, 50000).passed);
+}
+
+TEST(Hmc5983Driver, SelfTestResponseIgnoresTheExternalField) {
+  // The chip reports the strap's response alone; a strong external field (here 0.6 G on x,
+  // -0.5 G on z, as near the magnet) must neither be subtracted nor added.
+  hw::ManualClock clock;
+  hw::SimSensorBus bus(&clock, [](int, double) { return Eigen::Vector3d(0.6e-4, 0.0, -0.5e-4); });
+  Hmc5983 chip(&bus, &bus, kCsPins[0], kDrdyPins[0]);
+  chip.Begin();
+  chip.Configure(kCraAverage1 | kCraRate220Hz, 7);
+  const SelfTestResult r = chip.SelfTest(&clock, 50000);
+  EXPECT_TRUE(r.passed);
+  EXPECT_NEAR(r.response[0], 452, 1);
+  EXPECT_NEAR(r.response[1], 452, 1);  // sensor y = chip Y
+  EXPECT_NEAR(r.response[2], 421, 1);
+}
+
+TEST(Hmc5983Driver, SelfTestLimitsScaleWithTheGain) {
+  int16_t lo = 0, hi = 0;
+  SelfTestLimits(5, &lo, &hi);
+  EXPECT_EQ(lo, 243);
+  EXPECT_EQ(hi, 575);
+  SelfTestLimits(7, &lo, &hi);  // 230 LSB/Ga
+  EXPECT_EQ(lo, 143);
+  EXPECT_EQ(hi, 339);
 }
 
 // A serial port made of two byte queues.
@@ -259,7 +297,7 @@ TEST(FirmwareInterpreter, Commands) {
   EXPECT_EQ(static_cast<unsigned char>(f[5 + 18 + 3]), 0xB0);
   EXPECT_EQ(static_cast<unsigned char>(f[5 + 18 + 5]), 0x78);
   // Anything else: one error line each.
-  for (const char* bad : {"abc\n", "19\n", "-1\n", "1234567890123456789\n"}) {
+  for (const char* bad : {"abc\n", "20\n", "-1\n", "1234567890123456789\n"}) {
     r.serial.Send(bad);
     r.Poll();
     const std::string e = r.serial.Take();
@@ -323,6 +361,34 @@ TEST(FirmwareInterpreter, StreamRateIsAbout160Hz) {
   const double hz = 160.0 / (r.clock.Now_s() - t0);
   EXPECT_GT(hz, 145.0);
   EXPECT_LT(hz, 170.0);
+}
+
+TEST(FirmwareInterpreter, SelfTestCommandReportsEveryChip) {
+  Rig r({7});
+  r.bus.chip(5)->set_bias_gauss(Eigen::Vector3d(0.348, 0.348, 0.324));
+  r.serial.connected = true;
+  r.Poll();
+  r.serial.Take();
+  r.serial.Send("19\n");
+  r.Poll();
+  const std::string out = r.serial.Take();
+  std::vector<std::string> lines;
+  for (size_t pos = 0; pos < out.size();) {
+    const size_t nl = out.find('\n', pos);
+    ASSERT_NE(nl, std::string::npos) << out;
+    lines.push_back(out.substr(pos, nl - pos));
+    pos = nl + 1;
+  }
+  ASSERT_EQ(lines.size(), 18u) << out;
+  EXPECT_EQ(lines[0], "self-test: bias strap, gain 5 (390 LSB/Ga), pass 243..575 LSB on every axis");
+  EXPECT_EQ(lines[1], "self-test sensor 0: pass x 452 y 452 z 421");
+  EXPECT_EQ(lines[6], "self-test sensor 5: fail x 135 y 135 z 127");
+  EXPECT_EQ(lines[8], "self-test sensor 7: absent");
+  EXPECT_EQ(lines[17], "self-test done: 14 pass, 1 fail, 1 absent");
+  // The board goes on measuring at its own gain afterwards.
+  r.serial.Send("0\n");
+  r.Poll();
+  EXPECT_EQ(r.serial.Take(), "sensor 0: x 10 y -20 z 30 counts (sensor axes, 230 LSB/Ga)\n");
 }
 
 TEST(FirmwareInterpreter, AbsentChipReadsOverflow) {

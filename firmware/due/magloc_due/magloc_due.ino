@@ -7,11 +7,18 @@
 #include <SPI.h>
 
 #include <magloc_fw/firmware.h>
+#include <magloc_fw/timing_budget.h>
 
 namespace {
 
-// HMC5983: SPI mode 3, MSB first, up to 8 MHz.
-const SPISettings kHmc5983Spi(8000000, MSBFIRST, SPI_MODE3);
+namespace budget = magloc::fw::budget;
+// The timing budget (magloc_fw/timing_budget.h, firmware/README.md) assumes this clock tree.
+static_assert(F_CPU == budget::kCpuHz, "the budget assumes the Due's 84 MHz master clock");
+static_assert(F_CPU / (budget::kSpiRequestedHz + 1) + 1 == budget::kSpiDivider,
+              "the SAM SPI library's divider for the HMC5983 clock changed");
+
+// HMC5983: SPI mode 3, MSB first, up to 8 MHz (7.64 MHz after the SAM's divider).
+const SPISettings kHmc5983Spi(budget::kSpiRequestedHz, MSBFIRST, SPI_MODE3);
 
 class DueSpi : public magloc::fw::SpiBus {
  public:

@@ -5,8 +5,9 @@
 // The chip model: registers CRA, CRB, MR, six data registers (X, Z, Y, MSB first), SR, the
 // identification "H43", temperature; SPI first byte = address | 0x80 (read) | 0x40
 // (auto-increment). Writing MR = single starts a measurement that completes `latency_s` later
-// (6 ms by default): the field is sampled then, the bias strap added when CRA selects it,
-// scaled by the gain of CRB, rounded to counts, and an axis outside -2048..2047 reads -4096.
+// (6 ms by default): the field is sampled then,
+// scaled by the gain of CRB, rounded to counts, and an axis outside -2048..2047 reads -4096;
+// with a bias selected in CRA the data are the bias strap's response alone (the self-test).
 // DRDY follows the thesis's description (low from the trigger until the data are written,
 // high otherwise). Continuous mode repeats measurements at the CRA output rate. Data
 // registers are locked from the first data read until all six are read (the datasheet's LOCK).
@@ -60,7 +61,8 @@ using ChipFieldFn = std::function<Eigen::Vector3d(double t_s)>;
 
 struct SimChipOptions {
   double latency_s = 6.0e-3;  ///< Trigger to data ready (datasheet: 6 ms single measurement).
-  /// Bias-strap field (gauss) added on positive bias (subtracted on negative), chip axes.
+  /// Bias-strap field (gauss) of positive bias (negated for negative), chip axes. With a bias
+  /// selected the chip reports the strap's response alone (biased minus unbiased acquisition).
   Eigen::Vector3d bias_gauss{1.16, 1.16, 1.08};
 };
 
@@ -75,6 +77,8 @@ class SimHmc5983 {
   bool Drdy();
 
   std::uint8_t reg(std::uint8_t address) const { return regs_[address & 0x3F]; }
+  /// Changes the bias-strap field (a weak or broken strap fails the self-test).
+  void set_bias_gauss(const Eigen::Vector3d& bias_gauss) { options_.bias_gauss = bias_gauss; }
   int measurements() const { return measurements_; }
   /// The counts the last completed measurement wrote (chip axes X, Y, Z), for tests.
   const std::array<std::int16_t, 3>& last_counts() const { return last_counts_; }

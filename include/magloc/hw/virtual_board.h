@@ -38,9 +38,14 @@ struct FaultInjection {
   std::uint64_t seed = 1;
 };
 
+constexpr double kWeakBiasFraction = 0.3;
+
 struct VirtualBoardOptions {
   SimChipOptions chip;
   std::vector<int> absent;  ///< Sensors not fitted (their axes read -4096).
+  /// Sensors with a weak bias strap: kWeakBiasFraction of the nominal self-test response, so
+  /// they fail the firmware's self-test while measuring the field normally.
+  std::vector<int> weak_bias;
   bool self_test = true;
   std::uint32_t poll_interval_us = 100;
   FaultInjection faults;

@@ -4,6 +4,7 @@
 #pragma once
 #include <stdint.h>
 #include <stddef.h>
+#define F_CPU 84000000L
 #define OUTPUT 1
 #define INPUT_PULLUP 2
 #define HIGH 1

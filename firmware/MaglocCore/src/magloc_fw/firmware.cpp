@@ -30,6 +30,8 @@ Transition Step(State state, Event event, int command) {
         } else if (command == kCommandStream) {
           t.next = State::kStreaming;
           t.action = Action::kStartStream;
+        } else if (command == kCommandSelfTest) {
+          t.action = Action::kSelfTest;
         } else {
           t.action = Action::kError;
         }
@@ -49,7 +51,7 @@ int ParseCommand(const char* line, int length) {
     if (line[i] < '0' || line[i] > '9') return -1;
     v = v * 10 + (line[i] - '0');
   }
-  return v <= kCommandStream ? v : -1;
+  return v <= kMaxCommand ? v : -1;
 }
 
 Firmware::Firmware(const Hal& hal, const FirmwareConfig& config)
@@ -142,6 +144,9 @@ void Firmware::Do(Action action, int command) {
       board_.ReadAll(counts_, true);
       SendFrame(counts_);
       break;
+    case Action::kSelfTest:
+      SendSelfTest();
+      break;
     case Action::kError:
       SendError();
       break;
@@ -184,7 +189,7 @@ void Firmware::SendGreeting() {
   WriteInt(GainLsbPerGauss(board_.config().gain_code));
   WriteText(" LSB/Ga\n");
   WriteText("commands (decimal + newline): 0..15 read one sensor; 16 timing test; "
-            "17 one 107-byte snapshot; 18 continuous snapshots until reset\n");
+            "17 one 107-byte snapshot; 18 continuous snapshots until reset; 19 self-test\n");
   WriteText("ready\n");
 }
 
@@ -255,6 +260,55 @@ void Firmware::SendTimingTest() {
   WriteText(" Hz\ntiming test done\n");
 }
 
+void Firmware::SendSelfTest() {
+  int16_t lo = 0;
+  int16_t hi = 0;
+  SelfTestLimits(kSelfTestGainCode, &lo, &hi);
+  WriteText("self-test: bias strap, gain ");
+  WriteInt(kSelfTestGainCode);
+  WriteText(" (");
+  WriteInt(GainLsbPerGauss(kSelfTestGainCode));
+  WriteText(" LSB/Ga), pass ");
+  WriteInt(lo);
+  WriteText("..");
+  WriteInt(hi);
+  WriteText(" LSB on every axis\n");
+  board_.RunSelfTest();
+  int pass = 0;
+  int fail = 0;
+  int absent = 0;
+  for (int i = 0; i < kNumSensors; ++i) {
+    WriteText("self-test sensor ");
+    WriteInt(i);
+    if (!board_.present(i)) {
+      WriteText(": absent\n");
+      ++absent;
+      continue;
+    }
+    const SelfTestResult& r = board_.self_test(i);
+    WriteText(r.passed ? ": pass x " : ": fail x ");
+    WriteInt(r.response[0]);
+    WriteText(" y ");
+    WriteInt(r.response[1]);
+    WriteText(" z ");
+    WriteInt(r.response[2]);
+    if (r.timed_out) WriteText(" [drdy timeout]");
+    WriteText("\n");
+    if (r.passed) {
+      ++pass;
+    } else {
+      ++fail;
+    }
+  }
+  WriteText("self-test done: ");
+  WriteInt(pass);
+  WriteText(" pass, ");
+  WriteInt(fail);
+  WriteText(" fail, ");
+  WriteInt(absent);
+  WriteText(" absent\n");
+}
+
 void Firmware::SendFrame(const int16_t counts[kNumSensors][3]) {
   BuildFrame(counts, frame_);
   WriteBytes(frame_, kFrameBytes);
@@ -264,7 +318,7 @@ void Firmware::SendFrame(const int16_t counts[kNumSensors][3]) {
 void Firmware::SendError() {
   WriteText("error: unknown command '");
   WriteText(line_overflow_ ? "(too long)" : line_);
-  WriteText("'; send 0..15, 16, 17 or 18 and a newline\n");
+  WriteText("'; send 0..15, 16, 17, 18 or 19 and a newline\n");
 }
 
 void Firmware::WriteBytes(const uint8_t* data, size_t n) {

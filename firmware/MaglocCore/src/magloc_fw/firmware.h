@@ -9,6 +9,8 @@
 //   kIdle --line "16"-->         kIdle           (timing test, a few text lines)
 //   kIdle --line "17"-->         kIdle           (one 107-byte snapshot)
 //   kIdle --line "18"-->         kStreaming      (snapshots back to back)
+//   kIdle --line "19"-->         kIdle           (bias-strap self-test of every chip, a line
+//                                                 per chip)
 //   kIdle --any other line-->    kIdle           (one-line error)
 //   kStreaming --tick-->         kStreaming      (next snapshot; input is ignored: only a
 //                                                 reset leaves this state, as in the thesis)
@@ -31,7 +33,7 @@ enum class State : uint8_t { kDisconnected = 0, kIdle = 1, kStreaming = 2 };
 enum class Event : uint8_t {
   kConnected = 0,
   kDisconnected = 1,
-  kCommand = 2,     ///< A complete line holding a number 0..18 (`command`).
+  kCommand = 2,     ///< A complete line holding a number 0..19 (`command`).
   kBadCommand = 3,  ///< A complete line that is not one.
   kTick = 4,        ///< Nothing received: time passes.
 };
@@ -45,6 +47,7 @@ enum class Action : uint8_t {
   kSnapshot,     ///< Command 17.
   kStartStream,  ///< Command 18: first snapshot of the stream.
   kStreamFrame,  ///< Next snapshot of the stream.
+  kSelfTest,     ///< Command 19.
   kError,
 };
 
@@ -56,12 +59,14 @@ struct Transition {
 constexpr int kCommandTimingTest = 16;
 constexpr int kCommandSnapshot = 17;
 constexpr int kCommandStream = 18;
+constexpr int kCommandSelfTest = 19;
+constexpr int kMaxCommand = kCommandSelfTest;
 constexpr int kMaxLineLength = 15;
 
 /// The transition table. `command` is used only with Event::kCommand.
 Transition Step(State state, Event event, int command);
 
-/// Parses a command line ("0".."18", decimal digits only). -1 for anything else.
+/// Parses a command line ("0".."19", decimal digits only). -1 for anything else.
 int ParseCommand(const char* line, int length);
 
 struct FirmwareConfig {
@@ -95,6 +100,7 @@ class Firmware {
   void SendGreeting();
   void SendSensor(int i);
   void SendTimingTest();
+  void SendSelfTest();
   void SendFrame(const int16_t counts[kNumSensors][3]);
   void SendError();
   void WriteText(const char* s);

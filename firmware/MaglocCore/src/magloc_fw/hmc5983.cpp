@@ -13,6 +13,13 @@ int16_t FromBytes(uint8_t msb, uint8_t lsb) {
 
 uint16_t GainLsbPerGauss(uint8_t gain_code) { return kGainTable[gain_code & kGainCodeMax]; }
 
+void SelfTestLimits(uint8_t gain_code, int16_t* min_count, int16_t* max_count) {
+  const uint32_t g = GainLsbPerGauss(gain_code);
+  const uint32_t g5 = GainLsbPerGauss(kSelfTestGainCode);
+  *min_count = static_cast<int16_t>((static_cast<uint32_t>(kSelfTestMinCount) * g + g5 / 2) / g5);
+  *max_count = static_cast<int16_t>((static_cast<uint32_t>(kSelfTestMaxCount) * g + g5 / 2) / g5);
+}
+
 Hmc5983::Hmc5983(SpiBus* spi, Gpio* gpio, uint8_t cs_pin, uint8_t drdy_pin)
     : spi_(spi), gpio_(gpio), cs_pin_(cs_pin), drdy_pin_(drdy_pin) {}
 
@@ -103,29 +110,21 @@ SelfTestResult Hmc5983::SelfTest(Clock* clock, uint32_t timeout_us) {
   result.ran = true;
   const uint8_t saved_a = config_a_;
   const uint8_t saved_gain = gain_code_;
-  int16_t normal[3] = {0, 0, 0};
-  int16_t biased[3] = {0, 0, 0};
-  bool ok = true;
-  // Unbiased reference (the first measurement after a gain change is discarded).
-  WriteRegister(Register::kConfigA, kCraAverage8 | kCraRate15Hz | kCraBiasNormal);
-  WriteRegister(Register::kConfigB, static_cast<uint8_t>(kSelfTestGainCode << kCrbGainShift));
-  ok = MeasureBlocking(clock, timeout_us, normal) && ok;
-  ok = MeasureBlocking(clock, timeout_us, normal) && ok;
-  // Positive bias.
+  int16_t lo = 0;
+  int16_t hi = 0;
+  SelfTestLimits(kSelfTestGainCode, &lo, &hi);
+  // Positive bias; the data registers then hold the strap's response itself. The first
+  // measurement after a gain change still uses the old gain and is discarded.
   WriteRegister(Register::kConfigA, kCraAverage8 | kCraRate15Hz | kCraBiasPositive);
-  ok = MeasureBlocking(clock, timeout_us, biased) && ok;
-  ok = MeasureBlocking(clock, timeout_us, biased) && ok;
+  WriteRegister(Register::kConfigB, static_cast<uint8_t>(kSelfTestGainCode << kCrbGainShift));
+  bool ok = MeasureBlocking(clock, timeout_us, result.response);
+  ok = MeasureBlocking(clock, timeout_us, result.response) && ok;
   bool in_window = true;
   for (int a = 0; a < 3; ++a) {
-    if (!IsValidCount(normal[a]) || !IsValidCount(biased[a])) {
-      in_window = false;
-      continue;
-    }
-    result.delta[a] = static_cast<int16_t>(biased[a] - normal[a]);
-    if (result.delta[a] < kSelfTestMinCount || result.delta[a] > kSelfTestMaxCount) {
-      in_window = false;
-    }
+    const int16_t r = result.response[a];
+    if (!IsValidCount(r) || r < lo || r > hi) in_window = false;
   }
+  result.timed_out = !ok;
   result.passed = ok && in_window;
   Configure(saved_a, saved_gain);
   return result;

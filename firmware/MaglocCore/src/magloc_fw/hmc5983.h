@@ -75,14 +75,21 @@ constexpr int16_t kOverflowCode = -4096;
 constexpr int16_t kMinValidCount = -2048;
 constexpr int16_t kMaxValidCount = 2047;
 
-// Self-test (bias strap): with gain code 5 the positive-bias excitation adds 1.16 Ga on X and
-// Y and 1.08 Ga on Z, i.e. 452/452/421 LSB; the datasheet's pass window is 243..575 LSB.
+// Self-test (datasheet "Self Test Operation"): with CRA's measurement bits at positive bias the
+// chip makes two acquisitions per measurement, the second with its offset strap driven (~1.16 Ga
+// on X and Y, 1.08 Ga on Z), and puts their difference in the data registers. The datasheet's
+// pass window, specified at gain 5 (390 LSB/Ga), is 243..575 LSB on every axis (nominal
+// 452/452/421); the window scales with the gain, so the test runs at gain 5.
 constexpr uint8_t kSelfTestGainCode = 5;
 constexpr int16_t kSelfTestMinCount = 243;
 constexpr int16_t kSelfTestMaxCount = 575;
 
 /// Sensitivity (LSB per gauss) of gain code 0..7: 1370 1090 820 660 440 390 330 230.
 uint16_t GainLsbPerGauss(uint8_t gain_code);
+
+/// The self-test pass window at gain code 0..7: the gain-5 window 243..575 LSB scaled by the
+/// gain's sensitivity (equal to it at gain 5).
+void SelfTestLimits(uint8_t gain_code, int16_t* min_count, int16_t* max_count);
 
 /// True for a value the chip can report as a reading (-2048..2047); -4096 and anything else
 /// outside that range is an overflow or a bus error, never a reading.
@@ -91,7 +98,8 @@ inline bool IsValidCount(int16_t v) { return v >= kMinValidCount && v <= kMaxVal
 struct SelfTestResult {
   bool ran = false;
   bool passed = false;
-  int16_t delta[3] = {0, 0, 0};  ///< Positive-bias minus unbiased counts, sensor axes x, y, z.
+  bool timed_out = false;           ///< A measurement's DRDY never toggled.
+  int16_t response[3] = {0, 0, 0};  ///< Bias-strap response (counts), sensor axes x, y, z.
 };
 
 class Hmc5983 {
@@ -124,9 +132,9 @@ class Hmc5983 {
   /// Reads the six data registers in one burst and reorders them from the chip's X, Z, Y to
   /// sensor axes x, y, z.
   void ReadCounts(int16_t xyz[3]);
-  /// Bias-strap self-test: one unbiased and one positive-bias measurement at gain 5, both after
-  /// a discarded first measurement; passes when every axis's difference lies in 243..575 LSB.
-  /// Restores the configuration afterwards.
+  /// Bias-strap self-test: positive-bias measurements at gain 5, 8-sample average (the first,
+  /// still at the previous gain, discarded); passes when every axis's response lies in
+  /// SelfTestLimits(kSelfTestGainCode). Restores the configuration afterwards.
   SelfTestResult SelfTest(Clock* clock, uint32_t timeout_us);
   /// Triggers one measurement and waits for DRDY to toggle; false on timeout.
   bool MeasureBlocking(Clock* clock, uint32_t timeout_us, int16_t xyz[3]);

@@ -23,13 +23,23 @@ int SensorBoard::Begin() {
     self_test_[i] = SelfTestResult();
     if (!chips_[i].Identify()) continue;
     chips_[i].Configure(config_.config_a, config_.gain_code);
-    if (config_.self_test) {
-      self_test_[i] = chips_[i].SelfTest(clock_, config_.ready_timeout_us * 4);
-    }
     present_mask_ = static_cast<uint16_t>(present_mask_ | (1u << i));
     ++n;
   }
+  if (config_.self_test) RunSelfTest();
   return n;
+}
+
+int SensorBoard::RunSelfTest() {
+  int failed = 0;
+  for (int i = 0; i < kNumSensors; ++i) {
+    self_test_[i] = SelfTestResult();
+    if (!present(i)) continue;
+    self_test_[i] = chips_[i].SelfTest(clock_, config_.self_test_timeout_us);
+    if (!self_test_[i].passed) ++failed;
+  }
+  triggered_mask_ = 0;
+  return failed;
 }
 
 void SensorBoard::TriggerAll() {

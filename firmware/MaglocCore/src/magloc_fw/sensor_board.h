@@ -31,6 +31,8 @@ struct SensorBoardConfig {
   uint32_t poll_interval_us = 0;
   /// Run the bias-strap self-test on every chip at Begin().
   bool self_test = false;
+  /// Longest wait for one self-test measurement (8-sample average, two acquisitions each).
+  uint32_t self_test_timeout_us = 250000;
 };
 
 class SensorBoard {
@@ -42,7 +44,11 @@ class SensorBoard {
 
   bool present(int i) const { return (present_mask_ >> i) & 1u; }
   uint16_t present_mask() const { return present_mask_; }
+  /// The last self-test of chip i (ran == false if none has run or the chip is absent).
   const SelfTestResult& self_test(int i) const { return self_test_[i]; }
+  /// Runs the bias-strap self-test on every present chip now (command 19). Returns how many
+  /// failed.
+  int RunSelfTest();
   Hmc5983& chip(int i) { return chips_[i]; }
   const SensorBoardConfig& config() const { return config_; }
 

@@ -399,12 +399,13 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
     sh.rt.memory_locked = LockMemory(&why);
     if (!sh.rt.memory_locked) sh.rt.warning = why;
   }
-  // The run starts now, after the set-up (memory locking can take a while); an environment
-  // whose time line started earlier catches up in its thread (the magnet is still in its
-  // launch fixture: nothing has commanded the coils).
-  epoch_us_ = clock.NowMicros();
-  if (env != nullptr) env->Resync(epoch_us_);
   if (dev_.tracker != nullptr) res.localizers["optotrak"];
+  // The threads start first and wait for `go`: with locked memory each new thread's stack is
+  // faulted in at creation, which takes a while. The run's clock starts after that.
+  std::atomic<bool> go{false};
+  auto wait_go = [&go] {
+    while (!go.load()) std::this_thread::sleep_for(std::chrono::microseconds(200));
+  };
   for (const auto& s : stages_) res.localizers[s->name];
   auto should_stop = [&] {
     return sh.stop.load() || (stop_ext != nullptr && stop_ext->load());
@@ -415,6 +416,7 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
   if (env != nullptr) {
     env_thread = std::thread([&] {
       sh.Fifo(rto, rto.priority - 5);
+      wait_go();
       const std::int64_t max_lag = std::llround(rto.environment_max_lag_s * 1e6);
       while (!should_stop()) {
         const std::int64_t now = clock.NowMicros();
@@ -439,6 +441,7 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
   if (dev_.sensors != nullptr && !stages_.empty()) {
     sensor_thread = std::thread([&] {
       sh.Fifo(rto, rto.priority - 8);
+      wait_go();
       sensors::SensorFrame f;
       while (!should_stop()) {
         const sensors::ReadStatus st = dev_.sensors->Read(&f, 0.05);
@@ -466,6 +469,7 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
     LocalizerStage* stage = stage_ptr.get();
     loc_threads.emplace_back([&, stage] {
       sh.Fifo(rto, rto.priority - 10);
+      wait_go();
       std::uint64_t seen = 0;
       sensors::SensorFrame f;
       while (!should_stop()) {
@@ -495,6 +499,7 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
   LatenessHistogram hist;
   std::thread ctrl_thread([&] {
     sh.Fifo(rto, rto.priority);
+    wait_go();
     const std::int64_t period_us =
         std::max<std::int64_t>(1, std::llround(1e6 / config_.controller.rate_hz));
     const double late_s = rto.late_fraction * 1e-6 * static_cast<double>(period_us);
@@ -606,6 +611,11 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
     sh.stop = true;
   });
 
+  // The run starts now, after the set-up; an environment whose time line started earlier
+  // jumps to it (the magnet is still in its launch fixture: nothing has commanded the coils).
+  epoch_us_ = clock.NowMicros();
+  if (env != nullptr) env->Resync(epoch_us_);
+  go = true;
   ctrl_thread.join();
   sh.stop = true;
   sh.frame_cv.notify_all();

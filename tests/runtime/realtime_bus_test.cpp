@@ -142,10 +142,10 @@ TEST(RealtimeBusTest, LevitatesOverUdpmAndTheMessagesArrive) {
   std::thread listener(Listen, &L, &stop, &ready);
   while (!ready) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   const runtime::RunResult r = RunOverBus(rig, BaseConfig(rig));
-  if (TooSlow(r)) GTEST_SKIP() << TooSlowMessage(r);
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   stop = true;
   listener.join();
+  if (TooSlow(r)) GTEST_SKIP() << TooSlowMessage(r);
 
   EXPECT_TRUE(r.stable) << r.failure;
   EXPECT_LT(r.tracking_m.rms, 0.2e-3);
@@ -181,7 +181,6 @@ TEST(RealtimeBusTest, StalePoseTripsTheWatchdogAndTheStatusSaysWhy) {
   c.envelope_m = 1.0;  // Let it fall to the coils rather than stop at the envelope.
   c.envelope_rad = 4.0;
   const runtime::RunResult r = RunOverBus(rig, c);
-  if (TooSlow(r)) GTEST_SKIP() << TooSlowMessage(r);
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   stop = true;
   listener.join();

@@ -512,7 +512,7 @@ void RunReplayImpl(const ReplayFlags& f) {
     ++n;
     progress.Update(n);
     if (!f.fast) {
-      const double due_s = 1e-6 * static_cast<double>(s.frame.utime_sample - t0) / f.speed;
+      const double due_s = bus::SecondsBetween(t0, s.frame.utime_sample) / f.speed;
       const double now_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
       if (due_s > now_s) std::this_thread::sleep_for(std::chrono::duration<double>(due_s - now_s));
     }

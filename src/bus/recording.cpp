@@ -218,71 +218,147 @@ std::string LogReadReport::Describe() const {
   return s;
 }
 
+namespace {
+constexpr std::uint32_t kSyncWord = 0xEDA1DA01u;
+
+std::uint32_t BigEndian32(const std::uint8_t* p) {
+  return (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) |
+         std::uint32_t{p[3]};
+}
+std::int64_t BigEndian64(const std::uint8_t* p) {
+  const std::uint64_t u = (std::uint64_t{BigEndian32(p)} << 32) | BigEndian32(p + 4);
+  return static_cast<std::int64_t>(u);  // two's complement (C++20 semantics, GCC/Clang in C++17)
+}
+std::int32_t BigEndianInt32(const std::uint8_t* p) {
+  return static_cast<std::int32_t>(BigEndian32(p));
+}
+
+// Events a corrupt region of `bytes` bytes between event numbers `before` and `after` hid: the
+// gap in numbers when it is plausible, else one (event numbers in a corrupt log are data too).
+std::int64_t LostEvents(std::int64_t before, std::int64_t after, std::int64_t bytes) {
+  const std::int64_t fit = std::max<std::int64_t>(1, bytes / (LogReader::kHeaderBytes + 1));
+  if (after <= before) return 1;
+  const std::uint64_t gap =
+      static_cast<std::uint64_t>(after) - static_cast<std::uint64_t>(before) - 1u;
+  if (gap == 0) return 1;
+  return gap > static_cast<std::uint64_t>(fit) ? fit : static_cast<std::int64_t>(gap);
+}
+}  // namespace
+
 LogReader::LogReader(const std::string& path) {
   report_.path = path;
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) throw std::runtime_error(path + ": no such file");
   if (S_ISDIR(st.st_mode)) throw std::runtime_error(path + ": is a directory, not a log");
+  if (!S_ISREG(st.st_mode)) {
+    throw std::runtime_error(path + ": not a regular file (a log is a file with a size)");
+  }
   report_.file_size = static_cast<std::int64_t>(st.st_size);
-  log_ = std::make_unique<lcm::LogFile>(path, "r");
-  if (!log_->good()) throw std::runtime_error(path + ": cannot open for reading");
+  file_ = std::fopen(path.c_str(), "rb");
+  if (file_ == nullptr) throw std::runtime_error(path + ": cannot open for reading");
 }
 
-LogReader::~LogReader() = default;
+LogReader::LogReader(const void* bytes, std::size_t size, const std::string& name)
+    : memory_(static_cast<const std::uint8_t*>(bytes)) {
+  report_.path = name;
+  report_.file_size = static_cast<std::int64_t>(size);
+}
+
+LogReader::~LogReader() {
+  if (file_ != nullptr) std::fclose(file_);
+}
+
+const std::uint8_t* LogReader::Bytes(std::int64_t pos, std::int64_t n) {
+  if (pos < 0 || n < 0 || n > report_.file_size - pos) return nullptr;
+  if (memory_ != nullptr) return memory_ + pos;
+  if (file_pos_ != pos) {
+    if (std::fseek(file_, static_cast<long>(pos), SEEK_SET) != 0) return nullptr;
+    file_pos_ = pos;
+  }
+  buffer_.resize(static_cast<std::size_t>(n));
+  const std::size_t got = std::fread(buffer_.data(), 1, buffer_.size(), file_);
+  file_pos_ += static_cast<std::int64_t>(got);
+  if (got != buffer_.size()) {  // the file shrank under us: treat the rest as missing
+    report_.file_size = file_pos_;
+    return nullptr;
+  }
+  return buffer_.data();
+}
+
+std::int64_t LogReader::ValidEventAt(std::int64_t pos) {
+  const std::uint8_t* h = Bytes(pos, kHeaderBytes);
+  if (h == nullptr || BigEndian32(h) != kSyncWord) return 0;
+  const std::int32_t channel_len = BigEndianInt32(h + 20);
+  const std::int32_t data_len = BigEndianInt32(h + 24);
+  if (channel_len <= 0 || channel_len > kMaxChannelLength || data_len < 0) return 0;
+  const std::int64_t len = std::int64_t{kHeaderBytes} + channel_len + data_len;
+  const std::int64_t remaining = report_.file_size - pos;
+  if (len > remaining) return 0;
+  // Another event must follow, unless fewer than 4 bytes do (a torn last header: the event
+  // itself is whole, and the tail is reported when reading gets there).
+  if (remaining - len >= 4) {
+    const std::uint8_t* next = Bytes(pos + len, 4);
+    if (next == nullptr || BigEndian32(next) != kSyncWord) return 0;
+  }
+  return len;
+}
+
+std::int64_t LogReader::FindSync(std::int64_t from) {
+  constexpr std::int64_t kChunk = 1 << 16;
+  for (std::int64_t pos = from; pos + 4 <= report_.file_size;) {
+    const std::int64_t n = std::min(kChunk, report_.file_size - pos);
+    const std::uint8_t* p = Bytes(pos, n);
+    if (p == nullptr) return -1;
+    for (std::int64_t i = 0; i + 4 <= n; ++i) {
+      if (p[i] == 0xED && BigEndian32(p + i) == kSyncWord) return pos + i;
+    }
+    pos += n - 3;  // a sync word may straddle the chunk boundary
+  }
+  return -1;
+}
 
 bool LogReader::Next(LogEventView* event) {
-  const lcm::LogEvent* ev = log_->readNextEvent();
-  while (ev == nullptr) {
-    // lcm's reader stops at a header that does not start with the sync word. If bytes remain,
-    // look for the next sync word after the bad event and carry on from there; what cannot be
-    // resynchronized (a torn last write) ends the readable part.
-    if (report_.bytes_read >= report_.file_size || !Resync()) {
-      report_.complete = report_.bytes_read >= report_.file_size;
+  std::int64_t pos = pos_;
+  std::int64_t region_start = -1;
+  std::int64_t len = 0;
+  for (;;) {
+    if (pos >= report_.file_size) return false;  // the end, on an event boundary
+    len = ValidEventAt(pos);
+    if (len > 0) break;
+    if (region_start < 0) region_start = pos;
+    pos = FindSync(pos + 1);
+    if (pos < 0) {  // nothing readable up to the end: a torn last write or garbage
+      report_.complete = false;
+      pos_ = report_.file_size;
       return false;
     }
-    ev = log_->readNextEvent();
   }
-  if (ev->datalen < 0 || ev->channel.empty()) {
+  const std::uint8_t* h = Bytes(pos, kHeaderBytes);
+  const std::int64_t eventnum = BigEndian64(h + 4);
+  const std::int64_t utime = BigEndian64(h + 12);
+  const std::int32_t channel_len = BigEndianInt32(h + 20);
+  const std::int32_t data_len = BigEndianInt32(h + 24);
+  const std::uint8_t* body = Bytes(pos + kHeaderBytes, len - kHeaderBytes);
+  if (body == nullptr) {  // the file shrank between the check and the read
     report_.complete = false;
+    pos_ = report_.file_size;
     return false;
   }
-  report_.bytes_read = static_cast<std::int64_t>(std::ftell(log_->getFilePtr()));
+  if (region_start >= 0) {
+    ++report_.resyncs;
+    report_.bytes_skipped += pos - region_start;
+    report_.events_skipped += LostEvents(last_eventnum_, eventnum, pos - region_start);
+  }
+  last_eventnum_ = eventnum;
+  pos_ = pos + len;
+  report_.bytes_read = pos_;
   ++report_.events_read;
-  // lcm's reader resynchronizes on the next sync word after a corrupt header; event numbers
-  // (consecutive when written by LogWriter / lcm-logger) reveal the gap.
-  if (last_eventnum_ >= 0 && ev->eventnum > last_eventnum_ + 1) {
-    report_.events_skipped += ev->eventnum - last_eventnum_ - 1;
-  }
-  last_eventnum_ = ev->eventnum;
-  event->utime = ev->timestamp;
-  event->eventnum = ev->eventnum;
-  event->channel = ev->channel;
-  event->data = ev->data;
-  event->size = ev->datalen;
+  event->utime = utime;
+  event->eventnum = eventnum;
+  event->channel.assign(reinterpret_cast<const char*>(body), static_cast<std::size_t>(channel_len));
+  event->data = body + channel_len;
+  event->size = data_len;
   return true;
-}
-
-bool LogReader::Resync() {
-  std::FILE* f = log_->getFilePtr();
-  // Start one byte past the start of the bad event (or past the last resync point).
-  std::int64_t pos = std::max(report_.bytes_read, resync_from_) + 1;
-  if (std::fseek(f, static_cast<long>(pos), SEEK_SET) != 0) return false;
-  std::uint32_t window = 0;
-  int have = 0;
-  int c;
-  while ((c = std::fgetc(f)) != EOF) {
-    window = (window << 8) | static_cast<std::uint32_t>(c);
-    ++pos;
-    if (++have >= 4 && window == 0xEDA1DA01u) {
-      const std::int64_t start = pos - 4;
-      if (std::fseek(f, static_cast<long>(start), SEEK_SET) != 0) return false;
-      ++report_.resyncs;
-      report_.bytes_skipped += start - report_.bytes_read;
-      resync_from_ = start;
-      return true;
-    }
-  }
-  return false;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -308,13 +384,32 @@ struct TimedCurrents {
 
 template <typename Msg>
 bool Decode(const LogEventView& ev, Msg* msg) {
-  return msg->decode(ev.data, 0, ev.size) == ev.size;
+  try {
+    return msg->decode(ev.data, 0, ev.size) == ev.size;
+  } catch (const std::exception&) {  // std::length_error / bad_alloc from a negative length
+    return false;
+  }
 }
 
 }  // namespace
 
+bool DecodeEvent(const LogEventView& event, lcmt_sensor_frame* msg) { return Decode(event, msg); }
+bool DecodeEvent(const LogEventView& event, lcmt_magnet_pose* msg) { return Decode(event, msg); }
+bool DecodeEvent(const LogEventView& event, lcmt_coil_currents* msg) { return Decode(event, msg); }
+
+double SecondsBetween(std::int64_t from_us, std::int64_t to_us) {
+  std::int64_t d = 0;
+  if (!__builtin_sub_overflow(to_us, from_us, &d)) return 1e-6 * static_cast<double>(d);
+  return 1e-6 * (static_cast<double>(to_us) - static_cast<double>(from_us));
+}
+
 Recording LoadRecording(const std::string& path) {
   LogReader reader(path);
+  return LoadRecording(&reader);
+}
+
+Recording LoadRecording(LogReader* reader_ptr) {
+  LogReader& reader = *reader_ptr;
   Recording rec;
   std::vector<RecordedSample> raw, calibrated;
   std::map<std::string, std::vector<TimedPose>> refs;
@@ -453,7 +548,7 @@ std::int64_t ExportCsv(const Recording& rec, const std::string& csv_path) {
 
   std::int64_t rows = 0;
   for (const RecordedSample& s : rec.samples) {
-    out << fmt::format("{:.6f},{},{}", 1e-6 * static_cast<double>(s.frame.utime_sample - t0),
+    out << fmt::format("{:.6f},{},{}", SecondsBetween(t0, s.frame.utime_sample),
                        s.frame.sequence, s.frame.num_valid());
     if (s.has_truth) {
       const auto& p = s.truth;

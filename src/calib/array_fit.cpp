@@ -270,7 +270,8 @@ void WriteErrorCsv(const std::vector<FrameError>& errors, const std::string& pat
   const std::int64_t t0 = errors.empty() ? 0 : errors.front().utime_sample;
   for (const FrameError& e : errors) {
     out << fmt::format("{:.6f},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.5f},{:.6f}\n",
-                       1e-6 * static_cast<double>(e.utime_sample - t0), e.ok ? 1 : 0, e.num_valid,
+                       1e-6 * (static_cast<double>(e.utime_sample) - static_cast<double>(t0)),
+                       e.ok ? 1 : 0, e.num_valid,
                        kMmPerM * e.truth.position_m(0), kMmPerM * e.truth.position_m(1),
                        kMmPerM * e.truth.position_m(2), kMmPerM * e.estimate.position_m(0),
                        kMmPerM * e.estimate.position_m(1), kMmPerM * e.estimate.position_m(2),

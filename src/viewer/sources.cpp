@@ -1,9 +1,13 @@
 #include "magloc/viewer/sources.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <limits>
 
 #include <lcm/lcm-cpp.hpp>
+
+#include "magloc/bus/recording.h"
 
 namespace magloc::viewer {
 
@@ -17,15 +21,20 @@ std::int64_t WallClockMicros() {
 
 LogReplay::LogReplay(const std::string& path) : path_(path) {
   {
-    lcm::LogFile scan(path, "r");
-    if (!scan.good()) throw SourceError("cannot open log '" + path + "'");
+    std::unique_ptr<bus::LogReader> scan;
+    try {
+      scan = std::make_unique<bus::LogReader>(path);
+    } catch (const std::runtime_error& e) {
+      throw SourceError(std::string("cannot open log: ") + e.what());
+    }
     bool first = true;
-    for (const lcm::LogEvent* e = scan.readNextEvent(); e != nullptr; e = scan.readNextEvent()) {
+    bus::LogEventView e;
+    while (scan->Next(&e)) {
       if (first) {
-        first_utime_ = e->timestamp;
+        first_utime_ = e.utime;
         first = false;
       }
-      last_utime_ = std::max(last_utime_, e->timestamp);
+      last_utime_ = std::max(last_utime_, e.utime);
       ++event_count_;
     }
     if (event_count_ == 0) throw SourceError("log '" + path + "' holds no readable events");
@@ -35,9 +44,14 @@ LogReplay::LogReplay(const std::string& path) : path_(path) {
 
 LogReplay::~LogReplay() = default;
 
+double LogReplay::duration_s() const { return bus::SecondsBetween(first_utime_, last_utime_); }
+
 void LogReplay::Rewind() {
-  log_ = std::make_unique<lcm::LogFile>(path_, "r");
-  if (!log_->good()) throw SourceError("cannot reopen log '" + path_ + "'");
+  try {
+    log_ = std::make_unique<bus::LogReader>(path_);
+  } catch (const std::runtime_error& e) {
+    throw SourceError(std::string("cannot reopen log: ") + e.what());
+  }
   state_ = ViewerState();
   state_.source_label = "replay " + path_;
   have_pending_ = false;
@@ -49,15 +63,15 @@ void LogReplay::Rewind() {
 bool LogReplay::ReadPending() {
   if (have_pending_) return true;
   if (at_end_) return false;
-  const lcm::LogEvent* e = log_->readNextEvent();
-  if (e == nullptr) {  // end of log, or a truncated/corrupt tail: stop there
+  bus::LogEventView e;
+  if (!log_->Next(&e)) {  // end of log, or a truncated/corrupt tail: stop there
     at_end_ = true;
     return false;
   }
-  pending_channel_ = e->channel;
-  const auto* bytes = static_cast<const std::uint8_t*>(e->data);
-  pending_data_.assign(bytes, bytes + std::max(0, e->datalen));
-  pending_utime_ = e->timestamp;
+  pending_channel_ = e.channel;
+  const auto* bytes = static_cast<const std::uint8_t*>(e.data);
+  pending_data_.assign(bytes, bytes + std::max(0, e.size));
+  pending_utime_ = e.utime;
   have_pending_ = true;
   return true;
 }
@@ -65,7 +79,12 @@ bool LogReplay::ReadPending() {
 void LogReplay::SeekTo(double t_s) {
   t_s = std::max(0.0, std::min(t_s, duration_s()));
   if (t_s < time_s_) Rewind();
-  const std::int64_t target = first_utime_ + static_cast<std::int64_t>(t_s * 1e6 + 0.5);
+  // Saturating: the log's times are data, first + offset may not fit.
+  const auto offset_us = static_cast<std::int64_t>(std::min(t_s * 1e6 + 0.5, 9.0e18));
+  std::int64_t target = 0;
+  if (__builtin_add_overflow(first_utime_, offset_us, &target)) {
+    target = std::numeric_limits<std::int64_t>::max();
+  }
   while (ReadPending() && pending_utime_ <= target) {
     ApplyMessage(&state_, pending_channel_, pending_data_.data(),
                  static_cast<int>(pending_data_.size()), pending_utime_);
@@ -79,7 +98,7 @@ bool LogReplay::Step() {
     const bool frame = pending_channel_ == kChannelFrame || pending_channel_ == kChannelFrameRaw;
     ApplyMessage(&state_, pending_channel_, pending_data_.data(),
                  static_cast<int>(pending_data_.size()), pending_utime_);
-    time_s_ = 1e-6 * static_cast<double>(pending_utime_ - first_utime_);
+    time_s_ = bus::SecondsBetween(first_utime_, pending_utime_);
     have_pending_ = false;
     if (frame || !state_.frame.have) return true;
   }

@@ -67,6 +67,18 @@ double ViewerState::ElapsedSeconds() const {
   return 1e-6 * static_cast<double>(last_receive_utime - first_receive_utime);
 }
 
+namespace {
+// lcm-gen's decoders throw (std::length_error) on a negative array or string length.
+template <typename Msg>
+bool Decoded(Msg* m, const void* data, int data_length) {
+  try {
+    return m->decode(data, 0, data_length) >= 0;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+}  // namespace
+
 bool ApplyMessage(ViewerState* state, const std::string& channel, const void* data,
                   int data_length, std::int64_t receive_utime) {
   const bool is_frame = channel == kChannelFrame;
@@ -83,14 +95,16 @@ bool ApplyMessage(ViewerState* state, const std::string& channel, const void* da
 
   if (is_frame || is_raw) {
     lcmt_sensor_frame m;
-    if (m.decode(data, 0, data_length) < 0 || m.num_axes < 0 ||
+    if (!Decoded(&m, data, data_length) || m.num_axes < 0 ||
         m.field_T.size() != static_cast<std::size_t>(m.num_axes)) {
       ++state->decode_errors;
       return false;
     }
     FrameState& f = state->frame;
+    std::int64_t since_calibrated_us = 0;  // log times are data: the difference may overflow
     if (is_raw && f.have && f.channel == kChannelFrame &&
-        receive_utime - f.receive_utime < kRawFallback_us) {
+        !__builtin_sub_overflow(receive_utime, f.receive_utime, &since_calibrated_us) &&
+        since_calibrated_us < kRawFallback_us) {
       return false;  // the calibrated stream is alive: prefer it
     }
     f.have = true;
@@ -110,7 +124,7 @@ bool ApplyMessage(ViewerState* state, const std::string& channel, const void* da
   }
   if (is_pose || is_truth) {
     lcmt_magnet_pose m;
-    if (m.decode(data, 0, data_length) < 0) {
+    if (!Decoded(&m, data, data_length)) {
       ++state->decode_errors;
       return false;
     }
@@ -132,7 +146,7 @@ bool ApplyMessage(ViewerState* state, const std::string& channel, const void* da
   }
   if (is_currents) {
     lcmt_coil_currents m;
-    if (m.decode(data, 0, data_length) < 0 ||
+    if (!Decoded(&m, data, data_length) ||
         m.current_A.size() != static_cast<std::size_t>(std::max<int>(0, m.num_coils))) {
       ++state->decode_errors;
       return false;
@@ -147,7 +161,7 @@ bool ApplyMessage(ViewerState* state, const std::string& channel, const void* da
   }
   // is_status
   lcmt_controller_status m;
-  if (m.decode(data, 0, data_length) < 0) {
+  if (!Decoded(&m, data, data_length)) {
     ++state->decode_errors;
     return false;
   }

@@ -10,6 +10,8 @@
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
+#include <limits>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -202,6 +204,222 @@ TEST(RecordingTest, ExportCsvHasOneRowPerFrameAndEmptyInvalidAxes) {
   EXPECT_NE(row.find(",,"), std::string::npos);  // the invalid axis is empty
   std::remove(path.c_str());
   std::remove(csv.c_str());
+}
+
+
+// ---- Hostile logs: the event format read by hand, byte for byte ----
+
+void PutBigEndian(std::string* out, std::uint64_t v, int bytes) {
+  for (int i = bytes - 1; i >= 0; --i) out->push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
+}
+
+// One event in the LCM log format, with header fields given explicitly (lies allowed).
+std::string RawEvent(std::int64_t eventnum, std::int64_t utime, const std::string& channel,
+                     const std::string& data, std::int32_t channel_len, std::int32_t data_len) {
+  std::string e;
+  PutBigEndian(&e, 0xEDA1DA01u, 4);
+  PutBigEndian(&e, static_cast<std::uint64_t>(eventnum), 8);
+  PutBigEndian(&e, static_cast<std::uint64_t>(utime), 8);
+  PutBigEndian(&e, static_cast<std::uint32_t>(channel_len), 4);
+  PutBigEndian(&e, static_cast<std::uint32_t>(data_len), 4);
+  return e + channel + data;
+}
+std::string RawEvent(std::int64_t eventnum, std::int64_t utime, const std::string& channel,
+                     const std::string& data) {
+  return RawEvent(eventnum, utime, channel, data, static_cast<std::int32_t>(channel.size()),
+                  static_cast<std::int32_t>(data.size()));
+}
+
+template <typename Msg>
+std::string Encoded(const Msg& m) {
+  std::string b(static_cast<std::size_t>(m.getEncodedSize()), '\0');
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+
+std::string FrameBytes(std::int64_t utime_sample, int sensors = 16) {
+  sensors::SensorFrame fr;
+  fr.Reset(sensors, utime_sample);
+  for (int i = 0; i < 3 * sensors; ++i) fr.field_T(i) = 1e-6 * i;
+  lcmt_sensor_frame f;
+  FrameToLcm(fr, utime_sample, "test", 0, &f);
+  return Encoded(f);
+}
+
+std::vector<LogEventView> ReadAll(const std::string& bytes, LogReadReport* report) {
+  LogReader r(bytes.data(), bytes.size(), "mem.lcmlog");
+  std::vector<LogEventView> out;
+  LogEventView ev;
+  while (r.Next(&ev)) out.push_back(ev);
+  *report = r.report();
+  return out;
+}
+
+TEST(LogReaderTest, ReadsWhatLcmWritesEventForEvent) {
+  const std::string path = TempPath("same.lcmlog");
+  WriteRun(path, 5);
+  const std::vector<char> bytes = ReadBytes(path);
+  LogReadReport rep;
+  const std::vector<LogEventView> mine = ReadAll(std::string(bytes.begin(), bytes.end()), &rep);
+  lcm::LogFile lf(path, "r");
+  std::size_t k = 0;
+  for (const lcm::LogEvent* e = lf.readNextEvent(); e != nullptr; e = lf.readNextEvent(), ++k) {
+    ASSERT_LT(k, mine.size());
+    EXPECT_EQ(mine[k].eventnum, e->eventnum);
+    EXPECT_EQ(mine[k].utime, e->timestamp);
+    EXPECT_EQ(mine[k].channel, e->channel);
+    EXPECT_EQ(mine[k].size, e->datalen);
+  }
+  EXPECT_EQ(k, mine.size());
+  EXPECT_TRUE(rep.complete);
+  EXPECT_EQ(rep.bytes_read, static_cast<std::int64_t>(bytes.size()));
+  std::remove(path.c_str());
+}
+
+// The 48-byte log that crashed liblcm's reader (calloc(datalen + 1) overflows at 0x7fffffff).
+std::string HugeDataLengthLog() {
+  std::string e = RawEvent(0, 0, "MAGLOC_TRUTH", "", 12, 0x7fffffff);
+  e.resize(48, '\0');
+  return e;
+}
+
+TEST(LogReaderTest, DataLengthBeyondTheFileIsCorruptNotACrash) {
+  const std::string bytes = HugeDataLengthLog();
+  ASSERT_EQ(bytes.size(), 48u);
+  LogReadReport rep;
+  EXPECT_TRUE(ReadAll(bytes, &rep).empty());
+  EXPECT_FALSE(rep.complete);
+  EXPECT_EQ(rep.bytes_read, 0);
+  EXPECT_EQ(rep.file_size, 48);
+
+  // From a file, through LoadRecording, as `magloc export` reads it.
+  const std::string path = TempPath("huge.lcmlog");
+  WriteBytes(path, std::vector<char>(bytes.begin(), bytes.end()));
+  const Recording rec = LoadRecording(path);
+  EXPECT_TRUE(rec.samples.empty());
+  EXPECT_FALSE(rec.report.complete);
+  EXPECT_NE(rec.report.Describe().find("stopped at byte 0 of 48"), std::string::npos)
+      << rec.report.Describe();
+  std::remove(path.c_str());
+}
+
+TEST(LogReaderTest, BadLengthsAreSkippedAndReadingResumesAtTheNextEvent) {
+  const std::string good0 = RawEvent(0, 10, "MAGLOC_FRAME_RAW", FrameBytes(10));
+  const std::string good3 = RawEvent(3, 40, "MAGLOC_FRAME_RAW", FrameBytes(40));
+  for (const auto& [what, bad] : std::vector<std::pair<std::string, std::string>>{
+           {"channel length 0", RawEvent(1, 20, "", "abc", 0, 3)},
+           {"channel length -1", RawEvent(1, 20, "X", "abc", -1, 3)},
+           {"channel length 64", RawEvent(1, 20, std::string(64, 'C'), "abc")},
+           {"data length -5", RawEvent(1, 20, "X", "abc", 1, -5)},
+           {"data length too long", RawEvent(1, 20, "X", "abc", 1, 1000)},
+           {"data length too short", RawEvent(1, 20, "X", "abc", 1, 1)},
+           {"bad sync word", std::string("\xED\xA1\xDA\x02", 4) + RawEvent(1, 20, "X", "a").substr(4)},
+       }) {
+    LogReadReport rep;
+    const std::vector<LogEventView> ev = ReadAll(good0 + bad + good3, &rep);
+    ASSERT_EQ(ev.size(), 2u) << what;
+    EXPECT_EQ(ev[0].eventnum, 0) << what;
+    EXPECT_EQ(ev[1].eventnum, 3) << what;
+    EXPECT_EQ(ev[1].utime, 40) << what;
+    EXPECT_TRUE(rep.complete) << what;
+    EXPECT_EQ(rep.resyncs, 1) << what;
+    EXPECT_EQ(rep.bytes_skipped, static_cast<std::int64_t>(bad.size())) << what;
+    EXPECT_GE(rep.events_skipped, 1) << what;
+    EXPECT_LE(rep.events_skipped, 2) << what;  // numbers 1 and 2 are missing
+  }
+}
+
+TEST(LogReaderTest, SkippedCountStaysPlausibleForAnyEventNumbers) {
+  // Event numbers are data too: INT64_MIN then INT64_MAX across a corrupt region must not
+  // overflow (UBSan) and cannot claim more events than the region's bytes could hold.
+  const std::int64_t lo = std::numeric_limits<std::int64_t>::min();
+  const std::int64_t hi = std::numeric_limits<std::int64_t>::max();
+  const std::string garbage(100, 'x');
+  for (const auto& [a, b] : std::vector<std::pair<std::int64_t, std::int64_t>>{
+           {lo, hi}, {hi, lo}, {-1, hi}, {5, 5}, {hi - 1, hi}}) {
+    const std::string bytes = RawEvent(a, 0, "A", "1") + garbage + RawEvent(b, 1, "A", "2");
+    LogReadReport rep;
+    EXPECT_EQ(ReadAll(bytes, &rep).size(), 2u);
+    EXPECT_GE(rep.events_skipped, 1);
+    EXPECT_LE(rep.events_skipped, 100 / 29);
+    EXPECT_EQ(rep.Describe().find("-"), std::string::npos) << rep.Describe();
+  }
+  // No corrupt region, no skipped events, whatever the numbers say.
+  LogReadReport rep;
+  EXPECT_EQ(ReadAll(RawEvent(lo, 0, "A", "1") + RawEvent(hi, 1, "A", "2"), &rep).size(), 2u);
+  EXPECT_EQ(rep.events_skipped, 0);
+}
+
+TEST(LogReaderTest, TornTailKeepsTheLastWholeEvent) {
+  const std::string bytes = RawEvent(0, 0, "A", "1") + RawEvent(1, 1, "A", "2");
+  for (std::size_t extra = 1; extra < 40; ++extra) {
+    const std::string torn = bytes + RawEvent(2, 2, "A", "3").substr(0, std::min<std::size_t>(extra, 29));
+    LogReadReport rep;
+    EXPECT_EQ(ReadAll(torn, &rep).size(), 2u) << extra;
+    EXPECT_FALSE(rep.complete) << extra;
+    EXPECT_EQ(rep.bytes_read, static_cast<std::int64_t>(bytes.size())) << extra;
+  }
+}
+
+TEST(LogReaderTest, NotARegularFileIsRefused) {
+  EXPECT_THROW(LogReader("/dev/zero"), std::runtime_error);
+  EXPECT_THROW(LogReader("/tmp"), std::runtime_error);
+}
+
+TEST(LogReaderTest, NegativeArrayOrStringLengthIsACountedDecodeFailure) {
+  // lcm-gen's decoder resizes vectors to the count it reads: a negative count throws
+  // std::length_error out of decode(). It must become a counted failure, and reading go on.
+  std::string frame = FrameBytes(20);
+  frame[8 + 8 + 8 + 4] = '\xFF';  // num_axes (int16 after hash, utime, utime_sample, sequence)
+  frame[8 + 8 + 8 + 4 + 1] = '\xFB';  // -5
+  lcmt_sensor_frame probe;
+  EXPECT_THROW(probe.decode(frame.data(), 0, static_cast<int>(frame.size())), std::exception);
+
+  lcmt_magnet_pose p;
+  PoseToLcm(MagnetPose{}, 20, 20, "optotrak", &p);
+  std::string pose = Encoded(p);
+  for (int i = 0; i < 4; ++i) pose[8 + 8 + 8 + static_cast<std::size_t>(i)] = '\xFF';  // len -1
+
+  lcmt_coil_currents c;
+  CurrentsToLcm(Eigen::VectorXd::Constant(27, 0.5), 20, true, &c);
+  std::string cur = Encoded(c);
+  cur[8 + 8] = '\x80';  // num_coils = -32768
+  cur[8 + 8 + 1] = '\x00';
+
+  const std::string bytes = RawEvent(0, 10, kChannelFrameRaw, FrameBytes(10)) +
+                            RawEvent(1, 20, kChannelFrameRaw, frame) +
+                            RawEvent(2, 20, PoseChannel("optotrak"), pose) +
+                            RawEvent(3, 20, kChannelCurrents, cur) +
+                            RawEvent(4, 30, kChannelFrameRaw, FrameBytes(30));
+  LogReader reader(bytes.data(), bytes.size(), "mem.lcmlog");
+  const Recording rec = LoadRecording(&reader);
+  EXPECT_EQ(rec.report.decode_failures, 3);
+  EXPECT_EQ(rec.report.events_read, 5);
+  ASSERT_EQ(rec.samples.size(), 2u);
+  EXPECT_EQ(rec.samples[1].frame.utime_sample, 30);
+  EXPECT_NE(rec.report.Describe().find("3 event(s) failed to decode"), std::string::npos);
+}
+
+TEST(LogReaderTest, ExportCsvTimesDoNotOverflow) {
+  const std::int64_t lo = std::numeric_limits<std::int64_t>::min();
+  const std::int64_t hi = std::numeric_limits<std::int64_t>::max();
+  const std::string bytes = RawEvent(0, 0, kChannelFrameRaw, FrameBytes(hi, 1)) +
+                            RawEvent(1, 1, kChannelFrameRaw, FrameBytes(lo, 1));
+  LogReader reader(bytes.data(), bytes.size(), "mem.lcmlog");
+  const Recording rec = LoadRecording(&reader);
+  ASSERT_EQ(rec.samples.size(), 2u);
+  const std::string csv = TempPath("overflow.csv");
+  EXPECT_EQ(ExportCsv(rec, csv), 2);
+  std::ifstream in(csv);
+  std::string header, row0, row1;
+  std::getline(in, header);
+  std::getline(in, row0);
+  std::getline(in, row1);
+  EXPECT_EQ(row0.rfind("0.000000,", 0), 0u) << row0;
+  EXPECT_EQ(row1.rfind("-18446744073709.", 0), 0u) << row1;  // (lo - hi) us, in seconds
+  std::remove(csv.c_str());
+  EXPECT_DOUBLE_EQ(SecondsBetween(lo, hi), 1e-6 * (static_cast<double>(hi) - static_cast<double>(lo)));
+  EXPECT_DOUBLE_EQ(SecondsBetween(1000000, 3000000), 2.0);
 }
 
 }  // namespace

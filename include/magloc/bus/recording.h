@@ -1,5 +1,6 @@
 // Recording: runs as LCM log files (lcm-logger compatible), written with lcm::LogFile and read
-// back offline; conversions between the in-process types and the lcmt_* messages.
+// back offline by LogReader (which checks every event header itself); conversions between the
+// in-process types and the lcmt_* messages.
 //
 // What a recording holds (one channel per stream, DESIGN.md "Bus"):
 //   MAGLOC_FRAME_RAW        lcmt_sensor_frame  as read, before the array calibration
@@ -14,6 +15,7 @@
 #pragma once
 
 #include <chrono>
+#include <cstdio>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -96,10 +98,12 @@ struct LogReadReport {
   std::int64_t file_size = 0;
   std::int64_t bytes_read = 0;      ///< Offset after the last good event.
   std::int64_t events_read = 0;     ///< Events returned by the log reader.
-  std::int64_t events_skipped = 0;  ///< Gaps in event numbers (a corrupt header was skipped).
+  /// Events lost in corrupt regions: per region the gap in event numbers across it, at least 1
+  /// and at most what the region's bytes could hold.
+  std::int64_t events_skipped = 0;
   std::int64_t decode_failures = 0; ///< Events on a known channel whose payload did not decode.
-  std::int64_t resyncs = 0;         ///< Times reading resumed at a later sync word.
-  std::int64_t bytes_skipped = 0;   ///< Bytes passed over by those resyncs.
+  std::int64_t resyncs = 0;         ///< Corrupt regions after which reading resumed.
+  std::int64_t bytes_skipped = 0;   ///< Bytes in those regions.
   bool complete = true;             ///< False: the file did not end on an event boundary.
   /// "" when complete; else "stopped at byte N of M (truncated or corrupt event)".
   std::string Describe() const;
@@ -113,10 +117,29 @@ struct LogEventView {
   int size = 0;
 };
 
+/// Reads the LCM log event format itself (lcm-proj "LCM Log File format"): each event is a
+/// 28-byte big-endian header - sync word 0xEDA1DA01, event number (int64), timestamp (int64, us),
+/// channel length (int32), data length (int32) - then the channel name and the data. liblcm's
+/// reader is not used: it trusts the header's lengths (a data length of 0x7fffffff overflows
+/// its allocation). An event is accepted only when its sync word is right, 0 < channel length
+/// <= kMaxChannelLength, 0 <= data length, the whole event lies inside the file, and the event
+/// is followed by the end of the file or another sync word (as liblcm checks too). Anything
+/// else is a corrupt region: reading resumes at the next sync word that starts a valid event,
+/// and the region is counted (events_skipped, bytes_skipped, resyncs); a region that reaches
+/// the end of the file ends the readable part (complete = false). Memory is bounded by the
+/// largest valid event; no byte is read twice except while scanning a corrupt region.
 class LogReader {
  public:
-  /// @throws std::runtime_error "path: why" when the file cannot be opened.
+  /// LCM's limit on channel names (LCM_MAX_CHANNEL_NAME_LENGTH).
+  static constexpr int kMaxChannelLength = 63;
+  static constexpr int kHeaderBytes = 28;
+
+  /// @throws std::runtime_error "path: why" when the file cannot be opened or is not a regular
+  /// file (a directory, a FIFO or a device: a log has a size).
   explicit LogReader(const std::string& path);
+  /// Reads `size` bytes of log already in memory (no copy; `bytes` must outlive the reader);
+  /// `name` stands for the path in the report. Used by the fuzzer and the tests.
+  LogReader(const void* bytes, std::size_t size, const std::string& name);
   ~LogReader();
   LogReader(const LogReader&) = delete;
   LogReader& operator=(const LogReader&) = delete;
@@ -128,11 +151,19 @@ class LogReader {
   const LogReadReport& report() const { return report_; }
 
  private:
-  bool Resync();
-  std::unique_ptr<lcm::LogFile> log_;
+  // The bytes [pos, pos + n) of the file, or nullptr when they are not all there.
+  const std::uint8_t* Bytes(std::int64_t pos, std::int64_t n);
+  // Length of the valid event starting at pos, or 0 when none starts there.
+  std::int64_t ValidEventAt(std::int64_t pos);
+  std::int64_t FindSync(std::int64_t from);
+
+  std::FILE* file_ = nullptr;             // From a path; else memory_ holds the bytes.
+  const std::uint8_t* memory_ = nullptr;
+  std::vector<std::uint8_t> buffer_;      // The bytes last returned by Bytes() (file only).
+  std::int64_t file_pos_ = 0;             // Where file_ stands.
   LogReadReport report_;
+  std::int64_t pos_ = 0;                  // Where the next event should start.
   std::int64_t last_eventnum_ = -1;
-  std::int64_t resync_from_ = -1;
 };
 
 // ---- A recording loaded into memory ----
@@ -163,6 +194,18 @@ struct Recording {
 /// utime_sample <= its own. A truncated/corrupt file yields its valid part (see report).
 /// @throws std::runtime_error when the file cannot be opened.
 Recording LoadRecording(const std::string& path);
+/// The same from an open reader (read to its end).
+Recording LoadRecording(LogReader* reader);
+
+/// Decodes an lcm-gen message from a log event: false when the payload is not a whole message
+/// of this type (wrong fingerprint, short, trailing bytes, or a negative array or string length,
+/// which makes lcm-gen's decoder throw).
+bool DecodeEvent(const LogEventView& event, lcmt_sensor_frame* msg);
+bool DecodeEvent(const LogEventView& event, lcmt_magnet_pose* msg);
+bool DecodeEvent(const LogEventView& event, lcmt_coil_currents* msg);
+
+/// (to - from) microseconds in seconds without signed overflow, for any two int64 times.
+double SecondsBetween(std::int64_t from_us, std::int64_t to_us);
 
 /// Writes a tidy CSV: one row per frame, columns t_s, sequence, num_valid, truth (mm, unit
 /// vector), each recorded estimate (mm, unit vector, status), every axis in gauss (empty when

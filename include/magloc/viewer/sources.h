@@ -1,6 +1,6 @@
 // Where the viewer's messages come from: a log file in replay, or a live LCM bus.
 //
-// LogReplay reads an LCM log (lcm-logger format, lcm::LogFile) forward to any time and
+// LogReplay reads an LCM log (lcm-logger format, bus::LogReader) forward to any time and
 // rebuilds the state there (seeking back re-reads from the start, so the state is exactly what a
 // live viewer would have shown). LiveReceiver runs lcm::LCM::handleTimeout in its own thread and
 // overwrites a SharedState: the bus side keeps only the latest message of each kind, with small
@@ -19,8 +19,10 @@
 
 namespace lcm {
 class LCM;
-class LogFile;
 }  // namespace lcm
+namespace magloc::bus {
+class LogReader;
+}  // namespace magloc::bus
 
 namespace magloc::viewer {
 
@@ -39,7 +41,7 @@ class LogReplay {
   LogReplay& operator=(const LogReplay&) = delete;
 
   /// Length of the log in seconds (last event time - first event time).
-  double duration_s() const { return 1e-6 * static_cast<double>(last_utime_ - first_utime_); }
+  double duration_s() const;
   std::int64_t event_count() const { return event_count_; }
   /// Log time of the state in `state()`: seconds since the first event.
   double time_s() const { return time_s_; }
@@ -59,7 +61,7 @@ class LogReplay {
   bool ReadPending();
 
   std::string path_;
-  std::unique_ptr<lcm::LogFile> log_;
+  std::unique_ptr<bus::LogReader> log_;
   std::int64_t first_utime_ = 0;
   std::int64_t last_utime_ = 0;
   std::int64_t event_count_ = 0;

@@ -1,6 +1,6 @@
 # Firmware core tests: the host build against simulated chips, and the Cortex-M3 cross-compile.
 magloc_test(firmware_core_test SOURCES firmware_core_test.cpp
-  DEPS magloc_firmware_core magloc_hw TIMEOUT 60)
+  DEPS magloc_firmware_core magloc_hw TIMEOUT 60 LABELS quick)
 
 # The core must build for the Arduino Due (Cortex-M3, gnu++11 as in the Arduino SAM core).
 find_program(MAGLOC_ARM_CXX arm-none-eabi-g++)

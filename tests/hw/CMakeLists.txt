@@ -1,7 +1,10 @@
 # Tests for src/hw: frame decoder (hand-built and fuzzed), simulated chips, firmware in the loop.
-magloc_test(hw_frame_decoder_test SOURCES frame_decoder_test.cpp DEPS magloc_hw TIMEOUT 60)
-magloc_test(hw_decoder_fuzz_test SOURCES decoder_fuzz_test.cpp DEPS magloc_hw TIMEOUT 60)
-magloc_test(hw_sim_hmc5983_test SOURCES sim_hmc5983_test.cpp DEPS magloc_hw TIMEOUT 60)
+magloc_test(hw_frame_decoder_test SOURCES frame_decoder_test.cpp DEPS magloc_hw TIMEOUT 60
+  LABELS quick)
+magloc_test(hw_decoder_fuzz_test SOURCES decoder_fuzz_test.cpp DEPS magloc_hw TIMEOUT 60
+  LABELS quick)
+magloc_test(hw_sim_hmc5983_test SOURCES sim_hmc5983_test.cpp DEPS magloc_hw TIMEOUT 60
+  LABELS quick)
 magloc_test(hw_firmware_in_the_loop_test SOURCES firmware_in_the_loop_test.cpp
   DEPS magloc_hw magloc_core magloc_physics TIMEOUT 120 LABELS hil RUN_SERIAL)
 # Localize the magnet from the virtual board's stream once the LM localizer exists.
@@ -14,4 +17,5 @@ magloc_test(hw_cli_virtual_board_test SOURCES cli_virtual_board_test.cpp
   DEPS magloc_core magloc_physics nlohmann_json::nlohmann_json TIMEOUT 60 LABELS hil RUN_SERIAL)
 target_compile_definitions(hw_cli_virtual_board_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(hw_cli_virtual_board_test magloc)
-magloc_test(hw_transport_test SOURCES transport_test.cpp DEPS magloc_hw TIMEOUT 30)
+magloc_test(hw_transport_test SOURCES transport_test.cpp DEPS magloc_hw TIMEOUT 30
+  LABELS quick)

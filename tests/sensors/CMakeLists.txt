@@ -1,2 +1,3 @@
 # Tests for src/sensors.
-magloc_test(sensors_test SOURCES sensors_test.cpp DEPS magloc_sensors magloc_physics TIMEOUT 60)
+magloc_test(sensors_test SOURCES sensors_test.cpp DEPS magloc_sensors magloc_physics TIMEOUT 60
+  LABELS quick)

@@ -317,15 +317,20 @@ TEST(LogReaderTest, BadLengthsAreSkippedAndReadingResumesAtTheNextEvent) {
        }) {
     LogReadReport rep;
     const std::vector<LogEventView> ev = ReadAll(good0 + bad + good3, &rep);
-    ASSERT_EQ(ev.size(), 2u) << what;
-    EXPECT_EQ(ev[0].eventnum, 0) << what;
-    EXPECT_EQ(ev[1].eventnum, 3) << what;
-    EXPECT_EQ(ev[1].utime, 40) << what;
+    // An event must be followed by a sync word (as liblcm checks): a good event followed by
+    // garbage is part of the corrupt region, since its own lengths cannot be trusted then.
+    const bool drops_previous = what == "bad sync word";
+    ASSERT_EQ(ev.size(), drops_previous ? 1u : 2u) << what;
+    EXPECT_EQ(ev.front().eventnum, drops_previous ? 3 : 0) << what;
+    EXPECT_EQ(ev.back().eventnum, 3) << what;
+    EXPECT_EQ(ev.back().utime, 40) << what;
     EXPECT_TRUE(rep.complete) << what;
     EXPECT_EQ(rep.resyncs, 1) << what;
-    EXPECT_EQ(rep.bytes_skipped, static_cast<std::int64_t>(bad.size())) << what;
+    EXPECT_EQ(rep.bytes_skipped,
+              static_cast<std::int64_t>(bad.size() + (drops_previous ? good0.size() : 0)))
+        << what;
     EXPECT_GE(rep.events_skipped, 1) << what;
-    EXPECT_LE(rep.events_skipped, 2) << what;  // numbers 1 and 2 are missing
+    EXPECT_LE(rep.events_skipped, drops_previous ? 3 : 2) << what;  // 1 and 2 are missing
   }
 }
 
@@ -334,14 +339,16 @@ TEST(LogReaderTest, SkippedCountStaysPlausibleForAnyEventNumbers) {
   // overflow (UBSan) and cannot claim more events than the region's bytes could hold.
   const std::int64_t lo = std::numeric_limits<std::int64_t>::min();
   const std::int64_t hi = std::numeric_limits<std::int64_t>::max();
-  const std::string garbage(100, 'x');
+  // The region: a header whose data length runs past the file, then 100 bytes of garbage.
+  const std::string region = RawEvent(0, 0, "A", "1", 1, 5000) + std::string(100, 'x');
   for (const auto& [a, b] : std::vector<std::pair<std::int64_t, std::int64_t>>{
            {lo, hi}, {hi, lo}, {-1, hi}, {5, 5}, {hi - 1, hi}}) {
-    const std::string bytes = RawEvent(a, 0, "A", "1") + garbage + RawEvent(b, 1, "A", "2");
+    const std::string bytes = RawEvent(a, 0, "A", "1") + region + RawEvent(b, 1, "A", "2");
     LogReadReport rep;
     EXPECT_EQ(ReadAll(bytes, &rep).size(), 2u);
+    EXPECT_EQ(rep.bytes_skipped, static_cast<std::int64_t>(region.size()));
     EXPECT_GE(rep.events_skipped, 1);
-    EXPECT_LE(rep.events_skipped, 100 / 29);
+    EXPECT_LE(rep.events_skipped, static_cast<std::int64_t>(region.size()) / 29);
     EXPECT_EQ(rep.Describe().find("-"), std::string::npos) << rep.Describe();
   }
   // No corrupt region, no skipped events, whatever the numbers say.

@@ -3,7 +3,9 @@
 
 Run from anywhere: python3 tests/fuzz/make_seeds.py. The outputs are committed; rerun only when
 a format changes. The LCM log seeds need the lcm-gen fingerprints, so they are cut from the
-reference log in data/ instead of being built here.
+reference log in data/ instead of being built here; corpus/lcm_log_fuzzer/levitate_all_channels
+is the first event of each channel of `magloc record --source sim --path levitate --duration
+0.05 --rate 100 --localizer dipole` (currents, truth, estimates, tracker, raw frames).
 """
 import os
 import random

@@ -25,6 +25,47 @@ CLI::Option* AddLcmOption(CLI::App* cmd, std::string* lcm_url) {
       ->capture_default_str();
 }
 
+namespace {
+
+CLI::Validator NumberCheck(std::function<std::string(double)> check, const std::string& desc) {
+  return CLI::Validator(
+      [check](std::string& text) -> std::string {
+        double v = 0.0;
+        std::string why;
+        if (!validate::ParseNumber(text, &v, &why)) return why;
+        return check(v);
+      },
+      desc);
+}
+
+}  // namespace
+
+CLI::Validator FiniteNumber() {
+  return NumberCheck([](double v) { return validate::CheckFinite(v); }, "NUMBER");
+}
+CLI::Validator PositiveNumber(double max) {
+  return NumberCheck([max](double v) { return validate::CheckPositive(v, max); }, "POSITIVE");
+}
+CLI::Validator NonNegativeNumber(double max) {
+  return NumberCheck([max](double v) { return validate::CheckNonNegative(v, max); },
+                     "NONNEGATIVE");
+}
+CLI::Validator NumberInRange(double lo, double hi) {
+  return NumberCheck([lo, hi](double v) { return validate::CheckRange(v, lo, hi); },
+                     "NUMBER in " + validate::Format(lo) + ".." + validate::Format(hi));
+}
+CLI::Validator WholeNumber(long long lo, long long hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& text) -> std::string {
+        long long v = 0;
+        std::string why;
+        if (!validate::ParseInteger(text, lo, hi, &v, &why)) return why;
+        text = std::to_string(v);
+        return "";
+      },
+      "INT in " + std::to_string(lo) + ".." + std::to_string(hi));
+}
+
 Rig LoadRigOrDefault(const std::string& path) {
   return LoadRig(path.empty() ? DefaultRigPath() : path);
 }

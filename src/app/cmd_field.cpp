@@ -310,7 +310,7 @@ void RegisterBenchField(CLI::App& bench) {
   AddRigOption(cmd, rig_path.get());
   AddJsonOption(cmd, json.get());
   cmd->add_option("--seconds", *seconds, "Minimum time per measurement (default 0.2 s)")
-      ->check(CLI::Range(0.001, 60.0));
+      ->check(NumberInRange(0.001, 60.0));
   cmd->footer("Example: magloc bench field --json");
   cmd->callback([rig_path, json, seconds] {
     const Rig rig = LoadRigOrDefault(*rig_path);

@@ -72,14 +72,12 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
   int frames = 32;
   if (o.coil_model.size() > 10) {
     if (o.coil_model[10] != ':') throw UsageError("--coil-model: calibrated[:FRAMES]");
-    try {
-      frames = std::stoi(o.coil_model.substr(11));
-    } catch (const std::exception&) {
-      frames = 0;
+    long long n = 0;
+    std::string why;
+    if (!validate::ParseInteger(o.coil_model.substr(11), 1, 1024, &n, &why)) {
+      throw UsageError("--coil-model calibrated:FRAMES: " + why);
     }
-    if (frames < 1 || frames > 1024) {
-      throw UsageError("--coil-model calibrated:FRAMES: FRAMES in 1..1024");
-    }
+    frames = static_cast<int>(n);
   }
   // The coil test of section 4.2.2, run in place on the same (perturbed) plant coils the
   // levitation sim will use, read by the run's own sensor model.
@@ -142,32 +140,37 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
   cmd->add_flag("--alternation", o->alternation,
                 "Coil-quiet sensing windows: currents zero for --alt-window-ms every "
                 "--alt-period-ms, sensors sampled --alt-settle-ms into the window");
-  cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)");
-  cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)");
-  cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)");
+  cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)")
+      ->check(PositiveNumber(1e4));
+  cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)")
+      ->check(NonNegativeNumber(1e4));
+  cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)")
+      ->check(NonNegativeNumber(1e4));
   cmd->add_option("--path", o->path, "Setpoint path: hold|circle")
       ->check(CLI::IsMember({"hold", "circle"}));
-  cmd->add_option("--duration", o->duration_s, "Simulated seconds")->check(CLI::PositiveNumber);
+  cmd->add_option("--duration", o->duration_s, "Simulated seconds")
+      ->check(PositiveNumber(86400.0));
   cmd->add_flag("--lockstep", o->lockstep,
                 "As fast as possible, deterministic (default: paced to the wall clock)");
-  cmd->add_option("--rate-hz", o->rate_hz, "Control rate (Hz)")->check(CLI::PositiveNumber);
+  cmd->add_option("--rate-hz", o->rate_hz, "Control rate (Hz)")->check(PositiveNumber(1e5));
   cmd->add_option("--latency-ms", o->latency_ms, "Sensor sample -> current applied (ms)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(NonNegativeNumber(1000.0));
   cmd->add_option("--position-hz", o->position_hz, "Translation loop natural frequency (Hz)")
-      ->check(CLI::PositiveNumber);
+      ->check(PositiveNumber(1000.0));
   cmd->add_option("--direction-hz", o->direction_hz, "Tilt loop natural frequency (Hz)")
-      ->check(CLI::PositiveNumber);
+      ->check(PositiveNumber(1000.0));
   cmd->add_option("--integral-hz", o->integral_hz,
                   "Integral action on position and tilt, ki = kp 2 pi f (0 = pure PD, default)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(NonNegativeNumber(1000.0));
   cmd->add_option("--field-along-axis-mT", o->field_along_axis_mT,
                   "Also ask the allocation for this field along the magnet axis (mT): > 0 makes "
-                  "the tilt passively stable (default: the thesis's 5-row allocation)");
+                  "the tilt passively stable (default: the thesis's 5-row allocation)")
+      ->check(FiniteNumber());
   cmd->add_option("--height-mm", o->height_mm,
                   "Height of the path centre above the coil tops (mm; workspace 20-60)")
-      ->check(CLI::Range(15.0, 70.0));
+      ->check(NumberInRange(15.0, 70.0));
   cmd->add_option("--supply-v", o->supply_V, "Amplifier supply voltage (V)")
-      ->check(CLI::PositiveNumber);
+      ->check(PositiveNumber(1000.0));
   cmd->add_option("--exact-field", o->exact_field,
                   "Plant coil field from the exact evaluator instead of the table (slow)");
 }
@@ -403,12 +406,16 @@ void RegisterSimStudy(CLI::App& sim) {
       ->capture_default_str();
   cmd->add_option("--path", o->path, "hold|circle")->check(CLI::IsMember({"hold", "circle"}));
   cmd->add_option("--duration", o->duration_s, "Simulated seconds per cell")
-      ->check(CLI::PositiveNumber);
-  cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)");
-  cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)");
-  cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)");
+      ->check(PositiveNumber(86400.0));
+  cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)")
+      ->check(PositiveNumber(1e4));
+  cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)")
+      ->check(NonNegativeNumber(1e4));
+  cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)")
+      ->check(NonNegativeNumber(1e4));
   cmd->add_option("--field-along-axis-mT", o->field_along_axis_mT,
-                  "6th allocation row: field along the magnet axis (mT)");
+                  "6th allocation row: field along the magnet axis (mT)")
+      ->check(FiniteNumber());
   cmd->footer(
       "Every cell: lockstep, the controller following the magnetic localizer alone (no\n"
       "Optotrak), seeded. A cell is stable if the magnet never left the 10 mm / 0.5 rad\n"
@@ -502,7 +509,7 @@ void RegisterBenchControl(CLI::App& bench) {
   AddRigOption(cmd, rig_path.get());
   AddJsonOption(cmd, json_out.get());
   cmd->add_option("--duration", *duration, "Simulated seconds of each run")
-      ->check(CLI::PositiveNumber);
+      ->check(PositiveNumber(86400.0));
   cmd->footer(
       "cycle_us: per control cycle, the magnetic localizer's solve (maglev, future sensor, no\n"
       "coil-model error, in the loop) + observer + PD + allocation, p50/p99 over the run.\n"

@@ -15,6 +15,7 @@
 
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "magloc/core/io.h"
 #include "magloc/core/units.h"
 #include "magloc/localize/experiment.h"
 #include "magloc/localize/lm_localizer.h"
@@ -267,6 +268,12 @@ void RegisterLocalize(CLI::App& root) {
     opt.sensor = ParseOr([&] { return sensors::SensorSpecByName(f.sensor); }, "--sensor");
     opt.noise.percent = f.noise;
     opt.fit_background = f.fit_background;
+    try {
+      io::CheckRegularFile(f.in);
+    } catch (const io::FileError& e) {
+      throw UsageError(std::string("--in: ") + e.what());
+    }
+    io::CheckOutputPath(f.out, {f.in, f.rig}, "--out");
     std::ifstream in(f.in);
     if (!in) throw UsageError("--in: cannot open " + f.in);
     const int ns = rig.num_sensors(), nc = rig.num_coils();
@@ -334,9 +341,11 @@ void RegisterLocalize(CLI::App& root) {
       G = physics::GainMatrix(rig, MakeCoils(rig));
     }
     localize::LmLocalizer localizer(rig, opt, G);
-    std::ofstream out(f.out);
-    if (!out) throw UsageError("--out: cannot write " + f.out);
-    out << "t,x_mm,y_mm,z_mm,ux,uy,uz,status,iterations,cost\n";
+    // Written to a temporary next to --out and renamed at the end: a failed run (or one that
+    // localized nothing) leaves an existing --out untouched.
+    io::AtomicOutput out_file(f.out, {f.in, f.rig}, "--out");
+    std::string out = "t,x_mm,y_mm,z_mm,ux,uy,uz,status,iterations,cost\n";
+    long converged = 0;
     sensors::SensorFrame frame;
     Eigen::VectorXd currents = Eigen::VectorXd::Zero(nc);
     Eigen::Vector3d given;
@@ -369,8 +378,8 @@ void RegisterLocalize(CLI::App& root) {
         continue;
       }
       double t;
-      if (!ParseDouble(cells[static_cast<std::size_t>(col["t"])], &t)) {
-        bad("bad t");
+      if (!ParseDouble(cells[static_cast<std::size_t>(col["t"])], &t) || std::abs(t) > 1e12) {
+        bad("bad t (a finite time in seconds, |t| <= 1e12)");
         continue;
       }
       frame.Reset(ns, static_cast<std::int64_t>(std::llround(t * 1e6)));
@@ -418,13 +427,26 @@ void RegisterLocalize(CLI::App& root) {
       const localize::PoseEstimate e = localizer.Solve(input);
       const Eigen::Vector3d p = e.pose.position_m * kMmPerM;
       const Eigen::Vector3d& u = e.pose.direction;
-      out << fmt::format("{},{:.6f},{:.6f},{:.6f},{:.8f},{:.8f},{:.8f},{},{},{:.6g}\n",
+      out += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.8f},{:.8f},{:.8f},{},{},{:.6g}\n",
                          cells[static_cast<std::size_t>(col["t"])], p.x(), p.y(), p.z(), u.x(),
                          u.y(), u.z(), localize::ToString(e.status), e.iterations, e.cost);
       ++rows;
+      const bool ok = e.status == localize::EstimateStatus::kOk ||
+                      e.status == localize::EstimateStatus::kColdStart;
+      converged += ok ? 1 : 0;
+      if (out.size() >= (1u << 20)) {
+        out_file.Write(out);
+        out.clear();
+      }
     }
-    std::cerr << fmt::format("magloc localize: {} rows localized, {} skipped -> {}\n", rows,
-                             skipped, f.out);
+    if (converged == 0) {
+      throw RunError(fmt::format("{}: 0 of {} rows converged ({} could not be read); {} not "
+                                 "written", f.in, rows + skipped, skipped, f.out));
+    }
+    out_file.Write(out);
+    out_file.Commit();
+    std::cerr << fmt::format("magloc localize: {} rows localized ({} converged), {} skipped -> "
+                             "{}\n", rows, converged, skipped, f.out);
   });
 }
 

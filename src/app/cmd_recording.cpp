@@ -18,6 +18,7 @@
 
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "magloc/bus/log_checks.h"
 #include "magloc/bus/recording.h"
 #include "magloc/calib/array_fit.h"
 #include "magloc/calib/calibration.h"
@@ -26,6 +27,7 @@
 #include "magloc/calib/sim_session.h"
 #include "magloc/control/levitation_sim.h"
 #include "magloc/localize/lm_localizer.h"
+#include "magloc/core/io.h"
 #include "magloc/core/units.h"
 #include "magloc/hw/hardware_sensor_array.h"
 #include "magloc/hw/transport.h"
@@ -66,9 +68,14 @@ Eigen::MatrixXd ModelGainMatrix(const Rig& rig, const std::string& coil_model_pa
   return physics::GainMatrix(rig, MakeCoils(rig));
 }
 
+// Every log a command reads comes through here: a regular file (not a directory or a stream),
+// read with the libraries' own stderr lines kept out of the terminal (--verbose shows them),
+// and holding frames. A bad log is a bad input file: exit 2.
 bus::Recording LoadLog(const std::string& path, bool quiet) {
+  io::CheckRegularFile(path);
   bus::Recording rec;
   try {
+    const io::QuietStderr quiet_library(io::Verbose());
     rec = bus::LoadRecording(path);
   } catch (const std::runtime_error& e) {
     throw UsageError(e.what());
@@ -77,9 +84,31 @@ bus::Recording LoadLog(const std::string& path, bool quiet) {
   (void)quiet;  // the warning goes to stderr, so --json output on stdout stays clean
   if (!why.empty()) std::cerr << "warning: " << why << " - using the valid part\n";
   if (rec.samples.empty()) {
-    throw RunError(path + ": no sensor frames in the log" + (why.empty() ? "" : " (" + why + ")"));
+    throw UsageError(path + ": no sensor frames in the log" +
+                     (why.empty() ? "" : " (" + why + ")"));
   }
   return rec;
+}
+
+// The log's frames and currents must have the rig's sizes; reference poses and currents must
+// be finite (samples with a non-finite one lose it, and the count is reported).
+void CheckLogForRig(bus::Recording* rec, const Rig& rig, const std::string& path) {
+  const std::string why = bus::CheckFrameSizes(*rec, rig.num_axes(), rig.num_coils());
+  if (!why.empty()) {
+    throw UsageError(fmt::format("{}: {} (rig {})", path, why,
+                                 rig.source_path.empty() ? rig.name : rig.source_path));
+  }
+  const bus::NonFiniteCounts bad = bus::CountNonFinite(*rec);
+  if (bad.truth + bad.currents == 0) return;
+  for (bus::RecordedSample& s : rec->samples) {
+    if (s.has_truth && !(s.truth.position_m.allFinite() && s.truth.direction.allFinite())) {
+      s.has_truth = false;
+    }
+    if (s.currents_A.size() > 0 && !s.currents_A.allFinite()) s.currents_A.resize(0);
+  }
+  std::cerr << fmt::format("warning: {}: {} frame(s) with a non-finite reference pose and {} with "
+                           "non-finite currents; those values are ignored\n",
+                           path, bad.truth, bad.currents);
 }
 
 calib::ArrayCalibration LoadCal(const std::string& path) {
@@ -90,6 +119,18 @@ calib::ArrayCalibration LoadCal(const std::string& path) {
   }
 }
 
+// A calibration for `rig`: one entry per sensor of the rig.
+calib::ArrayCalibration LoadCal(const std::string& path, const Rig& rig) {
+  calib::ArrayCalibration cal = LoadCal(path);
+  if (cal.num_sensors() != rig.num_sensors()) {
+    throw UsageError(fmt::format("{}: sensors: the calibration has {} sensors, the rig {} has {}",
+                                 path, cal.num_sensors(),
+                                 rig.source_path.empty() ? rig.name : rig.source_path,
+                                 rig.num_sensors()));
+  }
+  return cal;
+}
+
 json ReportJson(const bus::LogReadReport& r) {
   return {{"complete", r.complete},         {"bytes_read", r.bytes_read},
           {"file_size", r.file_size},       {"events_read", r.events_read},
@@ -97,9 +138,18 @@ json ReportJson(const bus::LogReadReport& r) {
           {"message", r.Describe()}};
 }
 
+// Figures are over the converged frames only (`converged` says how many); with none they
+// are null, never a 0 computed over nothing.
 json SummaryJson(const calib::ErrorSummary& s) {
+  if (s.frames - s.failed <= 0) {
+    return {{"frames", s.frames}, {"failed", s.failed}, {"converged", 0},
+            {"position_error_mm", nullptr}, {"median_position_error_mm", nullptr},
+            {"p95_position_error_mm", nullptr}, {"max_position_error_mm", nullptr},
+            {"orientation_error_rad", nullptr}};
+  }
   return {{"frames", s.frames},
           {"failed", s.failed},
+          {"converged", s.frames - s.failed},
           {"position_error_mm", kMmPerM * s.mean_position_error_m},
           {"median_position_error_mm", kMmPerM * s.median_position_error_m},
           {"p95_position_error_mm", kMmPerM * s.p95_position_error_m},
@@ -206,7 +256,8 @@ void RunRecordLevitation(const RecordFlags& f) {
                                        ? calib::DrawSensorErrors(rig.num_sensors(), f.sensor_errors)
                                        : calib::ArrayCalibration::Identity(rig.num_sensors());
   for (auto& s : errors.sensors) s.position_offset_m.setZero();
-  bus::LogWriter writer(f.out);
+  io::AtomicOutput out_file(f.out, {f.rig}, "--out");
+  bus::LogWriter writer(out_file.temp_path());
   lcmt_sensor_frame fmsg;
   lcmt_magnet_pose pmsg;
   lcmt_coil_currents cmsg;
@@ -268,6 +319,7 @@ void RunRecordLevitation(const RecordFlags& f) {
   }
   progress.Finish();
   writer.Close();
+  out_file.Commit();
   std::string injected;
   if (f.sensor_errors != 0) {
     injected = f.out + ".injected.yaml";
@@ -326,6 +378,7 @@ void RunRecord(const RecordFlags& f_in) {
   // "maglev" calibration data: the magnet moving with the coils on (slowly varying currents).
   if (f.path == "maglev" && f.currents == "off") f.currents = "wander";
   if (f.out.empty()) throw UsageError("--out LOG is required");
+  io::CheckOutputPath(f.out, {f.rig, f.calibration}, "--out");
   if (f.source.rfind("lcm:", 0) == 0 || f.source == "lcm") return RunRecordLcm(f);
   if (f.source == "sim" && f.path == "levitate") return RunRecordLevitation(f);
   if (f.source.rfind("serial:", 0) == 0 || f.source.rfind("usb", 0) == 0) return RunRecordHardware(f);
@@ -357,10 +410,13 @@ void RunRecord(const RecordFlags& f_in) {
     throw UsageError("--currents: expected off or wander, got '" + f.currents + "'");
   }
   std::unique_ptr<calib::ArrayCalibration> cal;
-  if (!f.calibration.empty()) cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration));
+  if (!f.calibration.empty()) {
+    cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration, rig));
+  }
+  io::AtomicOutput out_file(f.out, {f.rig, f.calibration}, "--out");
 
   const std::vector<bus::RecordedSample> samples = calib::SimulateSession(rig, o, errors, coil_fn, currents_fn);
-  bus::LogWriter writer(f.out);
+  bus::LogWriter writer(out_file.temp_path());
   const std::string tracker = o.path == calib::SessionPath::kVelmex ? "velmex" : "optotrak";
   calib::WriteSession(samples, "sim", tracker, cal.get(), &writer);
   // Live estimates, as the pipeline would record them.
@@ -398,6 +454,7 @@ void RunRecord(const RecordFlags& f_in) {
     }
   }
   writer.Close();
+  out_file.Commit();
   std::string injected;
   if (f.sensor_errors != 0) {
     injected = f.out + ".injected.yaml";
@@ -454,10 +511,23 @@ void RunReplay(const ReplayFlags& f) {
 
 void RunReplayImpl(const ReplayFlags& f) {
   if (!f.fast && !(f.speed > 0.0)) throw UsageError("--speed: expected a positive factor");
-  const bus::Recording rec = LoadLog(f.log, f.json);
+  if (!f.out.empty()) {
+    io::CheckOutputPath(f.out, {f.log, f.calibration, f.coil_model, f.rig}, "--out");
+  }
+  bus::Recording rec = LoadLog(f.log, f.json);
   Rig rig = LoadRigOrDefault(f.rig);
+  CheckLogForRig(&rec, rig, f.log);
+  // Paced replay sleeps until each frame's time: a log whose clock jumps would sleep for
+  // years. Refuse it (with the span) unless --fast, which does not sleep.
+  constexpr double kMaxFrameGap_s = 60.0;
+  if (!f.fast) {
+    const std::string why = bus::CheckFrameTimes(rec, kMaxFrameGap_s);
+    if (!why.empty()) throw UsageError(f.log + ": " + why + "; replay it with --fast");
+  }
   std::unique_ptr<calib::ArrayCalibration> cal;
-  if (!f.calibration.empty()) cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration));
+  if (!f.calibration.empty()) {
+    cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration, rig));
+  }
   std::string algo = f.algo;
   if (algo == "auto") algo = rec.has_currents() ? "maglev" : "dipole";
   if (algo != "dipole" && algo != "maglev" && algo != "given-orientation") {
@@ -475,8 +545,12 @@ void RunReplayImpl(const ReplayFlags& f) {
     lcm = std::make_unique<lcm::LCM>(f.lcm_url);
     if (!lcm->good()) throw RunError("--lcm " + f.lcm_url + ": cannot open the LCM provider");
   }
+  std::unique_ptr<io::AtomicOutput> out_file;
   std::unique_ptr<bus::LogWriter> out;
-  if (!f.out.empty()) out = std::make_unique<bus::LogWriter>(f.out);
+  if (!f.out.empty()) {
+    out_file = std::make_unique<io::AtomicOutput>(f.out, std::vector<std::string>{f.log}, "--out");
+    out = std::make_unique<bus::LogWriter>(out_file->temp_path());
+  }
 
   calib::ChainedPoseFit fit(lrig);
   // --impl lm: the project's LM localizers (localize/lm_localizer.h), HMC5983 noise model;
@@ -514,7 +588,10 @@ void RunReplayImpl(const ReplayFlags& f) {
     if (!f.fast) {
       const double due_s = 1e-6 * static_cast<double>(s.frame.utime_sample - t0) / f.speed;
       const double now_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-      if (due_s > now_s) std::this_thread::sleep_for(std::chrono::duration<double>(due_s - now_s));
+      if (due_s > now_s) {
+        const double wait_s = std::min(due_s - now_s, kMaxFrameGap_s);
+        std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
+      }
     }
     if (f.simulated) {
       // Table 3-5 #16: readings regenerated from the recorded pose and currents.
@@ -595,6 +672,14 @@ void RunReplayImpl(const ReplayFlags& f) {
   progress.Finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const calib::ErrorSummary sum = calib::Summarize(errors);
+  if (solved == 0) {
+    throw RunError(fmt::format("{}: 0 of {} frames converged with {}; nothing to report{}", f.log,
+                               n, algo, out ? " (--out not written)" : ""));
+  }
+  if (out) {
+    out->Close();
+    out_file->Commit();
+  }
   if (f.json) {
     json j{{"log", f.log}, {"frames", n}, {"converged", solved}, {"algo", algo}, {"impl", f.impl},
            {"simulated_sensors", f.simulated}, {"calibration", f.calibration},
@@ -633,10 +718,17 @@ std::vector<bus::RecordedSample> WithTruth(const bus::Recording& rec, const std:
     if (s.has_truth) out.push_back(s);
   }
   if (out.empty()) {
-    throw RunError(what + ": the log has no ground-truth poses (MAGLOC_POSE_OPTOTRAK, "
-                          "MAGLOC_POSE_VELMEX or MAGLOC_TRUTH)");
+    throw UsageError(what + ": the log has no ground-truth poses (MAGLOC_POSE_OPTOTRAK, "
+                            "MAGLOC_POSE_VELMEX or MAGLOC_TRUTH)");
   }
   return out;
+}
+
+// Frames with at least one valid axis reading.
+std::size_t CountReadable(const std::vector<bus::RecordedSample>& samples) {
+  std::size_t n = 0;
+  for (const auto& s : samples) n += s.frame.num_valid() > 0 ? 1 : 0;
+  return n;
 }
 
 void CheckDataKind(calib::DataKind kind, const bus::Recording& rec, const std::string& path) {
@@ -656,10 +748,24 @@ void RunCalibrate(const CalibrateFlags& f) {
     throw UsageError(std::string("--data: ") + e.what());
   }
   if (f.out.empty()) throw UsageError("--out CAL.yaml is required");
+  // Every input is read and checked before the fit, and the output only written when the fit
+  // is usable: a failed run leaves an existing --out untouched.
+  io::CheckOutputPath(f.out, {f.in, f.rig, f.injected, f.coil_model}, "--out");
   const Rig rig = LoadRigOrDefault(f.rig);
-  const bus::Recording rec = LoadLog(f.in, f.json);
+  bus::Recording rec = LoadLog(f.in, f.json);
+  CheckLogForRig(&rec, rig, f.in);
   CheckDataKind(kind, rec, f.in);
+  std::unique_ptr<calib::ArrayCalibration> injected;
+  if (!f.injected.empty()) {
+    injected = std::make_unique<calib::ArrayCalibration>(LoadCal(f.injected, rig));
+  }
   const std::vector<bus::RecordedSample> all = WithTruth(rec, f.in);
+  const std::size_t readable = CountReadable(all);
+  if (readable < 20) {
+    throw RunError(fmt::format("{}: {} of {} frames with truth have a valid reading (all axes "
+                               "invalid, non-finite or saturated); at least 20 are needed to "
+                               "calibrate", f.in, readable, all.size()));
+  }
   std::vector<bus::RecordedSample> train, held;
   calib::SplitHeldOut(all, f.block, f.every, &train, &held);
   if (held.empty() || train.size() < 20) {
@@ -705,6 +811,17 @@ void RunCalibrate(const CalibrateFlags& f) {
       rig, held, &cal, Gp != nullptr ? &G_after : nullptr, false,
       [&](int d, int) { pval.Update(static_cast<long>(held.size()) + d); }));
   pval.Finish();
+  if (after.frames == after.failed) {
+    throw RunError(fmt::format("{}: 0 of {} held-out frames localized with the fitted calibration "
+                               "({} without it); calibration not written", f.in, after.frames,
+                               before.frames - before.failed));
+  }
+  int unfitted = 0;
+  for (const auto& r : reports) unfitted += r.frames == 0 ? 1 : 0;
+  if (unfitted > 0) {
+    std::cerr << fmt::format("warning: {} of {} sensors had no valid readings and are left "
+                             "uncalibrated\n", unfitted, reports.size());
+  }
   try {
     calib::SaveCalibration(cal, f.out);
   } catch (const std::runtime_error& e) {
@@ -726,8 +843,8 @@ void RunCalibrate(const CalibrateFlags& f) {
          {"training_frames", train.size()},
          {"held_out_frames", held.size()},
          {"fit_residual_rms_gauss", {{"before", kGaussPerTesla * rms_before}, {"after", kGaussPerTesla * rms_after}}}};
-  if (!f.injected.empty()) {
-    const calib::ArrayCalibration inj = LoadCal(f.injected);
+  if (injected) {
+    const calib::ArrayCalibration& inj = *injected;
     double rot = 0, pos = 0, gain = 0, off = 0, rot0 = 0, pos0 = 0, gain0 = 0, off0 = 0;
     int ns = std::min(inj.num_sensors(), cal.num_sensors());
     for (int s = 0; s < ns; ++s) {
@@ -759,11 +876,21 @@ void RunCalibrate(const CalibrateFlags& f) {
   } else {
     std::cout << fmt::format("calibrated {} sensors from {} ({} frames, {} held out) -> {}\n", rig.num_sensors(),
                              f.in, train.size(), held.size(), f.out);
+    // A figure over no frame is "-", never 0.
+    const auto mm = [](const calib::ErrorSummary& e) {
+      return e.frames > e.failed ? fmt::format("{:9.4f}", kMmPerM * e.mean_position_error_m)
+                                 : fmt::format("{:>9}", "-");
+    };
+    const auto rad = [](const calib::ErrorSummary& e) {
+      return e.frames > e.failed ? fmt::format("{:9.5f}", e.mean_orientation_error_rad)
+                                 : fmt::format("{:>9}", "-");
+    };
     std::cout << fmt::format("                      before      after\n");
-    std::cout << fmt::format("position error (mm)  {:9.4f}  {:9.4f}\n", kMmPerM * before.mean_position_error_m,
-                             kMmPerM * after.mean_position_error_m);
-    std::cout << fmt::format("orientation (rad)    {:9.5f}  {:9.5f}\n", before.mean_orientation_error_rad,
-                             after.mean_orientation_error_rad);
+    std::cout << fmt::format("position error (mm)  {}  {}\n", mm(before), mm(after));
+    std::cout << fmt::format("orientation (rad)    {}  {}\n", rad(before), rad(after));
+    std::cout << fmt::format("localized frames     {:>4} of {:<3} {:>4} of {}\n",
+                             before.frames - before.failed, before.frames,
+                             after.frames - after.failed, after.frames);
     std::cout << fmt::format("fit residual (G)     {:9.5f}  {:9.5f}\n", kGaussPerTesla * rms_before,
                              kGaussPerTesla * rms_after);
     if (j.contains("recovered_vs_injected_rms")) {
@@ -785,12 +912,16 @@ void RunErrorReport(const ErrorFlags& f) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--data: ") + e.what());
   }
+  io::CheckOutputPath(f.out, {f.in, f.rig, f.calibration, f.coil_model}, "--out");
   Rig rig = LoadRigOrDefault(f.rig);
-  const bus::Recording rec = LoadLog(f.in, f.json);
+  bus::Recording rec = LoadLog(f.in, f.json);
+  CheckLogForRig(&rec, rig, f.in);
   CheckDataKind(kind, rec, f.in);
   const std::vector<bus::RecordedSample> all = WithTruth(rec, f.in);
   std::unique_ptr<calib::ArrayCalibration> cal;
-  if (!f.calibration.empty()) cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration));
+  if (!f.calibration.empty()) {
+    cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration, rig));
+  }
   Eigen::MatrixXd G;
   if (kind == calib::DataKind::kMaglev) {
     Rig moved = rig;
@@ -801,12 +932,16 @@ void RunErrorReport(const ErrorFlags& f) {
   const std::vector<calib::FrameError> errors = calib::LocalizeAndCompare(
       rig, all, cal.get(), G.size() > 0 ? &G : nullptr, f.given, [&](int d, int) { p.Update(d); });
   p.Finish();
+  const calib::ErrorSummary s = calib::Summarize(errors);
+  if (s.frames == s.failed) {
+    throw RunError(fmt::format("{}: 0 of {} frames localized; no error to report ({} not written)",
+                               f.in, s.frames, f.out));
+  }
   try {
     calib::WriteErrorCsv(errors, f.out);
   } catch (const std::runtime_error& e) {
     throw RunError(e.what());
   }
-  const calib::ErrorSummary s = calib::Summarize(errors);
   if (f.json) {
     json j = SummaryJson(s);
     j["in"] = f.in;
@@ -817,9 +952,9 @@ void RunErrorReport(const ErrorFlags& f) {
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << fmt::format(
-        "{} frames of {} ({}{}{}): position error {:.4f} mm mean, {:.4f} median, {:.4f} p95, {:.4f} max; "
-        "orientation {:.5f} rad; {} failed -> {}\n",
-        s.frames, f.in, f.data, cal ? ", calibrated" : ", raw", f.given ? ", given orientation" : "",
+        "{} of {} frames of {} localized ({}{}{}): position error {:.4f} mm mean, {:.4f} median, {:.4f} p95, "
+        "{:.4f} max; orientation {:.5f} rad; {} failed -> {}\n",
+        s.frames - s.failed, s.frames, f.in, f.data, cal ? ", calibrated" : ", raw", f.given ? ", given orientation" : "",
         kMmPerM * s.mean_position_error_m, kMmPerM * s.median_position_error_m, kMmPerM * s.p95_position_error_m,
         kMmPerM * s.max_position_error_m, s.mean_orientation_error_rad, s.failed, f.out);
   }
@@ -874,6 +1009,9 @@ void PrintAnalysisText(const calib::CoilTestAnalysis& A, double true_err_phys, d
   };
   row("physical model", A.physical_without, A.physical_with);
   row("empirical model", A.empirical_without, A.empirical_with);
+  std::cout << fmt::format("(over {} axis readings of {} steps without the magnet, {} of {} steps "
+                           "with it)\n", A.physical_without.samples, A.num_steps_without,
+                           A.physical_with.samples, A.num_steps_with);
   std::cout << fmt::format("relative to the coil field alone: physical {:.2e}, empirical {:.2e} (target 1e-4)\n",
                            A.physical_without.coil_part_overall, A.empirical_without.coil_part_overall);
   if (true_err_phys >= 0) {
@@ -899,7 +1037,16 @@ void PrintAnalysisText(const calib::CoilTestAnalysis& A, double true_err_phys, d
 }
 
 void RunCoilTest(const CoilTestFlags& f) {
+  const std::vector<std::string> inputs{f.analyze, f.coil_model, f.rig};
+  if (!f.save_model.empty()) io::CheckOutputPath(f.save_model, inputs, "--save-model");
+  if (!f.trace_csv.empty()) io::CheckOutputPath(f.trace_csv, inputs, "--trace-csv");
+  if (!f.out.empty()) io::CheckOutputPath(f.out, inputs, "--out");
   const Rig rig = LoadRigOrDefault(f.rig);
+  const bool trace_axis_ok = f.trace_axis == "x" || f.trace_axis == "y" || f.trace_axis == "z";
+  if (!f.trace_csv.empty() &&
+      (!trace_axis_ok || f.trace_sensor < 0 || f.trace_sensor >= rig.num_sensors())) {
+    throw UsageError("--trace-sensor/--trace-axis: expected a sensor index of the rig, x, y or z");
+  }
   std::string log = f.analyze;
   double true_err_phys = -1, true_err_emp = -1;
   Eigen::MatrixXd true_G;
@@ -917,15 +1064,18 @@ void RunCoilTest(const CoilTestFlags& f) {
     calib::CoilTestSimOptions o;
     o.frames_per_step = f.frames_per_step;
     o.seed = f.seed;
-    bus::LogWriter writer(f.out);
+    io::AtomicOutput out_file(f.out, inputs, "--out");
+    bus::LogWriter writer(out_file.temp_path());
     Progress p("coil-test: simulating", 2 * 2 * 17 * rig.num_coils());
     const std::int64_t frames = calib::SimulateCoilTest(rig, true_G, o, &writer, [&](int d, int) { p.Update(d); });
     p.Finish();
     writer.Close();
+    out_file.Commit();
     if (!f.json) std::cout << fmt::format("recorded the coil test ({} frames) to {}\n", frames, f.out);
     log = f.out;
   }
-  const bus::Recording rec = LoadLog(log, f.json);
+  bus::Recording rec = LoadLog(log, f.json);
+  CheckLogForRig(&rec, rig, log);
   Progress pa("coil-test: analysing", 3);
   calib::CoilTestAnalysis A;
   try {
@@ -947,8 +1097,8 @@ void RunCoilTest(const CoilTestFlags& f) {
       throw UsageError("--trace-sensor/--trace-axis: expected a sensor index of the rig and x, y or z");
     }
     const int col = 3 * f.trace_sensor + axis;
-    std::FILE* out = std::fopen(f.trace_csv.c_str(), "w");
-    if (out == nullptr) throw RunError(f.trace_csv + ": cannot open for writing");
+    io::AtomicOutput trace(f.trace_csv, inputs, "--trace-csv");
+    std::FILE* out = trace.file();
     std::fprintf(out, "step,magnet,kind,coil_a,current_a_A,valid,measured_gauss,physical_gauss,empirical_gauss\n");
     for (int k = 0; k < A.trace_measured.rows(); ++k) {
       const Eigen::VectorXd& I = A.trace_currents[static_cast<std::size_t>(k)];
@@ -964,7 +1114,7 @@ void RunCoilTest(const CoilTestFlags& f) {
                    kGaussPerTesla * A.trace_measured(k, col), kGaussPerTesla * A.trace_physical(k, col),
                    kGaussPerTesla * A.trace_empirical(k, col));
     }
-    std::fclose(out);
+    trace.Commit();
   }
   if (f.json) {
     json j{{"log", log}};
@@ -986,19 +1136,26 @@ void RegisterRecord(CLI::App& root) {
   cmd->add_option("--source", f->source,
                   "sim | serial:PATH | usb[:BUS.ADDR] | lcm[:URL] (every MAGLOC_* channel of a live bus)")
       ->capture_default_str();
-  cmd->add_option("--duration", f->duration_s, "Seconds to record")->capture_default_str();
+  cmd->add_option("--duration", f->duration_s, "Seconds to record")
+      ->capture_default_str()
+      ->check(PositiveNumber(7 * 86400.0));
   cmd->add_option("--out", f->out, "Output LCM log file")->required();
   cmd->add_option("--path", f->path, "sim: optotrak (hand motion) | velmex (grid) | circle | levitate (magloc sim levitate's loop)")->capture_default_str();
-  cmd->add_option("--rate", f->rate_hz, "sim: frame rate (Hz)")->capture_default_str();
+  cmd->add_option("--rate", f->rate_hz, "sim: frame rate (Hz)")
+      ->capture_default_str()
+      ->check(PositiveNumber(5000));
   cmd->add_option("--sensor-errors", f->sensor_errors,
                   "sim: inject seeded sensor errors (offsets, ~3 deg rotations, 5% gains, cubic, ~1 mm "
                   "positions); 0 = ideal sensors. Writes LOG.injected.yaml")
       ->capture_default_str();
-  cmd->add_option("--noise-gauss", f->noise_gauss, "sim: noise floor per axis, 1 sigma (G)")->capture_default_str();
+  cmd->add_option("--noise-gauss", f->noise_gauss, "sim: noise floor per axis, 1 sigma (G)")
+      ->capture_default_str()
+      ->check(NonNegativeNumber(100));
   cmd->add_option("--currents", f->currents, "sim: off | wander (slowly varying coil currents: maglev data)")
       ->capture_default_str();
   cmd->add_option("--current-amplitude", f->current_amp_A, "sim: amplitude of --currents wander (A)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(NonNegativeNumber(100));
   cmd->add_option("--localizer", f->localizer, "Also record estimates: dipole | maglev | given-orientation");
   cmd->add_option("--coil-error", f->coil_error,
                   "sim --path levitate: plant coils vs model: none | realistic | 0.001 | 0.1%")
@@ -1018,11 +1175,15 @@ void RegisterReplay(CLI::App& root) {
   auto f = std::make_shared<ReplayFlags>();
   CLI::App* cmd = root.add_subcommand("replay", "Replay a recorded LCM log through a localizer");
   cmd->add_option("log", f->log, "LCM log file")->required();
-  cmd->add_option("--speed", f->speed, "Replay speed factor (1 = recorded speed)")->capture_default_str();
+  cmd->add_option("--speed", f->speed, "Replay speed factor (1 = recorded speed)")
+      ->capture_default_str()
+      ->check(PositiveNumber(1e6));
   cmd->add_flag("--fast", f->fast, "As fast as possible");
   cmd->add_flag("--simulated-sensors", f->simulated,
                 "Regenerate readings from the recorded poses and currents (Table 3-5 #16)");
-  cmd->add_option("--noise-gauss", f->noise_gauss, "Noise of --simulated-sensors (G)")->capture_default_str();
+  cmd->add_option("--noise-gauss", f->noise_gauss, "Noise of --simulated-sensors (G)")
+      ->capture_default_str()
+      ->check(NonNegativeNumber(100));
   cmd->add_option("--algo", f->algo, "auto | dipole | maglev | given-orientation")->capture_default_str();
   cmd->add_option("--calibration", f->calibration, "Apply this array calibration (CAL.yaml)");
   cmd->add_option("--impl", f->impl, "lm (the project's localizers) | calib (the calibration tools' fit)")
@@ -1050,13 +1211,16 @@ void RegisterExport(CLI::App& root) {
   cmd->footer("Example:\n  magloc export run.lcmlog --csv run.csv\n"
               "Columns: t_s, sequence, num_valid, truth_* (mm), <localizer>_* (mm), b<s><axis>_gauss, i<c>_A.");
   cmd->callback([log, csv, json_flag] {
+    io::CheckOutputPath(*csv, {*log}, "--csv");
     const bus::Recording rec = LoadLog(*log, *json_flag);
+    io::AtomicOutput out(*csv, {*log}, "--csv");
     std::int64_t rows = 0;
     try {
-      rows = bus::ExportCsv(rec, *csv);
+      rows = bus::ExportCsv(rec, out.temp_path());
     } catch (const std::runtime_error& e) {
       throw RunError(e.what());
     }
+    out.Commit();
     if (*json_flag) {
       std::cout << json{{"log", *log}, {"csv", *csv}, {"rows", rows}, {"log_report", ReportJson(rec.report)}}.dump(2)
                 << "\n";
@@ -1074,8 +1238,12 @@ void RegisterCalibrate(CLI::App& root) {
   cmd->add_option("--out", f->out, "Output calibration (YAML)")->required();
   cmd->add_option("--injected", f->injected, "Compare the fit with these injected errors (LOG.injected.yaml)");
   cmd->add_option("--coil-model", f->coil_model, "maglev data: empirical coil model instead of the physical one");
-  cmd->add_option("--block", f->block, "Held-out split: frames per block")->capture_default_str();
-  cmd->add_option("--every", f->every, "Held-out split: every Nth block is held out")->capture_default_str();
+  cmd->add_option("--block", f->block, "Held-out split: frames per block")
+      ->capture_default_str()
+      ->check(WholeNumber(1, 1000000));
+  cmd->add_option("--every", f->every, "Held-out split: every Nth block is held out")
+      ->capture_default_str()
+      ->check(WholeNumber(2, 1000000));
   cmd->add_flag("--no-position", f->no_position, "Do not fit sensor position offsets");
   cmd->add_flag("--no-polynomial", f->no_polynomial, "Fit only offset, gain and rotation");
   AddRigOption(cmd, &f->rig);
@@ -1108,15 +1276,21 @@ void RegisterCoilTest(CLI::App& root) {
   cmd->add_option("--source", f->source, "sim (serial:/usb need a maglev driver: not available yet)");
   cmd->add_option("--out", f->out, "Record the test to this LCM log");
   cmd->add_option("--analyze", f->analyze, "Analyse a recorded coil test");
-  cmd->add_option("--gain-error", f->gain_error, "sim: coil gain error, 1 sigma (fraction)")->capture_default_str();
+  cmd->add_option("--gain-error", f->gain_error, "sim: coil gain error, 1 sigma (fraction)")
+      ->capture_default_str()
+      ->check(NonNegativeNumber(1.0));
   cmd->add_option("--position-error-mm", f->position_error_mm, "sim: coil position error, 1 sigma per axis (mm)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(NonNegativeNumber(100.0));
   cmd->add_option("--frames-per-step", f->frames_per_step, "sim: frames recorded after each step")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(WholeNumber(1, 1000));
   cmd->add_option("--save-model", f->save_model, "Save the empirical coil model (YAML)");
   cmd->add_option("--coil-model", f->coil_model, "Use this coil model as the 'physical' one");
   cmd->add_option("--trace-csv", f->trace_csv, "Write measured/expected per step of one axis (Figure 4-10)");
-  cmd->add_option("--trace-sensor", f->trace_sensor, "Sensor of --trace-csv")->capture_default_str();
+  cmd->add_option("--trace-sensor", f->trace_sensor, "Sensor of --trace-csv")
+      ->capture_default_str()
+      ->check(WholeNumber(0, 100000));
   cmd->add_option("--trace-axis", f->trace_axis, "Axis of --trace-csv: x, y or z")->capture_default_str();
   AddRigOption(cmd, &f->rig);
   AddSeedOption(cmd, &f->seed);

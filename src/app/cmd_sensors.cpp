@@ -55,6 +55,22 @@ double NowS() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// Why no frame arrived, in the user's words: nothing at all, only text, or bytes that are not
+// frames (and how many of each fault).
+std::string NoFrameReason(const hw::HardwareSensorArray& array, double waited_s) {
+  const hw::DecoderCounters& d = array.decoder_counters();
+  const std::uint64_t seen = d.preamble_bytes + d.faults();
+  if (seen == 0) {
+    return fmt::format("nothing received from {} in {:.1f} s ({})", array.Describe(), waited_s,
+                       array.status());
+  }
+  return fmt::format(
+      "no valid frame in {:.1f} s: {} bytes of text, {} bytes of garbage, {} truncated frame(s), "
+      "{} bad stop, {} bad terminator (is this the sensor board, at the right baud rate?)",
+      waited_s, d.preamble_bytes, d.garbage_bytes, d.truncated_frames, d.bad_stop,
+      d.bad_terminator);
+}
+
 /// The virtual board's scene flags, shared by `virtual-board` and `sensors --source sim`.
 struct SceneFlags {
   std::string rig_path;
@@ -87,8 +103,10 @@ struct SceneFlags {
         ->capture_default_str();
     cmd->add_option("--absent", absent, "Sensors not fitted, e.g. 3,7 (their axes read -4096)");
     cmd->add_option("--inject-garbage", garbage_every,
-                    "Insert random bytes before every Nth frame (fault injection)");
-    cmd->add_option("--inject-truncate", truncate_every, "Cut every Nth frame short");
+                    "Insert random bytes before every Nth frame (fault injection)")
+        ->check(WholeNumber(0, 1000000));
+    cmd->add_option("--inject-truncate", truncate_every, "Cut every Nth frame short")
+        ->check(WholeNumber(0, 1000000));
     AddSeedOption(cmd, &seed);
     cmd->add_flag("--no-self-test", no_self_test, "Skip the bias-strap self-test at start-up");
   }
@@ -343,17 +361,25 @@ void RunSensors(const SensorsFlags& flags) {
     } catch (const std::exception& e) {
       throw UsageError(std::string("--calibration: ") + e.what());
     }
+    if (cal->num_sensors() != array.num_sensors()) {
+      throw UsageError(fmt::format("--calibration: {}: has {} sensors, the board has {}",
+                                   flags.calibration, cal->num_sensors(), array.num_sensors()));
+    }
   }
   if (!stream) {  // --once (the default): command 17
     if (!array.SendCommand(fw::kCommandSnapshot, &error)) throw RunError("sensors: " + error);
     sensors::SensorFrame frame;
-    const double deadline = NowS() + 3.0;
+    const double start = NowS(), deadline = start + 3.0;
     sensors::ReadStatus s = sensors::ReadStatus::kTimeout;
     while (NowS() < deadline && !g_stop.load()) {
       s = array.Read(&frame, 0.2);
       if (s != sensors::ReadStatus::kTimeout) break;
     }
-    if (s != sensors::ReadStatus::kOk) throw RunError("sensors: no snapshot: " + array.status());
+    if (s != sensors::ReadStatus::kOk) {
+      throw RunError("sensors: no snapshot: " +
+                     (s == sensors::ReadStatus::kFault ? array.status() + "; " : std::string()) +
+                     NoFrameReason(array, NowS() - start));
+    }
     if (cal) calib::ApplyCalibration(*cal, &frame);
     if (flags.json) {
       fmt::print("{}\n", FrameJson(0, frame, array).dump());
@@ -363,8 +389,12 @@ void RunSensors(const SensorsFlags& flags) {
     return;
   }
 
-  // --stream: command 18, until --frames/--duration/SIGINT.
+  // --stream: command 18, until --frames/--duration/SIGINT. A source that never sends a valid
+  // frame (wrong device, garbage, wrong baud rate) is given up after a few reconnects.
+  constexpr std::uint64_t kGiveUpLosses = 3;
+  constexpr double kGiveUpAfter_s = 60.0;  // once frames have flowed: no frame for this long
   const double t0 = NowS();
+  double last_ok_s = t0;
   double last_table = 0.0;
   std::uint64_t n = 0;
   std::string last_status;
@@ -374,6 +404,14 @@ void RunSensors(const SensorsFlags& flags) {
     if (flags.duration_s > 0 && NowS() - t0 >= flags.duration_s) break;
     const sensors::ReadStatus s = array.Read(&frame, 0.25);
     if (s == sensors::ReadStatus::kFault) {
+      if (n == 0 && array.counters().losses >= kGiveUpLosses) {
+        throw RunError(fmt::format("sensors: gave up after {} reconnects: {}",
+                                   array.counters().losses, NoFrameReason(array, NowS() - t0)));
+      }
+      if (n > 0 && NowS() - last_ok_s > kGiveUpAfter_s) {
+        throw RunError(fmt::format("sensors: gave up: no frame for {:.0f} s after {} frames ({})",
+                                   NowS() - last_ok_s, n, array.status()));
+      }
       if (array.status() != last_status) {
         fmt::print(stderr, "magloc sensors: {}\n", array.status());
         last_status = array.status();
@@ -381,6 +419,7 @@ void RunSensors(const SensorsFlags& flags) {
       continue;
     }
     if (s != sensors::ReadStatus::kOk) continue;
+    last_ok_s = NowS();
     if (!last_status.empty()) {
       fmt::print(stderr, "magloc sensors: streaming again\n");
       last_status.clear();
@@ -418,13 +457,15 @@ void RegisterSensors(CLI::App& root) {
   cmd->add_flag("--once", flags->once, "One snapshot (command 17); the default");
   cmd->add_flag("--stream", flags->stream, "Continuous snapshots (command 18), ~160 Hz");
   cmd->add_option("--sensor", flags->sensor, "Read one sensor (command 0..15)")
-      ->check(CLI::Range(0, 15));
+      ->check(WholeNumber(0, 15));
   cmd->add_flag("--timing", flags->timing, "Run the board's timing test (command 16)");
   cmd->add_option("--calibration", flags->calibration,
                   "Apply this array calibration (from magloc calibrate) to every frame");
   AddJsonOption(cmd, &flags->json);
-  cmd->add_option("--frames", flags->frames, "Stop streaming after N frames");
-  cmd->add_option("--duration", flags->duration_s, "Stop streaming after S seconds");
+  cmd->add_option("--frames", flags->frames, "Stop streaming after N frames")
+      ->check(WholeNumber(1, 1000000000000LL));
+  cmd->add_option("--duration", flags->duration_s, "Stop streaming after S seconds")
+      ->check(PositiveNumber(7 * 86400.0));
   flags->scene.Add(cmd);
   cmd->footer(
       "Frames are shown in gauss on board axes (eq. 3-3); a saturated axis (-4096) is null in "

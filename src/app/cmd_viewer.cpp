@@ -59,20 +59,20 @@ void RegisterViewer(CLI::App& root) {
   cmd->add_option("--at", args->options.at_s,
                   "Replay time [s] of the frame (screenshot: default the end of the log; "
                   "interactive: where to start)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(NonNegativeNumber(1e9));
   cmd->add_option("--wait", args->options.wait_s,
                   "Live --screenshot: listen this long [s] before rendering")
       ->capture_default_str()
-      ->check(CLI::Range(0.0, 600.0));
+      ->check(NumberInRange(0.0, 600.0));
   cmd->add_option("--size", args->size, "Window / image size WIDTHxHEIGHT [px]")
       ->capture_default_str();
   cmd->add_option("--speed", args->options.speed, "Replay speed (1 = recorded speed)")
       ->capture_default_str()
-      ->check(CLI::Range(1.0 / 64.0, 64.0));
+      ->check(NumberInRange(1.0 / 64.0, 64.0));
   cmd->add_flag("--paused", args->options.paused, "Start the replay paused");
   cmd->add_option("--duration", args->options.duration_s,
                   "Interactive: close the window after this many seconds")
-      ->check(CLI::NonNegativeNumber);
+      ->check(NonNegativeNumber(7 * 86400.0));
   cmd->add_option("--exit-screenshot", args->options.exit_screenshot_path,
                   "Interactive: save the window's last frame to this PNG when --duration ends");
   cmd->footer(

@@ -1,16 +1,56 @@
 // magloc: one binary, one subcommand per capability. With no arguments on a terminal it starts
 // the startup wizard (Table 3-5); with no arguments elsewhere it prints help.
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <iostream>
+#include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
+#include <glog/logging.h>
 
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "magloc/core/io.h"
 #include "magloc/core/rig.h"
 
-int main(int argc, char** argv) {
+namespace {
+
+// --verbose may appear anywhere on the command line (it is taken out before parsing), or
+// MAGLOC_VERBOSE=1 in the environment: it lets the libraries' own log lines (Ceres/glog, LCM)
+// through to stderr. Without it they stay out of the user's terminal.
+std::vector<char*> TakeVerbose(int argc, char** argv) {
+  std::vector<char*> args;
+  bool verbose = false;
+  if (const char* env = std::getenv("MAGLOC_VERBOSE"); env != nullptr && *env != '\0' &&
+                                                      std::strcmp(env, "0") != 0) {
+    verbose = true;
+  }
+  for (int i = 0; i < argc; ++i) {
+    if (i > 0 && std::strcmp(argv[i], "--verbose") == 0) {
+      verbose = true;
+      continue;
+    }
+    if (i > 0 && std::strcmp(argv[i], "--") == 0) {
+      for (; i < argc; ++i) args.push_back(argv[i]);
+      break;
+    }
+    args.push_back(argv[i]);
+  }
+  magloc::io::SetVerbose(verbose);
+  FLAGS_minloglevel = verbose ? GLOG_INFO : GLOG_FATAL;
+  FLAGS_logtostderr = true;
+  return args;
+}
+
+}  // namespace
+
+int main(int argc_in, char** argv_in) {
   using namespace magloc::app;
+  std::vector<char*> args = TakeVerbose(argc_in, argv_in);
+  const int argc = static_cast<int>(args.size());
+  char** argv = args.data();
   CLI::App app{
       "magloc - magnetic localization of a levitated magnet (sensor array + 27-coil maglev).\n"
       "With no hardware attached everything runs against a simulation of the rig.\n"
@@ -19,7 +59,9 @@ int main(int argc, char** argv) {
   app.require_subcommand(0, 1);
   app.set_version_flag("--version", "magloc 0.1.0");
   app.footer("Examples:\n  magloc demo\n  magloc rig --json\n  magloc sim localize --noise 0.05\n"
-             "Each subcommand has --help with an example.");
+             "Each subcommand has --help with an example. --verbose (anywhere) shows the\n"
+             "libraries' own log lines. Exit status: 0 ok, 1 the run failed, 2 bad usage or a\n"
+             "bad input file.");
 
   RegisterDemo(app);
   RegisterWizard(app);
@@ -64,9 +106,12 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     std::cerr << "magloc: " << e.what() << " (see --help)\n";
     return 2;
-  } catch (const magloc::RigError& e) {
+  } catch (const magloc::io::FileError& e) {  // includes RigError
     std::cerr << "magloc: " << e.what() << "\n";
     return 2;
+  } catch (const magloc::io::WriteError& e) {
+    std::cerr << "magloc: " << e.what() << "\n";
+    return 1;
   } catch (const UsageError& e) {
     std::cerr << "magloc: " << e.what() << "\n";
     return 2;

@@ -4,11 +4,13 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <set>
 #include <stdexcept>
+#include <cstring>
 
 #include <fmt/format.h>
 #include <lcm/lcm-cpp.hpp>
@@ -143,7 +145,13 @@ LogWriter::LogWriter(const std::string& path, double flush_interval_s)
   buffer_.reserve(4096);
 }
 
-LogWriter::~LogWriter() { Close(); }
+LogWriter::~LogWriter() {
+  try {
+    Close();
+  } catch (const std::exception&) {
+    // Close() explicitly to see write errors; a destructor must not throw.
+  }
+}
 
 void LogWriter::WriteRaw(const std::string& channel, std::int64_t utime, const void* data,
                          int size) {
@@ -189,7 +197,12 @@ void LogWriter::Write(const std::string& channel, std::int64_t utime,
 
 void LogWriter::Flush() {
   if (!log_) return;
-  std::fflush(log_->getFilePtr());
+  std::FILE* f = log_->getFilePtr();
+  if (std::fflush(f) != 0 || std::ferror(f) != 0) {
+    const std::string why = std::strerror(errno);
+    log_.reset();
+    throw std::runtime_error(path_ + ": write failed: " + why);
+  }
   last_flush_ = std::chrono::steady_clock::now();
 }
 
@@ -491,7 +504,8 @@ std::int64_t ExportCsv(const Recording& rec, const std::string& csv_path) {
     out << "\n";
     ++rows;
   }
-  if (!out) throw std::runtime_error(csv_path + ": write failed");
+  out.close();
+  if (!out) throw std::runtime_error(csv_path + ": write failed (disk full?)");
   return rows;
 }
 

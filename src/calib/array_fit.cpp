@@ -3,12 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 #include <ceres/ceres.h>
 #include <fmt/format.h>
 
 #include "magloc/calib/pose_fit.h"
+#include "magloc/core/io.h"
 #include "magloc/core/units.h"
 #include "magloc/physics/coil_field.h"
 #include "magloc/physics/dipole.h"
@@ -263,8 +265,7 @@ ErrorSummary Summarize(const std::vector<FrameError>& errors) {
 }
 
 void WriteErrorCsv(const std::vector<FrameError>& errors, const std::string& path) {
-  std::ofstream out(path);
-  if (!out) throw std::runtime_error(path + ": cannot open for writing");
+  std::ostringstream out;
   out << "t_s,ok,num_valid,truth_x_mm,truth_y_mm,truth_z_mm,est_x_mm,est_y_mm,est_z_mm,"
          "position_error_mm,orientation_error_rad\n";
   const std::int64_t t0 = errors.empty() ? 0 : errors.front().utime_sample;
@@ -276,7 +277,7 @@ void WriteErrorCsv(const std::vector<FrameError>& errors, const std::string& pat
                        kMmPerM * e.estimate.position_m(1), kMmPerM * e.estimate.position_m(2),
                        kMmPerM * e.position_error_m, e.orientation_error_rad);
   }
-  if (!out) throw std::runtime_error(path + ": write failed");
+  io::WriteFileAtomic(path, out.str());
 }
 
 }  // namespace magloc::calib

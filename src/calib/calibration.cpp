@@ -7,7 +7,9 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "magloc/core/io.h"
 #include "magloc/core/units.h"
+#include "magloc/core/validate.h"
 
 namespace magloc::calib {
 
@@ -90,12 +92,15 @@ YAML::Node Vec(const Eigen::Vector3d& v, double scale) {
   return n;
 }
 
-Eigen::Vector3d ReadVec(const YAML::Node& n, double scale, const std::string& where) {
-  if (!n || !n.IsSequence() || n.size() != 3) throw std::runtime_error(where + ": expected [a, b, c]");
+Eigen::Vector3d ReadVec(const YAML::Node& n, double scale, const std::string& path,
+                        const std::string& key) {
+  if (!n) throw io::FileError(path + ": " + key + ": missing");
+  if (!n.IsSequence() || n.size() != 3) {
+    throw io::FileError(path + ": " + key + ": expected a list of 3 numbers [a, b, c]");
+  }
   Eigen::Vector3d v;
   for (std::size_t k = 0; k < 3; ++k) {
-    const double x = n[k].as<double>();
-    if (!std::isfinite(x)) throw std::runtime_error(where + ": not a finite number");
+    const double x = validate::YamlNumber(n[k], path, key + "[" + std::to_string(k) + "]");
     v(static_cast<Eigen::Index>(k)) = x * scale;
   }
   return v;
@@ -135,59 +140,61 @@ void SaveCalibration(const ArrayCalibration& cal, const std::string& path) {
   }
   root["sensors"] = list;
   out << root;
-  std::ofstream f(path);
-  if (!f) throw std::runtime_error(path + ": cannot open for writing");
-  f << out.c_str() << "\n";
-  if (!f) throw std::runtime_error(path + ": write failed");
+  io::WriteFileAtomic(path, std::string(out.c_str()) + "\n");
 }
 
 ArrayCalibration LoadCalibration(const std::string& path) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    throw std::runtime_error(path + ": cannot open calibration file");
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(path + ": not valid YAML: " + e.msg);
+  const YAML::Node root = validate::LoadYamlFile(path);
+  if (!root.IsMap()) throw io::FileError(path + ": (top): expected a calibration mapping");
+  if (validate::YamlText(root["format"], path, "format") != "magloc-array-calibration-1") {
+    throw io::FileError(path + ": format: expected 'magloc-array-calibration-1'");
   }
   ArrayCalibration cal;
-  try {
-    if (!root.IsMap() || !root["format"] ||
-        root["format"].as<std::string>() != "magloc-array-calibration-1") {
-      throw std::runtime_error(path + ": format: expected 'magloc-array-calibration-1'");
-    }
-    if (root["description"]) cal.description = root["description"].as<std::string>();
-    const YAML::Node list = root["sensors"];
-    if (!list || !list.IsSequence() || list.size() == 0) {
-      throw std::runtime_error(path + ": sensors: expected a non-empty list");
-    }
-    for (std::size_t s = 0; s < list.size(); ++s) {
-      const std::string where = path + ": sensors[" + std::to_string(s) + "]";
-      const YAML::Node n = list[s];
-      SensorCalibration sc;
-      sc.rotation = ReadVec(n["rotation_deg"], 1.0 / kDegPerRad, where + ".rotation_deg");
-      sc.position_offset_m = ReadVec(n["position_offset_mm"], kMPerMm, where + ".position_offset_mm");
-      const Eigen::Vector3d off = ReadVec(n["offset_gauss"], kTeslaPerGauss, where + ".offset_gauss");
-      const Eigen::Vector3d g1 = ReadVec(n["gain"], 1.0, where + ".gain");
-      const Eigen::Vector3d g2 = ReadVec(n["quadratic_per_gauss"], 1.0, where + ".quadratic_per_gauss");
-      const Eigen::Vector3d g3 = ReadVec(n["cubic_per_gauss2"], 1.0, where + ".cubic_per_gauss2");
-      for (int a = 0; a < 3; ++a) {
-        if (!(g1(a) > 0.1 && g1(a) < 10.0)) {
-          throw std::runtime_error(where + ".gain: " + std::to_string(g1(a)) +
-                                   " is not a plausible gain (0.1..10)");
-        }
-        sc.axes[static_cast<std::size_t>(a)] = {off(a), g1(a), g2(a), g3(a)};
+  if (root["description"]) {
+    cal.description = validate::YamlText(root["description"], path, "description");
+  }
+  const YAML::Node list = root["sensors"];
+  if (!list || !list.IsSequence() || list.size() == 0) {
+    throw io::FileError(path + ": sensors: expected a non-empty list");
+  }
+  for (std::size_t s = 0; s < list.size(); ++s) {
+    const std::string where = "sensors[" + std::to_string(s) + "]";
+    const YAML::Node n = list[s];
+    if (!n.IsMap()) throw io::FileError(path + ": " + where + ": expected a mapping");
+    SensorCalibration sc;
+    const auto vec = [&](const char* key, double scale) {
+      return ReadVec(n[key], scale, path, where + "." + key);
+    };
+    sc.rotation = vec("rotation_deg", 1.0 / kDegPerRad);
+    sc.position_offset_m = vec("position_offset_mm", kMPerMm);
+    const Eigen::Vector3d off = vec("offset_gauss", kTeslaPerGauss);
+    const Eigen::Vector3d g1 = vec("gain", 1.0);
+    const Eigen::Vector3d g2 = vec("quadratic_per_gauss", 1.0);
+    const Eigen::Vector3d g3 = vec("cubic_per_gauss2", 1.0);
+    const auto fail = [&](const std::string& key, const std::string& what) {
+      throw io::FileError(path + ": " + where + "." + key + ": " + what);
+    };
+    for (int a = 0; a < 3; ++a) {
+      if (!(g1(a) > 0.1 && g1(a) < 10.0)) {
+        fail("gain", validate::Format(g1(a)) + " is not a plausible gain (0.1..10)");
       }
-      if (sc.rotation.norm() > 0.5) {
-        throw std::runtime_error(where + ".rotation_deg: more than ~29 degrees is not an adjustment");
-      }
-      cal.sensors.push_back(sc);
+      sc.axes[static_cast<std::size_t>(a)] = {off(a), g1(a), g2(a), g3(a)};
     }
-    if (root["num_sensors"] && root["num_sensors"].as<int>() != cal.num_sensors()) {
-      throw std::runtime_error(path + ": num_sensors does not match the sensors list");
+    if (sc.rotation.norm() > 0.5) {
+      fail("rotation_deg", "more than ~29 degrees is not an adjustment");
     }
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(path + ": malformed calibration: " + e.msg);
+    if (sc.position_offset_m.norm() > 0.05) {
+      fail("position_offset_mm", "more than 50 mm is not an adjustment");
+    }
+    if (kGaussPerTesla * off.cwiseAbs().maxCoeff() > 100.0) {
+      fail("offset_gauss", "more than 100 G is not a sensor offset");
+    }
+    cal.sensors.push_back(sc);
+  }
+  if (root["num_sensors"] && validate::YamlInteger(root["num_sensors"], path, "num_sensors", 1,
+                                                   1 << 20) != cal.num_sensors()) {
+    throw io::FileError(path + ": num_sensors: does not match the sensors list (" +
+                        std::to_string(cal.num_sensors()) + " entries)");
   }
   return cal;
 }

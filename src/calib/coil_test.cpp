@@ -10,7 +10,9 @@
 #include <yaml-cpp/yaml.h>
 
 #include "magloc/calib/pose_fit.h"
+#include "magloc/core/io.h"
 #include "magloc/core/units.h"
+#include "magloc/core/validate.h"
 #include "magloc/lcmt_coil_currents.hpp"
 #include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/lcmt_sensor_frame.hpp"
@@ -135,11 +137,13 @@ std::vector<StepAverage> GroupSteps(const bus::Recording& rec) {
   std::size_t k = 0;
   const auto& S = rec.samples;
   while (k < S.size()) {
-    if (S[k].currents_A.size() == 0) {
+    // Frames without currents, or with a non-finite current (a corrupt message), belong to
+    // no step.
+    if (S[k].currents_A.size() == 0 || !S[k].currents_A.allFinite()) {
       ++k;
       continue;
     }
-    std::size_t e = k;
+    std::size_t e = k + 1;
     while (e < S.size() && S[e].currents_A.size() == S[k].currents_A.size() &&
            S[e].currents_A == S[k].currents_A && S[e].has_truth == S[k].has_truth) {
       ++e;
@@ -260,6 +264,15 @@ CoilTestAnalysis AnalyzeCoilTest(const Rig& rig, const bus::Recording& rec, cons
   }
   if (without.empty() && with.empty()) {
     throw std::invalid_argument(rec.report.path + ": no coil-test steps (frames with coil currents)");
+  }
+  const auto any_valid = [](const StepAverage* st) {
+    return std::find(st->valid.begin(), st->valid.end(), true) != st->valid.end();
+  };
+  if (std::none_of(without.begin(), without.end(), any_valid) &&
+      std::none_of(with.begin(), with.end(), any_valid)) {
+    throw std::invalid_argument(fmt::format(
+        "{}: 0 of {} coil-test steps have a valid reading (every axis invalid or non-finite)",
+        rec.report.path, without.size() + with.size()));
   }
   CoilTestAnalysis A;
   A.num_steps_without = static_cast<int>(without.size());
@@ -428,44 +441,58 @@ void SaveCoilModel(const Eigen::MatrixXd& G, const Eigen::VectorXd& baseline_T, 
     out << YAML::EndSeq;
   }
   out << YAML::EndSeq << YAML::EndMap;
-  std::ofstream f(path);
-  if (!f) throw std::runtime_error(path + ": cannot open for writing");
-  f << out.c_str() << "\n";
+  io::WriteFileAtomic(path, std::string(out.c_str()) + "\n");
 }
 
 Eigen::MatrixXd LoadCoilModel(const std::string& path, Eigen::VectorXd* baseline_T) {
-  try {
-    const YAML::Node root = YAML::LoadFile(path);
-    if (!root["format"] || root["format"].as<std::string>() != "magloc-coil-model-1") {
-      throw std::runtime_error(path + ": format: expected 'magloc-coil-model-1'");
-    }
-    const int rows = root["rows"].as<int>();
-    const int coils = root["coils"].as<int>();
-    const YAML::Node g = root["gain_gauss_per_A"];
-    if (rows <= 0 || coils <= 0 || !g.IsSequence() || static_cast<int>(g.size()) != rows) {
-      throw std::runtime_error(path + ": gain_gauss_per_A: expected " + std::to_string(rows) + " rows");
-    }
-    Eigen::MatrixXd G(rows, coils);
-    for (int i = 0; i < rows; ++i) {
-      if (static_cast<int>(g[static_cast<std::size_t>(i)].size()) != coils) {
-        throw std::runtime_error(path + ": gain_gauss_per_A[" + std::to_string(i) + "]: expected " +
-                                 std::to_string(coils) + " values");
-      }
-      for (int c = 0; c < coils; ++c) {
-        G(i, c) = kTeslaPerGauss * g[static_cast<std::size_t>(i)][static_cast<std::size_t>(c)].as<double>();
-      }
-    }
-    if (baseline_T != nullptr) {
-      *baseline_T = Eigen::VectorXd::Zero(rows);
-      const YAML::Node b = root["baseline_gauss"];
-      if (b && b.IsSequence() && static_cast<int>(b.size()) == rows) {
-        for (int i = 0; i < rows; ++i) (*baseline_T)(i) = kTeslaPerGauss * b[static_cast<std::size_t>(i)].as<double>();
-      }
-    }
-    return G;
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(path + ": malformed coil model: " + e.msg);
+  using validate::YamlInteger;
+  using validate::YamlNumber;
+  const YAML::Node root = validate::LoadYamlFile(path);
+  if (!root.IsMap()) throw io::FileError(path + ": (top): expected a coil-model mapping");
+  if (validate::YamlText(root["format"], path, "format") != "magloc-coil-model-1") {
+    throw io::FileError(path + ": format: expected 'magloc-coil-model-1'");
   }
+  const int rows = static_cast<int>(YamlInteger(root["rows"], path, "rows", 1, 3 * 4096));
+  const int coils = static_cast<int>(YamlInteger(root["coils"], path, "coils", 1, 4096));
+  const YAML::Node g = root["gain_gauss_per_A"];
+  if (!g || !g.IsSequence() || static_cast<int>(g.size()) != rows) {
+    throw io::FileError(path + ": gain_gauss_per_A: expected " + std::to_string(rows) + " rows");
+  }
+  Eigen::MatrixXd G(rows, coils);
+  for (int i = 0; i < rows; ++i) {
+    const YAML::Node row = g[static_cast<std::size_t>(i)];
+    const std::string key = "gain_gauss_per_A[" + std::to_string(i) + "]";
+    if (!row.IsSequence() || static_cast<int>(row.size()) != coils) {
+      throw io::FileError(path + ": " + key + ": expected " + std::to_string(coils) + " values");
+    }
+    for (int c = 0; c < coils; ++c) {
+      const double v = YamlNumber(row[static_cast<std::size_t>(c)], path,
+                                  key + "[" + std::to_string(c) + "]");
+      if (std::abs(v) > 1e6) {
+        throw io::FileError(path + ": " + key + "[" + std::to_string(c) + "]: " +
+                            validate::Format(v) + " G/A is not a coil gain (|gain| <= 1e6)");
+      }
+      G(i, c) = kTeslaPerGauss * v;
+    }
+  }
+  for (int c = 0; c < coils; ++c) {
+    if (G.col(c).cwiseAbs().maxCoeff() == 0.0) {
+      throw io::FileError(path + ": gain_gauss_per_A: coil " + std::to_string(c) +
+                          " has zero gain on every axis");
+    }
+  }
+  if (baseline_T != nullptr) *baseline_T = Eigen::VectorXd::Zero(rows);
+  if (const YAML::Node b = root["baseline_gauss"]) {
+    if (!b.IsSequence() || static_cast<int>(b.size()) != rows) {
+      throw io::FileError(path + ": baseline_gauss: expected " + std::to_string(rows) + " values");
+    }
+    for (int i = 0; i < rows; ++i) {
+      const double v = YamlNumber(b[static_cast<std::size_t>(i)], path,
+                                  "baseline_gauss[" + std::to_string(i) + "]");
+      if (baseline_T != nullptr) (*baseline_T)(i) = kTeslaPerGauss * v;
+    }
+  }
+  return G;
 }
 
 }  // namespace magloc::calib

@@ -10,7 +10,9 @@
 #include <Eigen/LU>
 #include <yaml-cpp/yaml.h>
 
+#include "magloc/core/io.h"
 #include "magloc/core/units.h"
+#include "magloc/core/validate.h"
 
 namespace magloc {
 
@@ -67,7 +69,7 @@ class Reader {
                  const std::set<std::string>& allowed) const {
     if (!map.IsMap()) Fail(key, "expected a mapping");
     for (const auto& kv : map) {
-      const std::string k = kv.first.as<std::string>();
+      const std::string k = kv.first.Scalar();
       if (allowed.count(k) == 0) {
         std::string list;
         for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
@@ -92,22 +94,33 @@ class Reader {
     return v;
   }
 
+  // Every physical quantity of a rig is below 1e6 in its file unit (mm, A, ohm, kg/m^3):
+  // larger values are typos, and they would overflow the derived quantities (moment, mass).
   double Positive(const YAML::Node& map, const std::string& parent, const std::string& k,
-                  const double* fallback = nullptr) const {
+                  const double* fallback = nullptr, double max = 1e6) const {
     const std::string key = Join(parent, k);
     if (!map[k]) {
       if (fallback != nullptr) return *fallback;
       Fail(key, "missing");
     }
     const double v = Number(map[k], key);
-    if (v <= 0.0) Fail(key, "must be positive, got " + Format(v));
+    const std::string why = validate::CheckPositive(v, max);
+    if (!why.empty()) Fail(key, why);
     return v;
+  }
+
+  std::string Text(const YAML::Node& n, const std::string& key) const {
+    if (!n.IsScalar()) Fail(key, "expected text");
+    return n.Scalar();
   }
 
   Eigen::Vector3d Vec3(const YAML::Node& n, const std::string& key) const {
     if (!n) Fail(key, "missing");
     if (!n.IsSequence() || n.size() != 3) Fail(key, "expected a list of 3 numbers [x, y, z]");
-    return {Number(n[0], key + "[0]"), Number(n[1], key + "[1]"), Number(n[2], key + "[2]")};
+    const Eigen::Vector3d v(Number(n[0], key + "[0]"), Number(n[1], key + "[1]"),
+                            Number(n[2], key + "[2]"));
+    if (v.cwiseAbs().maxCoeff() > 1e6) Fail(key, "components must be within +-1e6");
+    return v;
   }
 
   Eigen::Vector3d Unit(const YAML::Node& n, const std::string& key) const {
@@ -169,9 +182,9 @@ CoilSpec ParseCoil(const Reader& rd, const YAML::Node& n, const std::string& key
   c.inner_radius_m = 0.5 * rd.Positive(n, key, "inner_diameter_mm", &inner_d) * kMPerMm;
   c.outer_radius_m = 0.5 * rd.Positive(n, key, "outer_diameter_mm", &outer_d) * kMPerMm;
   c.height_m = rd.Positive(n, key, "height_mm", &height) * kMPerMm;
-  const double t = rd.Positive(n, key, "turns", &turns);
+  const double t = rd.Positive(n, key, "turns", &turns, 1e7);
   if (t != std::floor(t)) rd.Fail(key + ".turns", "must be a whole number");
-  c.turns = static_cast<int>(t);
+  c.turns = static_cast<int>(t);  // 1..1e7: fits an int
   c.resistance_ohm = rd.Positive(n, key, "resistance_ohm", &c.resistance_ohm);
   c.current_limit_A = rd.Positive(n, key, "current_limit_A", &c.current_limit_A);
   c.gain = rd.Positive(n, key, "gain", &c.gain);
@@ -183,20 +196,37 @@ CoilSpec ParseCoil(const Reader& rd, const YAML::Node& n, const std::string& key
 
 }  // namespace
 
+namespace {
+
+Rig ParseRigTree(const YAML::Node& root, const std::string& origin);
+
+}  // namespace
+
 Rig ParseRig(const std::string& yaml_text, const std::string& origin) {
-  const Reader rd(origin);
   YAML::Node root;
   try {
-    root = YAML::Load(yaml_text);
-  } catch (const YAML::Exception& e) {
-    throw RigError(origin + ": line " + std::to_string(e.mark.line + 1) +
-                   ": YAML syntax error: " + e.msg);
+    root = validate::ParseYaml(yaml_text, origin);
+  } catch (const io::FileError& e) {
+    throw RigError(e.what());
   }
+  try {
+    return ParseRigTree(root, origin);
+  } catch (const YAML::Exception& e) {
+    // Every typed read above names its key; this is the net under them.
+    throw RigError(origin + ": line " + std::to_string(e.mark.line + 1) + ": " + e.msg);
+  }
+}
+
+namespace {
+
+Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
+  const Reader rd(origin);
   if (!root || !root.IsMap()) rd.Fail("(top)", "expected a mapping with sensors, coils, magnet");
   rd.CheckKeys(root, "", {"name", "description", "sensors", "coils", "magnet", "workspace"});
 
   Rig rig;
-  rig.name = root["name"] ? root["name"].as<std::string>() : "unnamed";
+  rig.name = root["name"] ? rd.Text(root["name"], "name") : "unnamed";
+  if (root["description"]) (void)rd.Text(root["description"], "description");
 
   const YAML::Node sensors = root["sensors"];
   if (!sensors) rd.Fail("sensors", "missing");
@@ -244,9 +274,9 @@ Rig ParseRig(const std::string& yaml_text, const std::string& origin) {
   if (!magnet) rd.Fail("magnet", "missing");
   rd.CheckKeys(magnet, "magnet", {"shape", "diameter_mm", "length_mm", "remanence_T",
                                   "density_kgpm3"});
-  if (magnet["shape"] && magnet["shape"].as<std::string>() != "cylinder") {
+  if (magnet["shape"] && rd.Text(magnet["shape"], "magnet.shape") != "cylinder") {
     rd.Fail("magnet.shape", "only 'cylinder' is supported, got '" +
-                                magnet["shape"].as<std::string>() + "'");
+                                magnet["shape"].Scalar() + "'");
   }
   rig.magnet.diameter_m = rd.Positive(magnet, "magnet", "diameter_mm") * kMPerMm;
   rig.magnet.length_m = rd.Positive(magnet, "magnet", "length_mm") * kMPerMm;
@@ -280,12 +310,16 @@ Rig ParseRig(const std::string& yaml_text, const std::string& origin) {
   return rig;
 }
 
+}  // namespace
+
 Rig LoadRig(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw RigError(path + ": (file): cannot open for reading");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  Rig rig = ParseRig(ss.str(), path);
+  std::string text;
+  try {
+    text = io::ReadSmallFile(path);
+  } catch (const io::FileError& e) {
+    throw RigError(e.what());
+  }
+  Rig rig = ParseRig(text, path);
   rig.source_path = path;
   return rig;
 }

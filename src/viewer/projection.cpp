@@ -125,6 +125,25 @@ double NiceTickStep_mm(double px_per_mm, double min_px) {
   return 10.0 * decade;
 }
 
+std::vector<double> TickValues(double lo, double hi, double step, int max_ticks) {
+  std::vector<double> out;
+  if (!std::isfinite(lo) || !std::isfinite(hi) || !(step > 0.0) || !std::isfinite(step)) {
+    return out;
+  }
+  const double first = std::ceil(lo / step);
+  const double last = std::floor((hi + 1e-9) / step);
+  if (!std::isfinite(first) || !std::isfinite(last) || last < first ||
+      last - first >= static_cast<double>(max_ticks)) {
+    return out;
+  }
+  for (double k = first; k <= last; k += 1.0) {
+    const double v = k * step;
+    if (!out.empty() && !(v > out.back())) break;  // k beyond 2^53: no longer advancing
+    out.push_back(v);
+  }
+  return out;
+}
+
 Rgba CoilColour(double current_A, double limit_A) {
   constexpr Rgba kGrey{0.80f, 0.80f, 0.80f, 1.0f};
   constexpr Rgba kRed{0.86f, 0.08f, 0.06f, 1.0f};

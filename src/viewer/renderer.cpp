@@ -458,7 +458,7 @@ void Renderer::BuildFrame(const ViewerState& state, ViewSettings* settings,
     const double step = NiceTickStep_mm(p.px_per_mm, 42.0);
     char buf[64];
     // Horizontal axis ticks (below the panel) and vertical grid lines.
-    for (double v = std::ceil(lo.x() / step) * step; v <= hi.x() + 1e-9; v += step) {
+    for (const double v : TickValues(lo.x(), hi.x(), step)) {
       const double x = p.rect.x + 0.5 * p.rect.width + (v - p.centre_mm.x()) * p.px_per_mm;
       const bool zero = std::abs(v) < 1e-6 * step;
       if (s.layers.grid) dl->AddLine(V(x, p.rect.y), V(x, p.rect.y + p.rect.height), zero ? kGridZero : kGridMinor, 1.0f);
@@ -467,7 +467,7 @@ void Renderer::BuildFrame(const ViewerState& state, ViewSettings* settings,
       const ImVec2 ts = ImGui::CalcTextSize(buf);
       dl->AddText(V(x - 0.5 * ts.x, p.rect.y + p.rect.height + 5), kTextDim, buf);
     }
-    for (double v = std::ceil(lo.y() / step) * step; v <= hi.y() + 1e-9; v += step) {
+    for (const double v : TickValues(lo.y(), hi.y(), step)) {
       const double y = p.rect.y + 0.5 * p.rect.height - (v - p.centre_mm.y()) * p.px_per_mm;
       const bool zero = std::abs(v) < 1e-6 * step;
       if (s.layers.grid) dl->AddLine(V(p.rect.x, y), V(p.rect.x + p.rect.width, y), zero ? kGridZero : kGridMinor, 1.0f);

@@ -1,5 +1,6 @@
 // Pure projection maths and colour rules of the viewer, checked against hand-computed values.
 #include <cmath>
+#include <limits>
 
 #include <gtest/gtest.h>
 
@@ -103,6 +104,22 @@ TEST(ViewerProjection, NiceTickSteps) {
   EXPECT_DOUBLE_EQ(NiceTickStep_mm(1.0, 100.0), 100.0);
   EXPECT_DOUBLE_EQ(NiceTickStep_mm(30.0, 42.0), 2.0);   // 1.4 mm -> 2
   EXPECT_NEAR(NiceTickStep_mm(300.0, 42.0), 0.2, 1e-12);
+}
+
+TEST(ViewerProjection, TickValuesAdvanceOrStop) {
+  const std::vector<double> t = TickValues(-12.0, 31.0, 10.0);
+  ASSERT_EQ(t.size(), 5u);
+  EXPECT_DOUBLE_EQ(t.front(), -10.0);
+  EXPECT_DOUBLE_EQ(t.back(), 30.0);
+  // At 1e308 mm a step of 50 mm no longer changes the value: no ticks, no endless loop.
+  EXPECT_TRUE(TickValues(1e308, 1.7e308, 50.0).empty());
+  EXPECT_LE(TickValues(1e300, 1e300 + 1e290, 1e288).size(), 200u);
+  EXPECT_TRUE(TickValues(0.0, std::nan(""), 1.0).empty());
+  EXPECT_TRUE(TickValues(0.0, 1.0, 0.0).empty());
+  EXPECT_TRUE(TickValues(-std::numeric_limits<double>::infinity(), 1.0, 1.0).empty());
+  // Far from the origin, where k * step repeats: each value is strictly larger than the last.
+  const std::vector<double> far = TickValues(9.007199254740992e15, 9.007199254740992e15 + 8.0, 1.0);
+  for (std::size_t i = 1; i < far.size(); ++i) EXPECT_GT(far[i], far[i - 1]);
 }
 
 TEST(ViewerProjection, BoundsOfTheDefaultRigCoverCoilsSensorsAndWorkspace) {

@@ -12,6 +12,7 @@
 #include <CLI/CLI.hpp>
 
 #include "magloc/core/rig.h"
+#include "magloc/core/validate.h"
 
 namespace magloc::app {
 
@@ -58,6 +59,16 @@ class Progress {
   bool enabled_;
   bool finished_ = false;
 };
+
+// Flag validators (CLI11 checks): a bad value fails the parse with "--flag: what is wrong"
+// (exit 2). NaN and infinities never pass; the checks are those of core/validate.h.
+CLI::Validator FiniteNumber();
+CLI::Validator PositiveNumber(double max = validate::kNoLimit);
+CLI::Validator NonNegativeNumber(double max = validate::kNoLimit);
+CLI::Validator NumberInRange(double lo, double hi);
+/// For integer flags: a whole number in [lo, hi]. "1e3" is read as 1000; "1.5" and values out
+/// of range are refused (never truncated or wrapped).
+CLI::Validator WholeNumber(long long lo, long long hi);
 
 /// Parses "x,y,z" (or "x,y,z,ux,uy,uz" with n = 6) into numbers; throws UsageError naming
 /// `flag` when it is malformed.

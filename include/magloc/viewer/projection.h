@@ -11,6 +11,7 @@
 #pragma once
 
 #include <array>
+#include <vector>
 #include <string>
 
 #include <Eigen/Core>
@@ -96,6 +97,10 @@ std::array<Panel, 3> LayoutPanels(int width, int height, const SceneBounds& boun
 /// A "nice" tick spacing in mm (1, 2 or 5 times a power of ten) such that ticks are at least
 /// `min_px` pixels apart at `px_per_mm`.
 double NiceTickStep_mm(double px_per_mm, double min_px);
+
+/// The multiples of `step` in [lo, hi] (at most `max_ticks` of them; none when the inputs are
+/// not finite or a step would not advance the value, e.g. at 1e308 mm).
+std::vector<double> TickValues(double lo, double hi, double step, int max_ticks = 200);
 
 /// RGBA colour, components in [0, 1].
 struct Rgba {

@@ -65,9 +65,10 @@ std::string NoFrameReason(const hw::HardwareSensorArray& array, double waited_s)
                        array.status());
   }
   return fmt::format(
-      "no valid frame in {:.1f} s: {} bytes of text, {} bytes of garbage, {} truncated frame(s), "
-      "{} bad stop, {} bad terminator (is this the sensor board, at the right baud rate?)",
-      waited_s, d.preamble_bytes, d.garbage_bytes, d.truncated_frames, d.bad_stop,
+      "no valid frame in {:.1f} s: {} bytes received, none forming a frame ({} truncated "
+      "frame(s), {} bad stop, {} bad terminator); is this the sensor board, at the right baud "
+      "rate?",
+      waited_s, d.preamble_bytes + d.garbage_bytes, d.truncated_frames, d.bad_stop,
       d.bad_terminator);
 }
 

@@ -39,7 +39,7 @@ std::vector<char*> TakeVerbose(int argc, char** argv) {
     args.push_back(argv[i]);
   }
   magloc::io::SetVerbose(verbose);
-  FLAGS_minloglevel = verbose ? GLOG_INFO : GLOG_FATAL;
+  FLAGS_minloglevel = verbose ? google::GLOG_INFO : google::GLOG_FATAL;
   FLAGS_logtostderr = true;
   return args;
 }
@@ -106,7 +106,10 @@ int main(int argc_in, char** argv_in) {
   } catch (const CLI::ParseError& e) {
     std::cerr << "magloc: " << e.what() << " (see --help)\n";
     return 2;
-  } catch (const magloc::io::FileError& e) {  // includes RigError
+  } catch (const magloc::RigError& e) {
+    std::cerr << "magloc: " << e.what() << "\n";
+    return 2;
+  } catch (const magloc::io::FileError& e) {
     std::cerr << "magloc: " << e.what() << "\n";
     return 2;
   } catch (const magloc::io::WriteError& e) {

@@ -115,8 +115,13 @@ PoseFitResult FitPose(const Rig& rig, const sensors::SensorFrame& frame, const E
   out.iterations = static_cast<int>(summary.iterations.size());
   out.converged = summary.termination_type == ceres::CONVERGENCE ||
                   summary.termination_type == ceres::NO_CONVERGENCE;
+  // A fit that runs away (no magnet in the readings: zeros, a constant background) ends far
+  // from the array; beyond 1 m the magnet's field is below any sensor's noise, so such a
+  // "solution" is not a localization.
+  constexpr double kMaxDistance_m = 1.0;
   out.converged = out.converged && std::isfinite(summary.final_cost) &&
-                  out.pose.position_m.allFinite() && out.pose.position_m.z() > 0.0;
+                  out.pose.position_m.allFinite() && out.pose.position_m.z() > 0.0 &&
+                  out.pose.position_m.norm() < kMaxDistance_m;
   out.rms_residual_T = RmsResidual(rig, frame, coil_T, out.pose, nullptr);
   return out;
 }

@@ -17,6 +17,9 @@ std::atomic<bool> g_verbose{false};
 
 std::string Errno() { return std::strerror(errno); }
 
+// Why a file could not be opened: "no such file" for ENOENT, else the system's words.
+std::string OpenError() { return errno == ENOENT ? "no such file" : "cannot open: " + Errno(); }
+
 std::string Label(const std::string& what, const std::string& path) {
   return what.empty() ? path : what + " " + path;
 }
@@ -44,7 +47,7 @@ void SetVerbose(bool verbose) { g_verbose.store(verbose); }
 std::int64_t CheckRegularFile(const std::string& path) {
   struct stat st {};
   if (path.empty()) throw FileError("(empty path): no file given");
-  if (::stat(path.c_str(), &st) != 0) throw FileError(path + ": cannot open: " + Errno());
+  if (::stat(path.c_str(), &st) != 0) throw FileError(path + ": " + OpenError());
   if (!S_ISREG(st.st_mode)) throw FileError(path + ": " + KindOf(st.st_mode));
   return static_cast<std::int64_t>(st.st_size);
 }
@@ -52,7 +55,7 @@ std::int64_t CheckRegularFile(const std::string& path) {
 std::string ReadSmallFile(const std::string& path, std::size_t max_bytes) {
   if (path.empty()) throw FileError("(empty path): no file given");
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
-  if (fd < 0) throw FileError(path + ": cannot open: " + Errno());
+  if (fd < 0) throw FileError(path + ": " + OpenError());
   struct stat st {};
   if (::fstat(fd, &st) != 0) {
     const std::string why = Errno();

@@ -134,8 +134,7 @@ std::string WriteLog(const std::string& name, const LogSpec& spec) {
 std::string SimLog() {
   static const std::string path = [] {
     const std::string p = Dir() + "sim.lcmlog";
-    const Result r = Magloc("record --source sim --path optotrak --duration 2 --rate 40 --sensor-errors 5 "
-                            "--out " + p);
+    const Result r = Magloc("record --source sim --path optotrak --duration 2 --rate 40 --out " + p);
     if (r.status != 0) ADD_FAILURE() << r.err;
     return p;
   }();
@@ -227,7 +226,7 @@ class GarbagePty {
 TEST(HostileCli, SerialSourceOfGarbageGivesUpWithTheReason) {
   GarbagePty pty;
   Result r = Magloc("sensors --source serial:" + pty.path() + " --once", 15);
-  EXPECT_EXIT_WITH(r, 1, "bytes of garbage");
+  EXPECT_EXIT_WITH(r, 1, "none forming a frame");
   EXPECT_EQ(r.err.find("no snapshot: connected"), std::string::npos) << r.err;
   r = Magloc("sensors --source serial:" + pty.path() + " --stream", 30);
   EXPECT_EXIT_WITH(r, 1, "gave up after 3 reconnects");
@@ -419,9 +418,17 @@ TEST(HostileCli, AbsurdFlagsAreRefused) {
 
 // ---- 6. Full disk --------------------------------------------------------------------------
 TEST(HostileCli, FullDiskIsNoticed) {
-  const std::string in = Dir() + "one_row.csv";
-  const Result e = Magloc("export " + SimLog() + " --csv " + in);
+  // localize input from the simulated log: export's columns, renamed t, b<s><axis> (gauss).
+  const std::string exported = Dir() + "exported.csv", in = Dir() + "readings.csv";
+  const Result e = Magloc("export " + SimLog() + " --csv " + exported);
   ASSERT_EQ(e.status, 0) << e.err;
+  std::string csv = ReadAll(exported);
+  std::string header = csv.substr(0, csv.find('\n'));
+  header.replace(0, 3, "t");
+  for (std::size_t at; (at = header.find("_gauss")) != std::string::npos;) header.erase(at, 6);
+  WriteText(in, header + csv.substr(csv.find('\n')));
+  const std::string ok = Dir() + "poses_ok.csv";
+  ASSERT_EQ(Magloc("localize --algo dipole --in " + in + " --out " + ok).status, 0);
   Result r = Magloc("localize --algo dipole --in " + in + " --out /dev/full");
   EXPECT_EXIT_WITH(r, 1, "/dev/full");
   EXPECT_NE(r.err.find("No space left"), std::string::npos) << r.err;

@@ -101,7 +101,9 @@ TEST(CalibCliTest, TruncatedReferenceLogReplaysItsValidPart) {
   const std::string log = Tmp("trunc.lcmlog");
   std::ofstream(log, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2 + 17));
   std::string err;
-  Result r = Magloc("replay " + log + " --fast --json", &err);
+  // --impl calib: the project's LM localizer gates every frame of this uncalibrated log (a
+  // replay where nothing converges exits 1); the calibration tools' fit converges on them.
+  Result r = Magloc("replay " + log + " --fast --impl calib --json", &err);
   ASSERT_EQ(r.status, 0) << err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_FALSE(j["log_report"]["complete"].get<bool>());

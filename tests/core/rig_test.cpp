@@ -115,7 +115,7 @@ TEST(Rig, MissingFile) {
     LoadRig("/nonexistent/rig.yaml");
     FAIL() << "expected RigError";
   } catch (const RigError& e) {
-    EXPECT_STREQ(e.what(), "/nonexistent/rig.yaml: (file): cannot open for reading");
+    EXPECT_STREQ(e.what(), "/nonexistent/rig.yaml: no such file");
   }
 }
 

@@ -16,7 +16,7 @@ target_compile_definitions(app_sensors_calibration_cli_test PRIVATE MAGLOC_BIN="
 add_dependencies(app_sensors_calibration_cli_test magloc)
 # Hostile input on the real binary (issue 13): every case ends within seconds with exit 1 or 2.
 magloc_test(app_hostile_input_cli_test SOURCES hostile_input_cli_test.cpp
-  DEPS magloc_bus magloc_lcmtypes nlohmann_json::nlohmann_json TIMEOUT 300 LABELS quick)
+  DEPS magloc_bus magloc_lcmtypes nlohmann_json::nlohmann_json TIMEOUT 300 LABELS "cli;input")
 target_compile_definitions(app_hostile_input_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>"
   MAGLOC_SOURCE="${MAGLOC_SOURCE_DIR}")
 add_dependencies(app_hostile_input_cli_test magloc)

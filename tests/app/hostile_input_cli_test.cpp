@@ -45,6 +45,18 @@ std::string Dir() {
   return dir;
 }
 
+// Removes the temporary folder after the last test.
+class RemoveDir : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    const std::string dir = Dir();
+    if (dir.find("magloc_hostile_") != std::string::npos) {
+      (void)!std::system(("rm -rf '" + dir + "'").c_str());
+    }
+  }
+};
+::testing::Environment* const kRemoveDir = ::testing::AddGlobalTestEnvironment(new RemoveDir);
+
 std::string ReadAll(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
@@ -57,13 +69,18 @@ void WriteText(const std::string& path, const std::string& text) {
 
 bool Exists(const std::string& path) { return ::access(path.c_str(), F_OK) == 0; }
 
-// Runs `magloc ARGS` with a time limit and an address-space limit (a runaway allocation fails
-// instead of taking the machine), from the source tree.
+// Runs `magloc ARGS` from the source tree with a time limit and an address-space limit (a
+// runaway allocation fails instead of taking the machine). Sanitizer builds reserve terabytes
+// of shadow address space, so under ASan/TSan the time limit alone stands guard.
 Result Magloc(const std::string& args, int seconds = 20) {
   static int counter = 0;
+  static const bool sanitized =
+      std::getenv("ASAN_OPTIONS") != nullptr || std::getenv("TSAN_OPTIONS") != nullptr;
   const std::string err_path = Dir() + "stderr_" + std::to_string(counter++);
-  const std::string cmd = "cd " MAGLOC_SOURCE " && ulimit -v 4000000 && timeout -k 2 " +
-                          std::to_string(seconds) + " " MAGLOC_BIN " " + args + " 2>" + err_path;
+  const std::string cmd = std::string("cd " MAGLOC_SOURCE " && ") +
+                          (sanitized ? "" : "ulimit -v 4000000 && ") + "timeout -k 2 " +
+                          std::to_string(sanitized ? 3 * seconds : seconds) +
+                          " " MAGLOC_BIN " " + args + " 2>" + err_path;
   Result r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (p == nullptr) return r;

@@ -3,12 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 #include <ceres/ceres.h>
 #include <fmt/format.h>
 
 #include "magloc/calib/pose_fit.h"
+#include "magloc/core/io.h"
 #include "magloc/core/units.h"
 #include "magloc/physics/coil_field.h"
 #include "magloc/physics/dipole.h"
@@ -263,20 +265,20 @@ ErrorSummary Summarize(const std::vector<FrameError>& errors) {
 }
 
 void WriteErrorCsv(const std::vector<FrameError>& errors, const std::string& path) {
-  std::ofstream out(path);
-  if (!out) throw std::runtime_error(path + ": cannot open for writing");
+  std::ostringstream out;
   out << "t_s,ok,num_valid,truth_x_mm,truth_y_mm,truth_z_mm,est_x_mm,est_y_mm,est_z_mm,"
          "position_error_mm,orientation_error_rad\n";
   const std::int64_t t0 = errors.empty() ? 0 : errors.front().utime_sample;
   for (const FrameError& e : errors) {
     out << fmt::format("{:.6f},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.5f},{:.6f}\n",
-                       1e-6 * static_cast<double>(e.utime_sample - t0), e.ok ? 1 : 0, e.num_valid,
+                       1e-6 * (static_cast<double>(e.utime_sample) - static_cast<double>(t0)),
+                       e.ok ? 1 : 0, e.num_valid,
                        kMmPerM * e.truth.position_m(0), kMmPerM * e.truth.position_m(1),
                        kMmPerM * e.truth.position_m(2), kMmPerM * e.estimate.position_m(0),
                        kMmPerM * e.estimate.position_m(1), kMmPerM * e.estimate.position_m(2),
                        kMmPerM * e.position_error_m, e.orientation_error_rad);
   }
-  if (!out) throw std::runtime_error(path + ": write failed");
+  io::WriteFileAtomic(path, out.str());
 }
 
 }  // namespace magloc::calib

@@ -237,7 +237,8 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
   if (const std::string e = wc.Validate(); !e.empty()) throw UsageError(e);
   world::World world(rig, wc);
   devices::WallClock clock;
-  runtime::LcmOutbox outbox(p.lcm_url, kBridgePriority - 5);
+  // Above the plant loop: the Optotrak poses and the measured currents must never wait for it.
+  runtime::LcmOutbox outbox(p.lcm_url, kBridgePriority + 2);
   world::World::Taps taps;
   taps.on_truth = [&outbox](std::int64_t u, const control::PlantState& s) {
     outbox.Truth(s.pose, u);

@@ -182,7 +182,7 @@ void LcmOutbox::Close() {
 
 long LcmOutbox::dropped() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  return dropped_;
+  return dropped_ + contended_.load();
 }
 
 template <typename T>
@@ -192,7 +192,13 @@ void LcmOutbox::Enqueue(const std::string& channel, const T& msg) {
   item.bytes.resize(static_cast<std::size_t>(msg.getEncodedSize()));
   msg.encode(item.bytes.data(), 0, static_cast<int>(item.bytes.size()));
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    // Never block a stage: the publisher thread may hold the lock while preempted by the
+    // stages (no priority inheritance), so a contended enqueue drops the message instead.
+    std::unique_lock<std::mutex> lock(mutex_, std::try_to_lock);
+    if (!lock.owns_lock()) {
+      ++contended_;
+      return;
+    }
     if (closed_) return;
     if (queue_.size() >= kMaxQueue) {
       queue_.pop_front();

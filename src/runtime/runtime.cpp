@@ -440,7 +440,7 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
   std::thread sensor_thread;
   if (dev_.sensors != nullptr && !stages_.empty()) {
     sensor_thread = std::thread([&] {
-      sh.Fifo(rto, rto.priority - 8);
+      sh.Fifo(rto, rto.priority - 15);
       wait_go();
       sensors::SensorFrame f;
       while (!should_stop()) {
@@ -468,7 +468,7 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
   for (auto& stage_ptr : stages_) {
     LocalizerStage* stage = stage_ptr.get();
     loc_threads.emplace_back([&, stage] {
-      sh.Fifo(rto, rto.priority - 10);
+      sh.Fifo(rto, rto.priority - 20);
       wait_go();
       std::uint64_t seen = 0;
       sensors::SensorFrame f;

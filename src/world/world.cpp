@@ -247,6 +247,10 @@ const World::Stamped* World::Find(std::int64_t utime) const {
 }
 
 void World::Sample() {
+  bool tap_truth = false, tap_currents = false;
+  std::int64_t tap_utime = 0;
+  control::PlantState tap_state;
+  control::CoilVector tap_I;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     const double t = static_cast<double>(n_) * config_.plant_dt_s;
@@ -266,7 +270,10 @@ void World::Sample() {
         pose_ = optotrak_->Measure(truth, t_us);
         pose_ready_ = true;
       }
-      if (taps_.on_truth) taps_.on_truth(t_us, st);
+      if (taps_.on_truth) {
+        tap_truth = true;
+        tap_state = st;
+      }
     }
     bool due = false;
     if (array_) {
@@ -295,10 +302,17 @@ void World::Sample() {
       imu_ring_[imu_head_] = {t_us, control::RotateDirection(
                                         truth.direction, config_.imu_noise_rad * (a * e1 + b * e2))};
       imu_head_ = (imu_head_ + 1) % imu_ring_.size();
-      if (taps_.on_currents) taps_.on_currents(t_us, amps_->currents_A());
+      if (taps_.on_currents) {
+        tap_currents = true;
+        tap_I = amps_->currents_A();
+      }
     }
+    tap_utime = t_us;
   }
   cv_.notify_all();
+  // Outside the lock: a tap that blocks must not hold up the devices' readers.
+  if (tap_truth) taps_.on_truth(tap_utime, tap_state);
+  if (tap_currents) taps_.on_currents(tap_utime, tap_I);
 }
 
 void World::Integrate() {

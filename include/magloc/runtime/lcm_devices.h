@@ -11,6 +11,7 @@
 // Each owns its own lcm::LCM instance (one per thread of use) and takes it in its calls.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -130,6 +131,7 @@ class LcmOutbox final : public Outbox {
   std::deque<Item> queue_;
   bool closed_ = false;
   long dropped_ = 0;
+  std::atomic<long> contended_{0};
   std::thread thread_;
 };
 

@@ -107,7 +107,7 @@ class World final : public devices::Environment {
   devices::DirectionSource& imu();
   devices::TruthSource& truth();
 
-  /// Called (on the stepping thread, world locked) for each Optotrak sample and each frame:
+  /// Called (on the stepping thread, world not locked) for each Optotrak sample and each frame:
   /// for a bus bridge that publishes them. Set before the first step.
   struct Taps {
     std::function<void(std::int64_t utime, const control::PlantState& truth)> on_truth;

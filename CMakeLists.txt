@@ -8,6 +8,8 @@ project(magloc VERSION 0.1.0 LANGUAGES C CXX)
 option(MAGLOC_BUILD_TESTS "Build the ctest suite" ON)
 option(MAGLOC_BUILD_BENCHMARKS "Build Google Benchmark targets" ON)
 option(MAGLOC_BUILD_VIEWER "Build the GLFW/OpenGL viewer" ON)
+# MAGLOC_BUILD_PYTHON (the `magloc` Python module, python/) is defined below: default ON when
+# Python 3 with its headers and pybind11 are found.
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -48,6 +50,26 @@ pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 find_program(LCM_GEN lcm-gen REQUIRED)
 
+# Python bindings. The in-tree build uses Debian's python3 (tools/install-deps.sh gives it
+# numpy, scipy, pytest, matplotlib) unless -DPython3_EXECUTABLE says otherwise; under
+# scikit-build-core (`pip install .`) the interpreter doing the install is used.
+if(NOT DEFINED SKBUILD AND NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python3 3.9 COMPONENTS Interpreter Development.Module QUIET)
+set(MAGLOC_PYTHON_DEFAULT OFF)
+if(Python3_FOUND)
+  find_package(pybind11 2.10 CONFIG QUIET)
+  if(pybind11_FOUND)
+    set(MAGLOC_PYTHON_DEFAULT ON)
+  endif()
+endif()
+option(MAGLOC_BUILD_PYTHON "Build the magloc Python module (python/)" ${MAGLOC_PYTHON_DEFAULT})
+if(MAGLOC_BUILD_PYTHON AND NOT pybind11_FOUND)
+  message(FATAL_ERROR "MAGLOC_BUILD_PYTHON: needs Python 3 headers and pybind11 "
+    "(Debian: python3-dev pybind11-dev; tools/install-deps.sh installs them)")
+endif()
+
 set(MAGLOC_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 set(MAGLOC_MODELS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/models)
 set(MAGLOC_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
@@ -61,6 +83,13 @@ function(magloc_module name)
     add_library(magloc_${name} STATIC ${srcs})
     target_include_directories(magloc_${name} PUBLIC ${MAGLOC_SOURCE_DIR}/include)
     target_link_libraries(magloc_${name} PUBLIC ${M_DEPS} PRIVATE magloc_warnings)
+    if(MAGLOC_BUILD_PYTHON)
+      # Linked into the Python extension (a shared object) as well as the executables.
+      # No semantic interposition: -fPIC code keeps inlining its own global functions.
+      set_target_properties(magloc_${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+      target_compile_options(magloc_${name} PRIVATE
+        $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-semantic-interposition>)
+    endif()
   else()
     add_library(magloc_${name} INTERFACE)
     target_include_directories(magloc_${name} INTERFACE ${MAGLOC_SOURCE_DIR}/include)
@@ -102,6 +131,9 @@ add_subdirectory(lcm)
 add_subdirectory(src)
 add_subdirectory(firmware)
 add_subdirectory(tools)
+if(MAGLOC_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 if(MAGLOC_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

@@ -15,6 +15,7 @@ PACKAGES=(
   xvfb xauth libgl1-mesa-dri mesa-utils
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
   python3 python3-matplotlib
+  python3-dev python3-venv python3-pip python3-numpy python3-scipy python3-pytest pybind11-dev
 )
 
 SUDO=""

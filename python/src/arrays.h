@@ -1,0 +1,47 @@
+// numpy <-> C++ at the module's edge: every array argument goes through AsFloat64 (real dtypes
+// only, converted to C-contiguous float64) and a shape check, and bad input becomes a
+// ValueError naming the argument ("points: expected shape (N, 3), got (4, 2)").
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+namespace magloc::python {
+
+namespace py = pybind11;
+
+using F64Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+/// Raises ValueError with `message` (helper so call sites read as one line).
+[[noreturn]] void Fail(const std::string& message);
+
+/// `obj` as a C-contiguous float64 array. ValueError for None, non-numeric or complex/bool
+/// dtypes. The array keeps the data alive (a copy only when a conversion is needed).
+F64Array AsFloat64(const py::handle& obj, const std::string& name);
+
+/// "(4, 2)" for an array of that shape.
+std::string ShapeString(const py::array& a);
+
+/// ValueError unless `a` has shape `shape` (-1 = any size, as "N").
+void CheckShape(const py::array& a, const std::vector<py::ssize_t>& shape,
+                const std::string& name, const std::string& expected);
+
+/// ValueError naming the first row of the (N, k) array `a` that holds a NaN or infinity.
+void CheckFiniteRows(const F64Array& a, const std::string& name);
+
+/// A finite 3-vector from a (3,) array-like.
+Eigen::Vector3d Vector3(const py::handle& obj, const std::string& name);
+/// A finite, non-zero 3-vector from a (3,) array-like, normalized.
+Eigen::Vector3d Direction3(const py::handle& obj, const std::string& name);
+
+/// A new (rows, cols) float64 array (C order).
+py::array_t<double> NewArray(std::vector<py::ssize_t> shape);
+
+/// A numpy array of fixed-width unicode strings from `values`.
+py::array StringArray(const std::vector<std::string>& values);
+
+}  // namespace magloc::python

@@ -1,0 +1,36 @@
+# pytest suites of the Python module, run by ctest against the in-tree build (PYTHONPATH =
+# build/python). Suites that compare with magpylib run in a venv made once in the build tree
+# (tools/test_venv.py: Debian's numpy/scipy/pytest plus magpylib from PyPI); the others run on
+# the interpreter the module was built for. One more test (label pip) really runs
+# `python3 -m pip install .` into a venv and imports the result.
+set(MAGLOC_PY_TESTS ${CMAKE_CURRENT_SOURCE_DIR})
+set(MAGLOC_PY_VENV ${CMAKE_BINARY_DIR}/python-test-venv)
+set(MAGLOC_PY_ENV "PYTHONPATH=${CMAKE_BINARY_DIR}/python" "MAGLOC_BIN=$<TARGET_FILE:magloc>"
+  "PYTHONDONTWRITEBYTECODE=1")
+set(MAGLOC_PYTEST -m pytest -q -p no:cacheprovider -o console_output_style=classic)
+
+add_test(NAME python_test_venv
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/../tools/test_venv.py
+    --venv ${MAGLOC_PY_VENV} --requirements ${MAGLOC_PY_TESTS}/requirements.txt)
+set_tests_properties(python_test_venv PROPERTIES FIXTURES_SETUP magloc_python_venv
+  LABELS python TIMEOUT 600)
+
+foreach(suite api bad_input recording)
+  add_test(NAME python_${suite}
+    COMMAND ${Python3_EXECUTABLE} ${MAGLOC_PYTEST} ${MAGLOC_PY_TESTS}/test_${suite}.py)
+  set_tests_properties(python_${suite} PROPERTIES ENVIRONMENT "${MAGLOC_PY_ENV}"
+    LABELS python TIMEOUT 120)
+endforeach()
+foreach(suite fields_magpylib localize_magpylib)
+  add_test(NAME python_${suite}
+    COMMAND ${MAGLOC_PY_VENV}/bin/python ${MAGLOC_PYTEST} ${MAGLOC_PY_TESTS}/test_${suite}.py)
+  set_tests_properties(python_${suite} PROPERTIES ENVIRONMENT "${MAGLOC_PY_ENV}"
+    FIXTURES_REQUIRED magloc_python_venv LABELS "python;magpylib" TIMEOUT 180)
+endforeach()
+
+add_test(NAME python_pip_install
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/../tools/pip_install_check.py
+    --source ${MAGLOC_SOURCE_DIR} --venv ${CMAKE_BINARY_DIR}/python-pip-venv
+    --build-dir ${CMAKE_BINARY_DIR}-pip)
+set_tests_properties(python_pip_install PROPERTIES LABELS "python;pip" TIMEOUT 1500
+  RUN_SERIAL TRUE)

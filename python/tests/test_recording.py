@@ -1,0 +1,77 @@
+"""A recording written by `magloc record` read back with magloc.Recording: the same frames,
+currents and truth as `magloc export` writes to CSV, the live estimates, and the Python
+localizer on the recorded frames agreeing with the recorded estimates and the truth."""
+import csv
+import subprocess
+
+import numpy as np
+import pytest
+
+import magloc
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory, magloc_bin):
+    d = tmp_path_factory.mktemp("rec")
+    log, table = d / "run.lcmlog", d / "run.csv"
+    subprocess.run([magloc_bin, "record", "--source", "sim", "--path", "optotrak",
+                    "--duration", "1", "--currents", "wander", "--localizer", "maglev",
+                    "--seed", "3", "--out", str(log)], check=True, capture_output=True,
+                   timeout=120)
+    subprocess.run([magloc_bin, "export", str(log), "--csv", str(table)], check=True,
+                   capture_output=True, timeout=120)
+    with open(table) as f:
+        rows = list(csv.DictReader(f))
+    return magloc.Recording.open(str(log)), rows
+
+
+def _col(rows, name):
+    return np.array([float(r[name]) if r[name] != "" else np.nan for r in rows])
+
+
+def test_channels_as_arrays(recorded):
+    rec, rows = recorded
+    n = len(rec)
+    assert n == len(rows) and n > 100  # about 160 frames in one simulated second
+    assert rec.frames.shape == (n, 16, 3)
+    assert rec.utime.shape == rec.utime_sample.shape == (n,)
+    assert np.all(np.diff(rec.utime_sample) > 0)
+    assert rec.currents is not None and rec.currents.shape == (n, 27)
+    assert rec.truth is not None and rec.truth["valid"].all()
+    assert rec.report["complete"]
+    assert "MAGLOC_POSE_MAGLEV" in rec.poses
+    assert rec.poses["MAGLOC_POSE_MAGLEV"]["position"].shape[1] == 3
+
+
+def test_same_numbers_as_magloc_export(recorded):
+    rec, rows = recorded
+    # Frames in gauss in the CSV, tesla here (6 significant digits in the CSV).
+    for s, a in ((0, "x"), (7, "y"), (15, "z")):
+        ref = _col(rows, f"b{s}{a}_gauss") * 1e-4
+        got = rec.frames[:, s, "xyz".index(a)]
+        np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-12)
+    np.testing.assert_allclose(rec.currents[:, 5], _col(rows, "i5_A"), rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(rec.truth["position"][:, 2] * 1e3, _col(rows, "truth_z_mm"),
+                               atol=1e-4)
+    np.testing.assert_array_equal(rec.sequence, _col(rows, "sequence"))
+
+
+def test_python_localizer_on_recorded_frames(recorded):
+    rec, _ = recorded
+    est = magloc.Localizer(rec_rig(), algo="maglev", sensor="hmc5983").localize(
+        rec.frames, currents=rec.currents)
+    err = np.linalg.norm(est["position"] - rec.truth["position"], axis=1)
+    assert np.mean(est["status"] == "ok") > 0.9
+    assert np.median(err) < 2e-3
+    live = rec.poses["MAGLOC_POSE_MAGLEV"]
+    by_time = dict(zip(live["utime_sample"], live["position"]))
+    common = [k for k, t in enumerate(rec.utime_sample) if t in by_time]
+    assert len(common) > 0.9 * len(rec)
+    live_err = np.linalg.norm(np.array([by_time[rec.utime_sample[k]] for k in common]) -
+                              rec.truth["position"][common], axis=1)
+    # Same algorithm on the same frames: the same accuracy as the live estimates.
+    assert np.median(err[common]) < 2 * np.median(live_err) + 1e-4
+
+
+def rec_rig():
+    return magloc.Rig.load()

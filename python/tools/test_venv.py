@@ -1,0 +1,48 @@
+#!/usr/bin/env python3
+"""Makes (once) the venv the magpylib test suites run in: this interpreter's packages (Debian's
+numpy, scipy, pytest) plus python/tests/requirements.txt from PyPI. Reused while the stamp
+(the requirements' text) matches; rebuilt when they change. PyPI unreachable: fails within
+about a minute with a message saying so (pip timeouts), never hangs."""
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--venv", required=True)
+    ap.add_argument("--requirements", required=True)
+    args = ap.parse_args()
+    wanted = open(args.requirements).read()
+    stamp = os.path.join(args.venv, "magloc-requirements.txt")
+    python = os.path.join(args.venv, "bin", "python")
+    if os.path.exists(stamp) and open(stamp).read() == wanted and os.path.exists(python):
+        print(f"test venv {args.venv}: up to date")
+        return 0
+    t0 = time.monotonic()
+    shutil.rmtree(args.venv, ignore_errors=True)
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", args.venv],
+                   check=True)
+    cmd = [python, "-m", "pip", "install", "--disable-pip-version-check", "--no-input",
+           "--timeout", "15", "--retries", "2", "-r", args.requirements]
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=420)
+    except subprocess.TimeoutExpired:
+        print(f"test venv: pip install did not finish in 420 s: {' '.join(cmd)}")
+        return 1
+    if r.returncode != 0:
+        sys.stdout.write(r.stdout[-4000:] + r.stderr[-4000:])
+        print("test venv: could not install the test requirements "
+              f"({args.requirements}) from PyPI. Is PyPI reachable? The magpylib suites need it.")
+        return 1
+    with open(stamp, "w") as f:
+        f.write(wanted)
+    print(f"test venv {args.venv}: made in {time.monotonic() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -11,7 +11,9 @@ void Fail(const std::string& message) { throw py::value_error(message); }
 F64Array AsFloat64(const py::handle& obj, const std::string& name) {
   if (obj.is_none()) Fail(name + ": expected an array of numbers, got None");
   py::array any = py::array::ensure(obj);
-  if (!any) Fail(name + ": expected an array of numbers, got " + std::string(py::str(obj.get_type())));
+  if (!any) {
+    Fail(name + ": expected an array of numbers, got " + std::string(py::str(obj.get_type())));
+  }
   const char kind = any.dtype().kind();
   if (kind != 'f' && kind != 'i' && kind != 'u') {
     Fail(name + ": expected real numbers (float64), got dtype " +
@@ -76,7 +78,7 @@ py::array StringArray(const std::vector<std::string>& values) {
   std::size_t width = 1;
   for (const std::string& v : values) width = std::max(width, v.size());
   py::array out(py::dtype("<U" + std::to_string(width)),
-                {static_cast<py::ssize_t>(values.size())});
+                std::vector<py::ssize_t>{static_cast<py::ssize_t>(values.size())});
   auto* chars = static_cast<std::uint32_t*>(out.mutable_data());
   std::memset(chars, 0, values.size() * width * sizeof(std::uint32_t));
   for (std::size_t i = 0; i < values.size(); ++i) {

@@ -78,7 +78,8 @@ class PyLocalizer {
     if (!(noise >= 0.0 && noise < 1.0)) Fail("noise: expected a fraction in [0, 1)");
     options_.noise.percent = noise;
     if (options_.kind != LocalizerKind::kDipole) G_ = GainFromCoilModel(*rig_, coil_model);
-    loc_ = Named("rig", [&] { return std::make_unique<localize::LmLocalizer>(*rig_, options_, G_); });
+    loc_ = Named("rig",
+                 [&] { return std::make_unique<localize::LmLocalizer>(*rig_, options_, G_); });
   }
 
   py::dict Localize(const py::handle& B_obj, const py::handle& currents_obj,
@@ -101,17 +102,19 @@ class PyLocalizer {
     const bool maglev = options_.kind == LocalizerKind::kMaglev;
     const bool given = options_.kind == LocalizerKind::kGivenOrientation;
     F64Array currents, direction;
-    const bool have_currents = !currents_obj.is_none() && options_.kind != LocalizerKind::kDipole;
+    const py::ssize_t C = rig_->num_coils();
     if (maglev && currents_obj.is_none()) {
-      Fail("currents: the maglev localizer needs the coil currents, (N, " +
-           std::to_string(G_.cols()) + ") amperes");
+      Fail("currents: the maglev localizer needs the coil currents, (N, " + std::to_string(C) +
+           ") amperes");
     }
-    if (have_currents) {
+    if (!currents_obj.is_none()) {
       currents = AsFloat64(currents_obj, "currents");
-      CheckShape(currents, {n, G_.cols()}, "currents",
-                 "(" + std::to_string(n) + ", " + std::to_string(G_.cols()) + ") (one row per frame)");
+      CheckShape(currents, {n, C}, "currents",
+                 "(" + std::to_string(n) + ", " + std::to_string(C) + ") (one row per frame)");
       CheckFiniteRows(currents, "currents");
     }
+    // The dipole localizer ignores currents (checked all the same, so one call fits all).
+    const bool have_currents = !currents_obj.is_none() && options_.kind != LocalizerKind::kDipole;
     if (given && direction_obj.is_none()) {
       Fail("direction: the given-orientation localizer needs the magnet direction, (N, 3)");
     }
@@ -247,7 +250,8 @@ cost (N,) (0.5 |weighted residual|^2), covariance (N, 5, 5) of (x, y, z [m], two
 angles of the direction [rad]), and background (N, 3) T when fit_background.
 Raises ValueError for wrong shapes or dtypes, infinities, or NaN currents/directions.)doc")
       .def("reset", &PyLocalizer::Reset, "Forget the warm-start state: the next frame cold-starts.")
-      .def_property_readonly("algo", &PyLocalizer::algo, "'dipole', 'maglev' or 'given-orientation'.")
+      .def_property_readonly("algo", &PyLocalizer::algo,
+                             "'dipole', 'maglev' or 'given-orientation'.")
       .def_property_readonly("rig", &PyLocalizer::rig, "The rig it localizes in.");
 }
 

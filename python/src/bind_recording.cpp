@@ -131,7 +131,9 @@ std::shared_ptr<PyRecording> Open(const std::string& path) {
     t["valid"] = tvalid;
     out->truth = t;
   }
-  for (const auto& [channel, estimates] : rec.estimates) out->poses[py::str(channel)] = EstimatesDict(estimates);
+  for (const auto& [channel, estimates] : rec.estimates) {
+    out->poses[py::str(channel)] = EstimatesDict(estimates);
+  }
   return out;
 }
 
@@ -150,7 +152,9 @@ estimates recorded live. report: how far the file could be read (a truncated log
 valid part).)doc")
       .def_static(
           "open",
-          [](const std::string& path) {
+          [](const py::object& path_obj) {
+            const std::string path =
+                py::module_::import("os").attr("fspath")(path_obj).cast<std::string>();
             struct stat st {};
             if (stat(path.c_str(), &st) != 0) {
               PyErr_SetFromErrnoWithFilename(PyExc_OSError, path.c_str());

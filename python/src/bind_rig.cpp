@@ -102,7 +102,10 @@ array, sensors in the plane z = 0, z up towards the coils and the magnet.)doc")
       .def_static(
           "load",
           [](const py::object& path) {
-            const std::string p = path.is_none() ? DefaultRigPath() : py::str(path).cast<std::string>();
+            const std::string p =
+                path.is_none()
+                    ? DefaultRigPath()
+                    : py::module_::import("os").attr("fspath")(path).cast<std::string>();
             return std::make_shared<Rig>(LoadRig(p));
           },
           py::arg("path") = py::none(),

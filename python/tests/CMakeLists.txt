@@ -28,6 +28,15 @@ foreach(suite fields_magpylib localize_magpylib)
     FIXTURES_REQUIRED magloc_python_venv LABELS "python;magpylib" TIMEOUT 180)
 endforeach()
 
+# python3 -m magloc.bench on a few frames: the benchmark runs, finds the C++ figure and the
+# scipy reference (the 10,000-frame numbers are in the README).
+add_test(NAME python_bench_smoke
+  COMMAND ${Python3_EXECUTABLE} -m magloc.bench --frames 300 --scipy-frames 30 --repeats 1
+    --cpp-seconds 0.01 --json)
+set_tests_properties(python_bench_smoke PROPERTIES ENVIRONMENT "${MAGLOC_PY_ENV}"
+  LABELS "python;bench" TIMEOUT 120
+  PASS_REGULAR_EXPRESSION "\"dipole_python_over_cpp\".*\"dipole_python_over_scipy\"")
+
 add_test(NAME python_pip_install
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/../tools/pip_install_check.py
     --source ${MAGLOC_SOURCE_DIR} --venv ${CMAKE_BINARY_DIR}/python-pip-venv

@@ -1,5 +1,6 @@
 """The API on magloc's own simulated readings: shapes, units, statuses, warm/cold starts,
 the three localizers, covariance, and the GIL released while solving."""
+import pathlib
 import threading
 
 import numpy as np
@@ -28,7 +29,7 @@ def test_rig_arrays_are_si(rig):
 
 
 def test_rig_load_path_and_errors(rig, tmp_path):
-    again = magloc.Rig.load(rig.path)
+    again = magloc.Rig.load(pathlib.Path(rig.path))
     assert np.array_equal(again.sensor_positions, rig.sensor_positions)
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nsensors: 3\n")

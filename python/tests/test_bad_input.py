@@ -136,3 +136,8 @@ def test_recording_bad_files(tmp_path):
     junk.write_bytes(b"\x00not an lcm log at all" * 10)
     rec = magloc.Recording.open(str(junk))  # readable prefix (none) and a report, no crash
     assert len(rec) == 0 and rec.frames.shape[0] == 0
+
+
+def test_dipole_checks_currents_it_ignores(loc):
+    with pytest.raises(ValueError, match=r"currents: expected shape \(2, 27\)"):
+        loc.localize(np.zeros((2, 48)), currents=np.zeros((2, 3)))

@@ -1,6 +1,6 @@
 """magloc's field models against magpylib (an independent implementation) at the tolerances
-of the C++ tests (tests/physics): dipole 1e-12, cylinder 1e-10, thick coil 1e-9 against a 2-D
-Gauss-Legendre quadrature of magpylib current loops, the shipped coil table 1e-4.
+of the C++ tests (tests/physics): dipole 1e-12, cylinder 1e-10, thick coil 1e-9 against a
+2-D (20 x 30) Gauss-Legendre quadrature of magpylib current loops, the shipped coil table 1e-4.
 
 magpylib uses the 2019 SI mu0 for dipoles and currents, magloc the pre-2019 exact 4 pi 1e-7
 (5e-10 apart, see core/units.h): the references are rescaled by that ratio."""
@@ -59,7 +59,7 @@ def test_cylinder(rig, rng):
             assert _rel(magloc.field.cylinder(rig, p, u, pts), ref) < 1e-10
 
 
-def _magpylib_coil(rig, i, current, nr=40, nz=60):
+def _magpylib_coil(rig, i, current, nr=20, nz=30):
     d = rig.to_dict()["coils"]
     r1, r2, h = d["inner_radius_m"][i], d["outer_radius_m"][i], d["height_m"][i]
     turns, gain = d["turns"][i], d["gain"][i]

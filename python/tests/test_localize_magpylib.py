@@ -44,10 +44,10 @@ def test_dipole_on_magpylib_readings(rig, poses, rng):
 def test_maglev_on_magpylib_readings_with_coils(rig, poses, rng):
     p, u = poses
     n = len(p)
-    # The coils' gain matrix from magpylib loops (coarse quadrature: 1e-6 at the sensors).
+    # The coils' gain matrix from magpylib loops (coarse quadrature: ~1e-6 at the sensors).
     G = np.empty((48, 27))
     for i in range(27):
-        b = _magpylib_coil(rig, i, 1.0, 10, 12).getB(rig.sensor_positions) * MU0_RATIO
+        b = _magpylib_coil(rig, i, 1.0, 8, 10).getB(rig.sensor_positions) * MU0_RATIO
         G[:, i] = np.einsum("sab,sb->sa", rig.sensor_axes, b).reshape(-1)
     I = rng.uniform(-2, 2, (n, 27))
     B = _magpylib_readings(rig, p, u).reshape(n, 48) + I @ G.T

@@ -66,9 +66,9 @@ def main():
     env["PIP_DEFAULT_TIMEOUT"] = "15"
     cmd = [python, "-m", "pip", "install", "--disable-pip-version-check", "--no-input",
            "--timeout", "15", "--retries", "2",
-           "-C", f"build-dir={args.build_dir}",
-           "-C", "cmake.define.CMAKE_CXX_COMPILER_LAUNCHER=ccache",
-           "-C", "cmake.define.CMAKE_C_COMPILER_LAUNCHER=ccache",
+           "--config-settings", f"build-dir={args.build_dir}",
+           "--config-settings", "cmake.define.CMAKE_CXX_COMPILER_LAUNCHER=ccache",
+           "--config-settings", "cmake.define.CMAKE_C_COMPILER_LAUNCHER=ccache",
            args.source]
     _, dt = run(cmd, 1200, env=env, what="pip install")
     print(f"pip install {args.source}: {dt:.1f} s")

@@ -40,6 +40,6 @@ set_tests_properties(python_bench_smoke PROPERTIES ENVIRONMENT "${MAGLOC_PY_ENV}
 add_test(NAME python_pip_install
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/../tools/pip_install_check.py
     --source ${MAGLOC_SOURCE_DIR} --venv ${CMAKE_BINARY_DIR}/python-pip-venv
-    --build-dir ${CMAKE_BINARY_DIR}-pip)
+    --build-dir ${CMAKE_BINARY_DIR}-pip --cxx ${CMAKE_CXX_COMPILER} --cc ${CMAKE_C_COMPILER})
 set_tests_properties(python_pip_install PROPERTIES LABELS "python;pip" TIMEOUT 1500
   RUN_SERIAL TRUE)

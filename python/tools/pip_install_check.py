@@ -52,7 +52,10 @@ def main():
     ap.add_argument("--source", required=True)
     ap.add_argument("--venv", required=True)
     ap.add_argument("--build-dir", required=True)
+    ap.add_argument("--cxx", help="C++ compiler of the main build (same path: ccache hits)")
+    ap.add_argument("--cc", help="C compiler of the main build")
     args = ap.parse_args()
+    args.venv = os.path.abspath(args.venv)
     python = os.path.join(args.venv, "bin", "python")
     if not os.path.exists(python):
         shutil.rmtree(args.venv, ignore_errors=True)
@@ -69,7 +72,11 @@ def main():
            "--config-settings", f"build-dir={args.build_dir}",
            "--config-settings", "cmake.define.CMAKE_CXX_COMPILER_LAUNCHER=ccache",
            "--config-settings", "cmake.define.CMAKE_C_COMPILER_LAUNCHER=ccache",
-           args.source]
+           ]
+    for name, value in (("CMAKE_CXX_COMPILER", args.cxx), ("CMAKE_C_COMPILER", args.cc)):
+        if value:
+            cmd += ["--config-settings", f"cmake.define.{name}={value}"]
+    cmd.append(args.source)
     _, dt = run(cmd, 1200, env=env, what="pip install")
     print(f"pip install {args.source}: {dt:.1f} s")
     clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "MAGLOC_MODELS_DIR")}

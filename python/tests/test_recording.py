@@ -56,9 +56,9 @@ def test_same_numbers_as_magloc_export(recorded):
     np.testing.assert_array_equal(rec.sequence, _col(rows, "sequence"))
 
 
-def test_python_localizer_on_recorded_frames(recorded):
+def test_python_localizer_on_recorded_frames(recorded, rig):
     rec, _ = recorded
-    est = magloc.Localizer(rec_rig(), algo="maglev", sensor="hmc5983").localize(
+    est = magloc.Localizer(rig, algo="maglev", sensor="hmc5983").localize(
         rec.frames, currents=rec.currents)
     err = np.linalg.norm(est["position"] - rec.truth["position"], axis=1)
     assert np.mean(est["status"] == "ok") > 0.9
@@ -71,7 +71,3 @@ def test_python_localizer_on_recorded_frames(recorded):
                               rec.truth["position"][common], axis=1)
     # Same algorithm on the same frames: the same accuracy as the live estimates.
     assert np.median(err[common]) < 2 * np.median(live_err) + 1e-4
-
-
-def rec_rig():
-    return magloc.Rig.load()

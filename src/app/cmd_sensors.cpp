@@ -55,6 +55,43 @@ double NowS() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// Why no frame arrived, in the user's words: nothing at all, only text, or bytes that are not
+// frames (and how many of each fault).
+std::string NoFrameReason(const hw::HardwareSensorArray& array, double waited_s) {
+  const hw::DecoderCounters& d = array.decoder_counters();
+  const std::uint64_t seen = d.preamble_bytes + d.faults();
+  if (seen == 0) {
+    return fmt::format("nothing received from {} in {:.1f} s ({})", array.Describe(), waited_s,
+                       array.status());
+  }
+  return fmt::format(
+      "no valid frame in {:.1f} s: {} bytes received, none forming a frame ({} truncated "
+      "frame(s), {} bad stop, {} bad terminator); is this the sensor board, at the right baud "
+      "rate?",
+      waited_s, d.preamble_bytes + d.garbage_bytes, d.truncated_frames, d.bad_stop,
+      d.bad_terminator);
+}
+
+/// "3,7" -> {3, 7}; every item a sensor index 0..15 ("" -> {}).
+std::vector<int> SensorIndexList(const std::string& text, const std::string& flag) {
+  std::vector<int> out;
+  if (text.empty()) return out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const long v = std::strtol(item.c_str(), &end, 10);
+    if (item.empty() || *end != '\0' || v < 0 || v > 15) {
+      throw UsageError(flag + ": '" + item + "' is not a sensor index 0..15");
+    }
+    out.push_back(static_cast<int>(v));
+  }
+  if (!text.empty() && text.back() == ',') {
+    throw UsageError(flag + ": '' is not a sensor index 0..15");
+  }
+  return out;
+}
+
 /// The virtual board's scene flags, shared by `virtual-board` and `sensors --source sim`.
 struct SceneFlags {
   std::string rig_path;
@@ -62,6 +99,7 @@ struct SceneFlags {
   std::string circle;
   std::string background = "0,0,0";
   std::string absent;
+  std::string faulty_bias;
   std::string currents;
   std::string magnet_model = "dipole";
   int garbage_every = 0;
@@ -86,9 +124,14 @@ struct SceneFlags {
     cmd->add_option("--background-gauss", background, "Uniform background field BX,BY,BZ (G)")
         ->capture_default_str();
     cmd->add_option("--absent", absent, "Sensors not fitted, e.g. 3,7 (their axes read -4096)");
+    cmd->add_option("--faulty-bias", faulty_bias,
+                    "Sensors with a weak bias strap, e.g. 5 (30 % of the nominal self-test "
+                    "response: they fail the self-test)");
     cmd->add_option("--inject-garbage", garbage_every,
-                    "Insert random bytes before every Nth frame (fault injection)");
-    cmd->add_option("--inject-truncate", truncate_every, "Cut every Nth frame short");
+                    "Insert random bytes before every Nth frame (fault injection)")
+        ->check(WholeNumber(0, 1000000));
+    cmd->add_option("--inject-truncate", truncate_every, "Cut every Nth frame short")
+        ->check(WholeNumber(0, 1000000));
     AddSeedOption(cmd, &seed);
     cmd->add_flag("--no-self-test", no_self_test, "Skip the bias-strap self-test at start-up");
   }
@@ -150,6 +193,7 @@ struct SceneFlags {
         o.absent.push_back(static_cast<int>(v));
       }
     }
+    o.weak_bias = SensorIndexList(faulty_bias, "--faulty-bias");
     return o;
   }
 };
@@ -241,6 +285,7 @@ struct SensorsFlags {
   bool stream = false;
   int sensor = -1;
   bool timing = false;
+  bool self_test = false;
   bool json = false;
   long frames = 0;
   double duration_s = 0.0;
@@ -248,10 +293,117 @@ struct SensorsFlags {
   SceneFlags scene;
 };
 
+/// `sensors --self-test`: command 19, the firmware's bias-strap self-test of every chip. Prints
+/// one row per sensor; exit status 1 (RunError) when any present chip fails.
+void RunSelfTest(hw::HardwareSensorArray* array, bool json) {
+  std::string error;
+  if (!array->SendCommand(fw::kCommandSelfTest, &error)) throw RunError("sensors: " + error);
+  std::vector<std::string> lines;
+  bool started = false;
+  bool done = false;
+  // 16 chips x 2 measurements of up to 250 ms each on a real chip (8-sample average).
+  const double deadline = NowS() + 15.0;
+  while (NowS() < deadline && !g_stop.load() && !done) {
+    std::string line;
+    const sensors::ReadStatus s = array->ReadLine(&line, 0.2);
+    if (s == sensors::ReadStatus::kFault) throw RunError("sensors: " + array->status());
+    if (s != sensors::ReadStatus::kOk) continue;
+    if (!started && line.rfind("self-test: ", 0) != 0) continue;  // greeting
+    started = true;
+    lines.push_back(line);
+    done = line.rfind("self-test done:", 0) == 0;
+  }
+  if (!done) {
+    throw RunError(started ? "sensors: --self-test: the board stopped replying mid-test"
+                           : "sensors: --self-test: no reply from the board (old firmware "
+                             "without command 19, or streaming? reset it)");
+  }
+  struct Row {
+    int index = -1;
+    std::string result;  // pass, fail, absent
+    int xyz[3] = {0, 0, 0};
+    bool timeout = false;
+  };
+  std::vector<Row> rows;
+  int gain = 0, lsb = 0, lo = 0, hi = 0;
+  if (std::sscanf(lines[0].c_str(), "self-test: bias strap, gain %d (%d LSB/Ga), pass %d..%d", &gain,
+                  &lsb, &lo, &hi) != 4) {
+    throw RunError("sensors: --self-test: unexpected reply '" + lines[0] + "'");
+  }
+  for (std::size_t k = 1; k + 1 < lines.size(); ++k) {
+    Row r;
+    char word[16] = {0};
+    const int n = std::sscanf(lines[k].c_str(), "self-test sensor %d: %15s x %d y %d z %d",
+                              &r.index, word, &r.xyz[0], &r.xyz[1], &r.xyz[2]);
+    r.result = word;
+    r.timeout = lines[k].find("[drdy timeout]") != std::string::npos;
+    const bool ok = (n == 2 && r.result == "absent") ||
+                    (n == 5 && (r.result == "pass" || r.result == "fail"));
+    if (!ok || r.index < 0 || r.index >= hw::kBoardSensors) {
+      throw RunError("sensors: --self-test: unexpected reply '" + lines[k] + "'");
+    }
+    rows.push_back(r);
+  }
+  int failed = 0;
+  std::vector<int> absent;
+  for (const Row& r : rows) {
+    if (r.result == "fail") ++failed;
+    if (r.result == "absent") absent.push_back(r.index);
+  }
+  const int passed = static_cast<int>(rows.size()) - failed - static_cast<int>(absent.size());
+  if (json) {
+    nlohmann::ordered_json j;
+    j["gain_code"] = gain;
+    j["lsb_per_gauss"] = lsb;
+    j["limits_lsb"] = {lo, hi};
+    nlohmann::ordered_json list = nlohmann::ordered_json::array();
+    for (const Row& r : rows) {
+      nlohmann::ordered_json e;
+      e["index"] = r.index;
+      e["result"] = r.result;
+      if (r.result != "absent") {
+        e["response_lsb"] = {r.xyz[0], r.xyz[1], r.xyz[2]};
+        e["drdy_timeout"] = r.timeout;
+      }
+      list.push_back(e);
+    }
+    j["sensors"] = list;
+    j["passed"] = passed;
+    j["failed"] = failed;
+    j["absent"] = absent;
+    fmt::print("{}\n", j.dump());
+  } else {
+    fmt::print("bias-strap self-test at gain {} ({} LSB/Ga): pass = every axis in {}..{} LSB "
+               "(datasheet; nominal x/y 1.16 Ga, z 1.08 Ga)\n{:>6}  {:<6} {:>6} {:>6} {:>6}  "
+               "(LSB, sensor axes)\n",
+               gain, lsb, lo, hi, "sensor", "result", "x", "y", "z");
+    for (const Row& r : rows) {
+      if (r.result == "absent") {
+        fmt::print("{:>6}  {:<6}\n", r.index, "absent");
+        continue;
+      }
+      fmt::print("{:>6}  {:<6} {:>6} {:>6} {:>6}{}\n", r.index,
+                 r.result == "pass" ? "pass" : "FAIL", r.xyz[0], r.xyz[1], r.xyz[2],
+                 r.timeout ? "  (drdy timeout)" : "");
+    }
+    std::string names;
+    for (int a : absent) names += (names.empty() ? "" : ", ") + std::to_string(a);
+    fmt::print("self-test: {} pass, {} fail, {} absent{}\n", passed, failed, absent.size(),
+               absent.empty() ? "" : " (" + names + ")");
+  }
+  std::fflush(stdout);
+  if (failed > 0) {
+    throw RunError(fmt::format("sensors: --self-test: {} of {} sensors failed", failed,
+                               rows.size() - absent.size()));
+  }
+}
+
 void RunSensors(const SensorsFlags& flags) {
   const int modes = (flags.once ? 1 : 0) + (flags.stream ? 1 : 0) + (flags.sensor >= 0 ? 1 : 0) +
-                    (flags.timing ? 1 : 0);
-  if (modes > 1) throw UsageError("sensors: choose one of --once, --stream, --sensor, --timing");
+                    (flags.timing ? 1 : 0) + (flags.self_test ? 1 : 0);
+  if (modes > 1) {
+    throw UsageError("sensors: choose one of --once, --stream, --sensor, --timing, --self-test");
+  }
   const bool stream = flags.stream;
   std::unique_ptr<InProcessBoard> sim;
   std::unique_ptr<hw::Transport> transport;
@@ -272,6 +424,10 @@ void RunSensors(const SensorsFlags& flags) {
   if (!array.Connect(&error)) throw RunError("sensors: " + error);
   StopOnSignals signals;
 
+  if (flags.self_test) {
+    RunSelfTest(&array, flags.json);
+    return;
+  }
   if (flags.sensor >= 0 || flags.timing) {
     const int command = flags.timing ? fw::kCommandTimingTest : flags.sensor;
     if (!array.SendCommand(command, &error)) throw RunError("sensors: " + error);
@@ -343,17 +499,25 @@ void RunSensors(const SensorsFlags& flags) {
     } catch (const std::exception& e) {
       throw UsageError(std::string("--calibration: ") + e.what());
     }
+    if (cal->num_sensors() != array.num_sensors()) {
+      throw UsageError(fmt::format("--calibration: {}: has {} sensors, the board has {}",
+                                   flags.calibration, cal->num_sensors(), array.num_sensors()));
+    }
   }
   if (!stream) {  // --once (the default): command 17
     if (!array.SendCommand(fw::kCommandSnapshot, &error)) throw RunError("sensors: " + error);
     sensors::SensorFrame frame;
-    const double deadline = NowS() + 3.0;
+    const double start = NowS(), deadline = start + 3.0;
     sensors::ReadStatus s = sensors::ReadStatus::kTimeout;
     while (NowS() < deadline && !g_stop.load()) {
       s = array.Read(&frame, 0.2);
       if (s != sensors::ReadStatus::kTimeout) break;
     }
-    if (s != sensors::ReadStatus::kOk) throw RunError("sensors: no snapshot: " + array.status());
+    if (s != sensors::ReadStatus::kOk) {
+      throw RunError("sensors: no snapshot: " +
+                     (s == sensors::ReadStatus::kFault ? array.status() + "; " : std::string()) +
+                     NoFrameReason(array, NowS() - start));
+    }
     if (cal) calib::ApplyCalibration(*cal, &frame);
     if (flags.json) {
       fmt::print("{}\n", FrameJson(0, frame, array).dump());
@@ -363,8 +527,12 @@ void RunSensors(const SensorsFlags& flags) {
     return;
   }
 
-  // --stream: command 18, until --frames/--duration/SIGINT.
+  // --stream: command 18, until --frames/--duration/SIGINT. A source that never sends a valid
+  // frame (wrong device, garbage, wrong baud rate) is given up after a few reconnects.
+  constexpr std::uint64_t kGiveUpLosses = 3;
+  constexpr double kGiveUpAfter_s = 60.0;  // once frames have flowed: no frame for this long
   const double t0 = NowS();
+  double last_ok_s = t0;
   double last_table = 0.0;
   std::uint64_t n = 0;
   std::string last_status;
@@ -374,6 +542,14 @@ void RunSensors(const SensorsFlags& flags) {
     if (flags.duration_s > 0 && NowS() - t0 >= flags.duration_s) break;
     const sensors::ReadStatus s = array.Read(&frame, 0.25);
     if (s == sensors::ReadStatus::kFault) {
+      if (n == 0 && array.counters().losses >= kGiveUpLosses) {
+        throw RunError(fmt::format("sensors: gave up after {} reconnects: {}",
+                                   array.counters().losses, NoFrameReason(array, NowS() - t0)));
+      }
+      if (n > 0 && NowS() - last_ok_s > kGiveUpAfter_s) {
+        throw RunError(fmt::format("sensors: gave up: no frame for {:.0f} s after {} frames ({})",
+                                   NowS() - last_ok_s, n, array.status()));
+      }
       if (array.status() != last_status) {
         fmt::print(stderr, "magloc sensors: {}\n", array.status());
         last_status = array.status();
@@ -381,6 +557,7 @@ void RunSensors(const SensorsFlags& flags) {
       continue;
     }
     if (s != sensors::ReadStatus::kOk) continue;
+    last_ok_s = NowS();
     if (!last_status.empty()) {
       fmt::print(stderr, "magloc sensors: streaming again\n");
       last_status.clear();
@@ -418,13 +595,18 @@ void RegisterSensors(CLI::App& root) {
   cmd->add_flag("--once", flags->once, "One snapshot (command 17); the default");
   cmd->add_flag("--stream", flags->stream, "Continuous snapshots (command 18), ~160 Hz");
   cmd->add_option("--sensor", flags->sensor, "Read one sensor (command 0..15)")
-      ->check(CLI::Range(0, 15));
+      ->check(WholeNumber(0, 15));
   cmd->add_flag("--timing", flags->timing, "Run the board's timing test (command 16)");
+  cmd->add_flag("--self-test", flags->self_test,
+                "Run the bias-strap self-test of every chip (command 19): pass/fail and the "
+                "response per axis against the datasheet limits; exit 1 if any chip fails");
   cmd->add_option("--calibration", flags->calibration,
                   "Apply this array calibration (from magloc calibrate) to every frame");
   AddJsonOption(cmd, &flags->json);
-  cmd->add_option("--frames", flags->frames, "Stop streaming after N frames");
-  cmd->add_option("--duration", flags->duration_s, "Stop streaming after S seconds");
+  cmd->add_option("--frames", flags->frames, "Stop streaming after N frames")
+      ->check(WholeNumber(1, 1000000000000LL));
+  cmd->add_option("--duration", flags->duration_s, "Stop streaming after S seconds")
+      ->check(PositiveNumber(7 * 86400.0));
   flags->scene.Add(cmd);
   cmd->footer(
       "Frames are shown in gauss on board axes (eq. 3-3); a saturated axis (-4096) is null in "

@@ -8,8 +8,16 @@ project(magloc VERSION 0.1.0 LANGUAGES C CXX)
 option(MAGLOC_BUILD_TESTS "Build the ctest suite" ON)
 option(MAGLOC_BUILD_BENCHMARKS "Build Google Benchmark targets" ON)
 option(MAGLOC_BUILD_VIEWER "Build the GLFW/OpenGL viewer" ON)
+# Sanitizer and fuzzing builds (presets asan, tsan, fuzz in CMakePresets.json; README "Testing").
+set(MAGLOC_SANITIZER "" CACHE STRING
+  "Instrument everything: address (ASan + UBSan, no recovery), thread (TSan), or empty")
+set(MAGLOC_TEST_LABELS "" CACHE STRING
+  "Regex over ctest labels: target magloc_selected_tests builds the tests whose labels match")
+set(MAGLOC_TEST_TIMEOUT_SCALE 1 CACHE STRING "Multiplies every magloc_test TIMEOUT (sanitizers)")
+option(MAGLOC_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
 # MAGLOC_BUILD_PYTHON (the `magloc` Python module, python/) is defined below: default ON when
-# Python 3 with its headers and pybind11 are found.
+# Python 3 with its headers and pybind11 are found, OFF in sanitizer builds (an
+# instrumented module cannot load into an uninstrumented python3).
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -31,6 +39,30 @@ endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+if(MAGLOC_SANITIZER STREQUAL "address")
+  # float-cast-overflow is not part of GCC's -fsanitize=undefined (it is of clang's).
+  set(MAGLOC_SANITIZE_FLAGS -fsanitize=address,undefined,float-cast-overflow
+    -fno-sanitize-recover=all)
+elseif(MAGLOC_SANITIZER STREQUAL "thread")
+  set(MAGLOC_SANITIZE_FLAGS -fsanitize=thread)
+elseif(NOT MAGLOC_SANITIZER STREQUAL "")
+  message(FATAL_ERROR "MAGLOC_SANITIZER: '${MAGLOC_SANITIZER}' is not address, thread or empty")
+endif()
+if(MAGLOC_SANITIZE_FLAGS)
+  add_compile_options(${MAGLOC_SANITIZE_FLAGS} -fno-omit-frame-pointer -g)
+  add_link_options(${MAGLOC_SANITIZE_FLAGS})
+endif()
+if(MAGLOC_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "MAGLOC_BUILD_FUZZERS needs clang (libFuzzer): use the fuzz preset")
+  endif()
+  if(NOT MAGLOC_SANITIZER STREQUAL "address")
+    message(FATAL_ERROR "MAGLOC_BUILD_FUZZERS runs under ASan + UBSan: set MAGLOC_SANITIZER=address")
+  endif()
+  # Coverage feedback for libFuzzer in every library; the fuzz targets link -fsanitize=fuzzer.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # Warnings on and clean. Third-party headers come in as SYSTEM includes.
 add_library(magloc_warnings INTERFACE)
@@ -60,7 +92,7 @@ find_package(Python3 3.9 COMPONENTS Interpreter Development.Module QUIET)
 set(MAGLOC_PYTHON_DEFAULT OFF)
 if(Python3_FOUND)
   find_package(pybind11 2.10 CONFIG QUIET)
-  if(pybind11_FOUND)
+  if(pybind11_FOUND AND MAGLOC_SANITIZER STREQUAL "" AND NOT MAGLOC_BUILD_FUZZERS)
     set(MAGLOC_PYTHON_DEFAULT ON)
   endif()
 endif()
@@ -97,6 +129,21 @@ function(magloc_module name)
   endif()
 endfunction()
 
+# Sanitizer builds build only the tests their label set selects (target magloc_selected_tests).
+# magloc_test() calls this; a test registered with plain add_test() whose labels may be in a
+# sanitizer set calls magloc_select_for_labels(<its executable target> <its labels>...).
+function(magloc_select_for_labels target)
+  if(NOT MAGLOC_TEST_LABELS)
+    return()
+  endif()
+  foreach(label IN LISTS ARGN)
+    if(label MATCHES "^(${MAGLOC_TEST_LABELS})$")
+      set_property(GLOBAL APPEND PROPERTY MAGLOC_SELECTED_TESTS ${target})
+      return()
+    endif()
+  endforeach()
+endfunction()
+
 if(MAGLOC_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
@@ -112,6 +159,8 @@ if(MAGLOC_BUILD_TESTS)
     if(NOT T_TIMEOUT)
       set(T_TIMEOUT 300)
     endif()
+    math(EXPR T_TIMEOUT "${T_TIMEOUT} * ${MAGLOC_TEST_TIMEOUT_SCALE}")
+    magloc_select_for_labels(${name} ${T_LABELS})
     set(props TIMEOUT ${T_TIMEOUT})
     if(T_LABELS)
       list(APPEND props LABELS "${T_LABELS}")
@@ -128,6 +177,12 @@ if(MAGLOC_BUILD_BENCHMARKS)
 endif()
 
 add_subdirectory(lcm)
+if(MAGLOC_SANITIZER STREQUAL "address")
+  # LCM's C++ header (lcm-cpp-impl.hpp, cb_func) static_casts the subscription from a void*
+  # that GCC's -fsanitize=vptr cannot see the dynamic type of: a false positive in third-party
+  # code on every received message. Everything that includes LCM's headers gets no vptr check.
+  target_compile_options(magloc_lcmtypes INTERFACE -fno-sanitize=vptr)
+endif()
 add_subdirectory(src)
 add_subdirectory(firmware)
 add_subdirectory(tools)
@@ -136,4 +191,16 @@ if(MAGLOC_BUILD_PYTHON)
 endif()
 if(MAGLOC_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+if(MAGLOC_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
+endif()
+if(MAGLOC_BUILD_TESTS AND MAGLOC_TEST_LABELS)
+  get_property(selected GLOBAL PROPERTY MAGLOC_SELECTED_TESTS)
+  add_custom_target(magloc_selected_tests)
+  if(selected)
+    add_dependencies(magloc_selected_tests ${selected})
+  endif()
+  list(LENGTH selected n)
+  message(STATUS "magloc: ${n} test executables match labels '${MAGLOC_TEST_LABELS}'")
 endif()

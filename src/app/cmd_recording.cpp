@@ -586,7 +586,7 @@ void RunReplayImpl(const ReplayFlags& f) {
     ++n;
     progress.Update(n);
     if (!f.fast) {
-      const double due_s = 1e-6 * static_cast<double>(s.frame.utime_sample - t0) / f.speed;
+      const double due_s = bus::SecondsBetween(t0, s.frame.utime_sample) / f.speed;
       const double now_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
       if (due_s > now_s) {
         const double wait_s = std::min(due_s - now_s, kMaxFrameGap_s);

@@ -1,6 +1,6 @@
 # Firmware core tests: the host build against simulated chips, and the Cortex-M3 cross-compile.
 magloc_test(firmware_core_test SOURCES firmware_core_test.cpp
-  DEPS magloc_firmware_core magloc_hw TIMEOUT 60)
+  DEPS magloc_firmware_core magloc_hw TIMEOUT 60 LABELS quick)
 # The timing budget (magloc_fw/timing_budget.h) against the core on simulated chips; prints
 # the worst-case loop time.
 magloc_test(firmware_timing_test SOURCES firmware_timing_test.cpp

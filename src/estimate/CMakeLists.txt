@@ -1,0 +1,1 @@
+magloc_module(estimate DEPS magloc_core)

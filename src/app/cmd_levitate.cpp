@@ -145,8 +145,26 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
   cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)");
   cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)");
   cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)");
-  cmd->add_option("--path", o->path, "Setpoint path: hold|circle")
-      ->check(CLI::IsMember({"hold", "circle"}));
+  cmd->add_option("--path", o->path,
+                  "Setpoint path: hold|circle|steps (steps: 5 mm in x, y, z and 0.2 rad tilt, "
+                  "2 s each)")
+      ->check(CLI::IsMember({"hold", "circle", "steps"}));
+  cmd->add_option("--estimator", o->estimator,
+                  "kalman (EKF with bias states + LQR, default) | alpha-beta (the thesis's PD "
+                  "with a fixed alpha-beta observer)")
+      ->check(CLI::IsMember({"kalman", "alpha-beta"}));
+  cmd->add_option("--measurement-inflation", o->measurement_inflation,
+                  "Kalman: the localizer's covariance is trusted times this squared (a fit's "
+                  "covariance knows nothing of coil-model error)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--current-change-weight", o->current_change_weight,
+                  "Kalman: allocation penalty rho on |I - I_previous|^2 against |I|^2 (0 = "
+                  "minimum norm)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--allocation-rows", o->allocation_rows,
+                  "5 (force + 2 torques) | 6 (also the field along the magnet axis, "
+                  "--field-along-axis-mT, default 1.0 mT)")
+      ->check(CLI::IsMember({5, 6}));
   cmd->add_option("--duration", o->duration_s, "Simulated seconds")->check(CLI::PositiveNumber);
   cmd->add_flag("--lockstep", o->lockstep,
                 "As fast as possible, deterministic (default: paced to the wall clock)");
@@ -162,7 +180,7 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--field-along-axis-mT", o->field_along_axis_mT,
                   "Also ask the allocation for this field along the magnet axis (mT): > 0 makes "
-                  "the tilt passively stable (default: the thesis's 5-row allocation)");
+                  "the tilt passively stable (implies --allocation-rows 6)");
   cmd->add_option("--height-mm", o->height_mm,
                   "Height of the path centre above the coil tops (mm; workspace 20-60)")
       ->check(CLI::Range(15.0, 70.0));
@@ -208,7 +226,24 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.controller.position_natural_hz = o.position_hz;
   c.controller.direction_natural_hz = o.direction_hz;
   c.controller.position_integral_hz = o.integral_hz;
-  c.controller.field_along_axis_T = o.field_along_axis_mT * 1e-3;
+  int rows = o.allocation_rows;
+  if (rows == 0) rows = std::isnan(o.field_along_axis_mT) ? 5 : 6;
+  if (rows == 5 && !std::isnan(o.field_along_axis_mT)) {
+    throw UsageError("--field-along-axis-mT: needs --allocation-rows 6");
+  }
+  if (rows == 6 && !std::isfinite(o.field_along_axis_mT) && !std::isnan(o.field_along_axis_mT)) {
+    throw UsageError("--field-along-axis-mT: must be finite");
+  }
+  c.controller.field_along_axis_T =
+      rows == 6 ? (std::isnan(o.field_along_axis_mT) ? 1.0 : o.field_along_axis_mT) * 1e-3
+                : std::numeric_limits<double>::quiet_NaN();
+  c.controller.estimator_config.measurement_inflation = o.measurement_inflation;
+  c.controller.current_change_weight = o.current_change_weight;
+  try {
+    c.controller.estimator = control::ParseEstimatorKind(o.estimator);
+  } catch (const std::exception& e) {
+    throw UsageError(std::string("--estimator: ") + e.what());
+  }
   c.controller.direction_integral_hz = o.integral_hz;
   c.controller.alternation.enabled = o.alternation;
   c.controller.alternation.period_s = o.alt_period_ms * 1e-3;
@@ -216,6 +251,13 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.controller.alternation.settle_s = o.alt_settle_ms * 1e-3;
   if (const std::string e = c.controller.Validate(); !e.empty()) throw UsageError(e);
   c.amplifier.latency_s = o.latency_ms * 1e-3;
+  // The LQR's actuation delay: the latency plus the current loop's time constant L / (R + K).
+  if (rig.num_coils() > 0) {
+    const CoilSpec& coil = rig.coils.front();
+    c.controller.actuation_delay_s =
+        c.amplifier.latency_s + control::WheelerInductance_H(coil) /
+                                    (coil.resistance_ohm + c.amplifier.loop_gain_ohm);
+  }
   c.amplifier.supply_V = o.supply_V;
   c.plant_field = o.exact_field ? physics::CoilModelKind::kExact : physics::CoilModelKind::kTable;
   c.path.kind = control::ParsePathKind(o.path);
@@ -257,10 +299,22 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
                            : 0.0;
   j["sim_time_s"] = r.sim_time_s;
   j["frames"] = r.frames;
+  {
+    std::vector<double> v = r.current_step_A;
+    std::sort(v.begin(), v.end());
+    auto q = [&v](double f) {
+      return v.empty() ? 0.0 : v[static_cast<std::size_t>(f * static_cast<double>(v.size() - 1))];
+    };
+    j["current_step_A"] = {{"p50", q(0.5)}, {"p95", q(0.95)}, {"max", v.empty() ? 0.0 : v.back()}};
+  }
+  j["estimator"] = control::ToString(c.controller.estimator);
+  j["allocation_rows"] = std::isnan(c.controller.field_along_axis_T) ? 5 : 6;
   j["config"] = {{"localizer", c.control_source},
                  {"sensor", c.sensor},
                  {"coil_model_error", c.coil_error.label},
                  {"alternation", c.controller.alternation.enabled},
+                 {"estimator", control::ToString(c.controller.estimator)},
+                 {"allocation_rows", std::isnan(c.controller.field_along_axis_T) ? 5 : 6},
                  {"path", control::ToString(c.path.kind)},
                  {"duration_s", c.duration_s},
                  {"seed", c.seed}};
@@ -329,6 +383,15 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
              "{:.1f}x real time\n",
              100.0 * r.saturated_axis_fraction, r.control_rate_hz, r.max_abs_current_A,
              r.watchdog_trips, r.realtime_factor);
+  std::vector<double> v = r.current_step_A;
+  std::sort(v.begin(), v.end());
+  if (!v.empty()) {
+    fmt::print("  estimator {}, {} allocation rows; current step per cycle p50 {:.3f} A, p95 "
+               "{:.3f} A, max {:.3f} A\n",
+               control::ToString(c.controller.estimator),
+               std::isnan(c.controller.field_along_axis_T) ? 5 : 6, v[v.size() / 2],
+               v[static_cast<std::size_t>(0.95 * static_cast<double>(v.size() - 1))], v.back());
+  }
 }
 
 void RegisterSimLevitate(CLI::App& sim) {
@@ -401,7 +464,8 @@ void RegisterSimStudy(CLI::App& sim) {
                   "Coil-model axis: physical (nominal) and/or calibrated[:FRAMES] (in-place coil "
                   "test first; comma list)")
       ->capture_default_str();
-  cmd->add_option("--path", o->path, "hold|circle")->check(CLI::IsMember({"hold", "circle"}));
+  cmd->add_option("--path", o->path, "hold|circle|steps")
+      ->check(CLI::IsMember({"hold", "circle", "steps"}));
   cmd->add_option("--duration", o->duration_s, "Simulated seconds per cell")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)");

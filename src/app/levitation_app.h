@@ -31,6 +31,10 @@ struct LevitationOptions {
   double direction_hz = 40.0;
   double integral_hz = 0.0;
   double field_along_axis_mT = std::numeric_limits<double>::quiet_NaN();
+  std::string estimator = "kalman";  ///< kalman | alpha-beta.
+  double measurement_inflation = 1.0;  ///< Kalman: localizer sigmas times this.
+  double current_change_weight = 4.0;  ///< Kalman: allocation change penalty rho.
+  int allocation_rows = 0;           ///< 5 | 6; 0 = 6 if a field along the axis is given, else 5.
   double supply_V = 48.0;
   double height_mm = 40.0;  ///< Path centre height above the coil tops.
   bool exact_field = false;

@@ -1,1 +1,1 @@
-magloc_module(control DEPS magloc_localize magloc_physics fmt::fmt)
+magloc_module(control DEPS magloc_localize magloc_physics magloc_estimate fmt::fmt)

@@ -38,10 +38,10 @@ bool BuildReduced(const WrenchMatrix6& A, const Eigen::Vector3d& direction, cons
                   int n, Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kMaxCoils>* Ak,
                   Eigen::Matrix<double, 6, 1>* wk) {
   if (A.cols() != n || !A.allFinite() || !wrench.allFinite() || !direction.allFinite() ||
-      direction.norm() < 1e-9) {
+      !(direction.stableNorm() >= 1e-9) || !std::isfinite(direction.stableNorm())) {
     return false;
   }
-  const Eigen::Vector3d u = direction.normalized();
+  const Eigen::Vector3d u = direction.stableNormalized();
   Eigen::Vector3d e1, e2;
   PerpendicularBasis(u, &e1, &e2);
   Ak->resize(6, n);
@@ -53,7 +53,7 @@ bool BuildReduced(const WrenchMatrix6& A, const Eigen::Vector3d& direction, cons
   (*wk)(3) = e1.dot(wrench.tail<3>());
   (*wk)(4) = e2.dot(wrench.tail<3>());
   (*wk)(5) = 0.0;
-  return true;
+  return Ak->allFinite() && wk->allFinite();
 }
 
 void ResetResult(int n, AllocationResult* r) {
@@ -66,15 +66,17 @@ void ResetResult(int n, AllocationResult* r) {
 }  // namespace
 
 void CurrentAllocator::Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction,
-                                const Wrench& wrench, AllocationResult* result) const {
+                                const Wrench& wrench, AllocationResult* result,
+                                const CoilVector* previous_A) const {
   ResetResult(num_coils(), result);
   if (!BuildReduced(A, direction, wrench, num_coils(), &Ak_, &wk_)) return;
-  Solve(5, result);
+  Solve(5, result, previous_A);
 }
 
 void CurrentAllocator::Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction,
                                 const Wrench& wrench, const CoilVector& field_row,
-                                double field_target_T, AllocationResult* result) const {
+                                double field_target_T, AllocationResult* result,
+                                const CoilVector* previous_A) const {
   ResetResult(num_coils(), result);
   if (field_row.size() != num_coils() || !field_row.allFinite() ||
       !std::isfinite(field_target_T)) {
@@ -83,21 +85,31 @@ void CurrentAllocator::Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& d
   if (!BuildReduced(A, direction, wrench, num_coils(), &Ak_, &wk_)) return;
   Ak_.row(5) = field_row.transpose();
   wk_(5) = field_target_T;
-  Solve(6, result);
+  Solve(6, result, previous_A);
 }
 
-void CurrentAllocator::Solve(int rows, AllocationResult* result) const {
+void CurrentAllocator::Solve(int rows, AllocationResult* result,
+                             const CoilVector* previous_A) const {
   const int n = num_coils();
   AllocationResult& r = *result;
   using Matrix6 = Eigen::Matrix<double, 6, 6>;
   using Vector6 = Eigen::Matrix<double, 6, 1>;
-  // Row scaling: each row to unit norm (a row of zeros stays zero).
+  // Row scaling: each row to unit norm (a row of zeros stays zero). stableNorm cannot
+  // overflow; a target that overflows once scaled is beyond any current.
   for (int k = 0; k < rows; ++k) {
-    const double s = Ak_.row(k).norm();
-    if (s > 0.0) {
+    const double s = Ak_.row(k).stableNorm();
+    if (s > 0.0 && std::isfinite(s)) {
       Ak_.row(k) /= s;
       wk_(k) /= s;
     }
+  }
+  if (!Ak_.topRows(rows).allFinite() || !wk_.head(rows).allFinite()) return;
+  // The centre the change penalty pulls towards (zero without it).
+  CoilVector centre = CoilVector::Zero(n);
+  if (previous_A != nullptr && change_weight_ > 0.0 && previous_A->size() == n &&
+      previous_A->allFinite()) {
+    centre = (change_weight_ / (1.0 + change_weight_)) * *previous_A;
+    for (int i = 0; i < n; ++i) centre[i] = std::clamp(centre[i], -limits_A_[i], limits_A_[i]);
   }
   // Unused rows (the 5-row problem) become identity rows in the normal matrix below.
   // Redistributed pseudo-inverse. `fixed[i]` marks a coil clamped at its limit.
@@ -115,6 +127,7 @@ void CurrentAllocator::Solve(int rows, AllocationResult* result) const {
         rem -= Ak_.col(i) * I[i];
       } else {
         Af.col(i) = Ak_.col(i);
+        rem -= Ak_.col(i) * centre[i];
         ++num_free;
       }
     }
@@ -132,7 +145,7 @@ void CurrentAllocator::Solve(int rows, AllocationResult* result) const {
     bool violated = false;
     for (int i = 0; i < n; ++i) {
       if (fixed[i]) continue;
-      I[i] = Af.col(i).dot(y);
+      I[i] = centre[i] + Af.col(i).dot(y);
       if (std::abs(I[i]) > limits_A_[i]) violated = true;
     }
     if (!violated) break;
@@ -150,9 +163,15 @@ void CurrentAllocator::Solve(int rows, AllocationResult* result) const {
     I[i] = std::clamp(I[i], -limits_A_[i], limits_A_[i]);
     if (std::abs(I[i]) >= limits_A_[i] * (1.0 - 1e-12)) ++r.saturated_coils;
   }
-  const double wn = wk_.head(rows).norm();
-  const double miss = (Ak_.topRows(rows) * I - wk_.head(rows)).norm();
-  r.residual = wn > 0.0 ? miss / wn : miss;
+  // Residual relative to the request, computed in units of its largest entry (no overflow).
+  const double c = wk_.head(rows).cwiseAbs().maxCoeff();
+  if (c > 0.0) {
+    const double miss = ((Ak_.topRows(rows) * I - wk_.head(rows)) / c).stableNorm();
+    r.residual = miss / (wk_.head(rows) / c).stableNorm();
+  } else {
+    r.residual = (Ak_.topRows(rows) * I).stableNorm();
+  }
+  if (!std::isfinite(r.residual)) r.residual = 1.0;
   r.feasible = r.residual <= kFeasibleTolerance;
 }
 

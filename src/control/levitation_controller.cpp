@@ -34,6 +34,18 @@ std::string ControllerConfig::Validate() const {
   if (!(watchdog_ramp_A_per_s > 0.0)) return "watchdog_ramp_A_per_s must be positive";
   if (!background_field_T.allFinite()) return "background_field_T must be finite";
   if (std::isinf(field_along_axis_T)) return "field_along_axis_T must be finite or NaN";
+  if (!(actuation_delay_s >= 0.0 && actuation_delay_s * rate_hz < 7.0)) {
+    return "actuation_delay_s must be in [0, 7 control periods)";
+  }
+  if (!(current_change_weight >= 0.0) || !std::isfinite(current_change_weight)) {
+    return "current_change_weight must be >= 0";
+  }
+  if (!(lqr_position_ref_m > 0.0) || !(lqr_tilt_ref_rad > 0.0)) {
+    return "LQR reference errors must be positive";
+  }
+  if (!(redesign_distance_m > 0.0) || !(redesign_angle_rad > 0.0)) {
+    return "redesign thresholds must be positive";
+  }
   if (alternation.enabled) {
     const AlternationConfig& a = alternation;
     if (!(a.period_s > 0.0 && a.window_s > 0.0 && a.window_s < a.period_s)) {
@@ -44,6 +56,16 @@ std::string ControllerConfig::Validate() const {
     }
   }
   return "";
+}
+
+EstimatorKind ParseEstimatorKind(const std::string& name) {
+  if (name == "kalman") return EstimatorKind::kKalman;
+  if (name == "alpha-beta") return EstimatorKind::kAlphaBeta;
+  throw std::invalid_argument("unknown estimator '" + name + "' (kalman|alpha-beta)");
+}
+
+const char* ToString(EstimatorKind k) {
+  return k == EstimatorKind::kKalman ? "kalman" : "alpha-beta";
 }
 
 const char* ToString(ControllerState s) {
@@ -82,6 +104,18 @@ Eigen::Vector3d RotateDirection(const Eigen::Vector3d& u, const Eigen::Vector3d&
 }
 
 namespace {
+estimate::EstimatorConfig EstimatorConfigFor(const Rig& rig, const ControllerConfig& c) {
+  estimate::EstimatorConfig e = c.estimator_config;
+  e.mass_kg = rig.magnet.Mass_kg();
+  e.inertia_kgm2 = rig.magnet.TransverseInertia_kgm2();
+  e.moment_Am2 = rig.magnet.Moment_Am2();
+  e.gravity_mps2 = Eigen::Vector3d(0.0, 0.0, -kGravity_mps2);
+  e.background_field_T = c.background_field_T;
+  e.workspace = rig.workspace;
+  e.rate_hz = c.rate_hz;
+  return e;
+}
+
 Eigen::VectorXd Limits(const Rig& rig) {
   Eigen::VectorXd l(rig.num_coils());
   for (int i = 0; i < rig.num_coils(); ++i) l[i] = rig.coils[static_cast<std::size_t>(i)].current_limit_A;
@@ -95,7 +129,8 @@ LevitationController::LevitationController(
     : model_rig_(model_rig),
       coils_(std::move(model_coils)),
       config_(config),
-      allocator_(Limits(model_rig)) {
+      allocator_(Limits(model_rig)),
+      estimator_(EstimatorConfigFor(model_rig, config)) {
   if (const std::string e = config_.Validate(); !e.empty()) {
     throw std::invalid_argument("controller config: " + e);
   }
@@ -115,6 +150,13 @@ LevitationController::LevitationController(
   alloc_.currents_A.setZero(model_rig.num_coils());
   A_.setZero(6, model_rig.num_coils());
   field_row_.setZero(model_rig.num_coils());
+  coil_B_.setZero(3, model_rig.num_coils());
+  coil_G_.setZero(9, model_rig.num_coils());
+  past_inputs_.setZero();
+  last_command_.setZero(model_rig.num_coils());
+  if (config_.estimator == EstimatorKind::kKalman) {
+    allocator_.set_change_weight(config_.current_change_weight);
+  }
 }
 
 void LevitationController::Reset() {
@@ -128,6 +170,9 @@ void LevitationController::Reset() {
   out_.currents_A.setZero();
   out_.state = ControllerState::kIdle;
   out_.reason = "";
+  estimator_.Reset();
+  past_inputs_.setZero();
+  have_command_ = false;
 }
 
 void LevitationController::Propagate(double t_s) {
@@ -151,6 +196,15 @@ void LevitationController::OnPose(const localize::PoseEstimate& estimate) {
     return;
   }
   const double t = 1e-6 * static_cast<double>(estimate.utime_sample);
+  if (config_.estimator == EstimatorKind::kKalman) {
+    estimate::Measurement m;
+    m.t_s = t;
+    m.position_m = z.position_m;
+    m.direction = z.direction;
+    m.covariance = estimate.covariance;
+    if (estimator_.AddMeasurement(m) == estimate::FuseResult::kRejected) ++rejected_estimates_;
+    return;
+  }
   const Eigen::Vector3d uz = z.direction.normalized();
   if (!have_state_) {
     have_state_ = true;
@@ -176,7 +230,20 @@ void LevitationController::OnPose(const localize::PoseEstimate& estimate) {
   w_ -= u_ * u_.dot(w_);
 }
 
-const ControlOutput& LevitationController::Step(double t_s, const Setpoint& setpoint) {
+void LevitationController::WatchdogRamp(ControlOutput* o) {
+  const double step = config_.watchdog_ramp_A_per_s / config_.rate_hz;
+  for (int i = 0; i < o->currents_A.size(); ++i) {
+    const double c = o->currents_A[i];
+    o->currents_A[i] = std::abs(c) <= step ? 0.0 : c - std::copysign(step, c);
+  }
+  o->state = ControllerState::kWatchdog;
+  o->reason = "no fresh pose within the watchdog timeout";
+  o->wrench.setZero();
+}
+
+const ControlOutput& LevitationController::Step(double t_s, const Setpoint& setpoint,
+                                                const CoilVector* measured_A) {
+  if (config_.estimator == EstimatorKind::kKalman) return StepKalman(t_s, setpoint, measured_A);
   const auto t0 = std::chrono::steady_clock::now();
   ControlOutput& o = out_;
   o.reason = "";
@@ -274,6 +341,168 @@ const ControlOutput& LevitationController::Step(double t_s, const Setpoint& setp
   alpha_cmd_ = torque / inertia_kgm2_;
   o.compute_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return o;
+}
+
+const ControlOutput& LevitationController::StepKalman(double t_s, const Setpoint& sp,
+                                                      const CoilVector* measured_A) {
+  const auto t0 = std::chrono::steady_clock::now();
+  ControlOutput& o = out_;
+  o.reason = "";
+  const int n = model_rig_.num_coils();
+  const CoilVector& Im =
+      (measured_A != nullptr && measured_A->size() == n) ? *measured_A : last_command_;
+
+  // 1. The coil model at the estimate, the measured currents' wrench, the prediction.
+  const Eigen::Vector3d p_ref =
+      estimator_.initialized() ? estimator_.state().p : sp.position_m;
+  Eigen::Matrix3d G;
+  estimate::WrenchInput in;
+  in.p_ref_m = p_ref;
+  for (int i = 0; i < n; ++i) {
+    coil_B_.col(i) = coils_->FieldPerAmpWithGradient(i, p_ref, &G);
+    coil_G_.col(i) = Eigen::Map<const Eigen::Matrix<double, 9, 1>>(G.data());
+  }
+  if (Im.allFinite()) {
+    in.field_T = coil_B_ * Im;
+    const Eigen::Matrix<double, 9, 1> g = coil_G_ * Im;
+    in.gradient_Tpm = Eigen::Map<const Eigen::Matrix3d>(g.data());
+  }
+  estimator_.Predict(t_s, in);
+  long faults = 0;
+  for (int f = 1; f < estimate::kNumFaults; ++f) {
+    faults += estimator_.fault_count(static_cast<estimate::Fault>(f));
+  }
+  o.estimator_fault = faults > faults_seen_ ? estimate::FaultReason(estimator_.last_fault()) : "";
+  faults_seen_ = faults;
+  auto finish = [&]() -> const ControlOutput& {
+    last_command_ = o.currents_A;
+    o.compute_time_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return o;
+  };
+
+  // 2. Watchdog (latched): no pose accepted for the timeout once levitating.
+  if (!tripped_ && (have_command_ || estimator_.initialized()) &&
+      t_s - estimator_.last_accepted_sample_s() > config_.watchdog_timeout_s) {
+    tripped_ = true;
+    ++watchdog_trips_;
+  }
+  if (tripped_) {
+    WatchdogRamp(&o);
+    return finish();
+  }
+  if (!estimator_.initialized()) {
+    o.state = ControllerState::kIdle;
+    o.reason = "no pose yet";
+    o.currents_A.setZero(n);
+    o.wrench.setZero();
+    o.feasible = true;
+    o.residual = 0.0;
+    return finish();
+  }
+  const estimate::RigidBodyState& x = estimator_.state();
+  o.estimate.position_m = x.p;
+  o.estimate.direction = x.u;
+
+  // 3. The LQR at this operating point.
+  const Eigen::Vector3d u_sp = sp.direction.normalized();
+  if (!designed_ || (sp.position_m - design_.pose.position_m).norm() > config_.redesign_distance_m ||
+      AngleBetween(u_sp, design_.pose.direction) > config_.redesign_angle_rad) {
+    LqrSpec spec;
+    spec.position_natural_hz = config_.position_natural_hz;
+    spec.direction_natural_hz = config_.direction_natural_hz;
+    spec.position_ref_m = config_.lqr_position_ref_m;
+    spec.tilt_ref_rad = config_.lqr_tilt_ref_rad;
+    spec.period_s = 1.0 / config_.rate_hz;
+    spec.delay_s = config_.actuation_delay_s;
+    spec.duty = config_.alternation.duty();
+    spec.background_field_T = config_.background_field_T;
+    spec.field_along_axis_T = config_.field_along_axis_T;
+    MagnetPose op;
+    op.position_m = sp.position_m;
+    op.direction = u_sp;
+    design_ = DesignLqr(*coils_, model_rig_.magnet, allocator_, op, spec);
+    designed_ = true;
+    if (design_.ok && design_.delay_slots <= past_inputs_.cols()) {
+      K_ = design_.K;
+      z_.setZero(design_.K.cols());
+    } else {
+      design_.ok = false;
+    }
+  }
+  if (!design_.ok) {
+    o.state = ControllerState::kLevitating;
+    o.reason = "no stabilizing LQR at this setpoint";
+    o.currents_A.setZero(n);
+    o.wrench.setZero();
+    o.feasible = false;
+    o.residual = 1.0;
+    return finish();
+  }
+  Eigen::Vector3d e1, e2;
+  PerpendicularBasis(u_sp, &e1, &e2);
+  const Eigen::Vector3d c = u_sp.cross(x.u);
+  Eigen::Matrix<double, 5, 1> q;  // (dp, theta)
+  q << x.p - sp.position_m, e1.dot(c), e2.dot(c);
+  z_.head<5>() = q;
+  z_.segment<3>(5) = x.v - sp.velocity_mps;
+  z_(8) = e1.dot(x.w);
+  z_(9) = e2.dot(x.w);
+  for (int s = 0; s < design_.delay_slots; ++s) z_.segment<5>(10 + 5 * s) = past_inputs_.col(s);
+  const Eigen::Matrix<double, 5, 1> v = -(K_ * z_);
+  const Eigen::Matrix<double, 5, 1> W5 = v + design_.stiffness * q;
+  const double duty = config_.alternation.duty();
+  const Eigen::Vector3d m_vec = moment_Am2_ * x.u;
+  const Eigen::Vector3d F = W5.head<3>() + mass_kg_ * sp.acceleration_mps2 +
+                            Eigen::Vector3d(0.0, 0.0, mass_kg_ * kGravity_mps2 / duty) -
+                            x.force_bias_N;
+  const Eigen::Vector3d T = W5(3) * e1 + W5(4) * e2 -
+                            m_vec.cross(config_.background_field_T) - x.torque_bias_Nm;
+  o.wrench.head<3>() = F;
+  o.wrench.tail<3>() = T;
+  Eigen::Matrix<double, 5, 1> req;
+  req << F, e1.dot(T), e2.dot(T);
+
+  // 4. Allocation at the estimated pose (the fields moved to it along their gradients).
+  const Eigen::Vector3d dpos = x.p - p_ref;
+  A_.resize(6, n);
+  field_row_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Map<const Eigen::Matrix3d> Gi(coil_G_.col(i).data());
+    const Eigen::Vector3d Bi = coil_B_.col(i) + Gi * dpos;
+    A_.col(i).head<3>() = Gi.transpose() * m_vec;
+    A_.col(i).tail<3>() = m_vec.cross(Bi);
+    field_row_[i] = x.u.dot(Bi);
+  }
+  const CoilVector* prev = have_command_ ? &last_command_ : nullptr;
+  if (std::isnan(config_.field_along_axis_T)) {
+    allocator_.Allocate(A_, x.u, o.wrench, &alloc_, prev);
+  } else {
+    const double b_target = config_.field_along_axis_T - x.u.dot(config_.background_field_T);
+    allocator_.Allocate(A_, x.u, o.wrench, field_row_, b_target, &alloc_, prev);
+  }
+  Eigen::Matrix<double, 5, 1> delivered = Eigen::Matrix<double, 5, 1>::Zero();
+  if (config_.alternation.InWindow(t_s)) {
+    o.state = ControllerState::kSensingWindow;
+    o.reason = "coil-quiet sensing window";
+    o.currents_A.setZero(n);
+    o.feasible = true;
+    o.residual = 0.0;
+  } else {
+    o.currents_A = alloc_.currents_A;
+    o.feasible = alloc_.feasible;
+    o.residual = alloc_.residual;
+    o.state = ControllerState::kLevitating;
+    if (!o.feasible) o.reason = "wrench infeasible within the current limits";
+    const Wrench got = A_ * o.currents_A;
+    delivered << got.head<3>(), e1.dot(got.tail<3>()), e2.dot(got.tail<3>());
+  }
+  have_command_ = true;
+  // What reached the plant, for the delay states: the law's v plus what the allocation missed.
+  for (int s = design_.delay_slots - 1; s > 0; --s) past_inputs_.col(s) = past_inputs_.col(s - 1);
+  past_inputs_.col(0) = v + (delivered - req);
+  if (!past_inputs_.allFinite()) past_inputs_.setZero();
+  return finish();
 }
 
 }  // namespace magloc::control

@@ -111,6 +111,8 @@ LevitationResult RunLevitation(const Rig& model_rig, const LevitationSimConfig& 
   const ControlOutput* out = nullptr;
   bool released = false;
   CoilVector measured(model_rig.num_coils());
+  CoilVector last_cmd = CoilVector::Zero(model_rig.num_coils());
+  res.current_step_A.reserve(static_cast<std::size_t>(total_steps / ctrl_steps + 1));
 
   auto score_estimate = [&](const std::string& name, const localize::PoseEstimate& e,
                             const MagnetPose& truth, double t) {
@@ -199,7 +201,11 @@ LevitationResult RunLevitation(const Rig& model_rig, const LevitationSimConfig& 
 
     if (n % ctrl_steps == 0) {
       sp = path.At(t);
-      out = &controller.Step(t, sp);
+      out = &controller.Step(t, sp, &driver.currents_A());
+      if (res.control_cycles > 0) {
+        res.current_step_A.push_back((out->currents_A - last_cmd).cwiseAbs().maxCoeff());
+      }
+      last_cmd = out->currents_A;
       driver.Command(out->currents_A, t_us);
       ++res.control_cycles;
       if (!out->feasible) ++res.infeasible_cycles;

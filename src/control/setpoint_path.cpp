@@ -3,6 +3,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <Eigen/Geometry>
+
 #include "magloc/core/units.h"
 
 namespace magloc::control {
@@ -10,10 +12,18 @@ namespace magloc::control {
 PathKind ParsePathKind(const std::string& name) {
   if (name == "hold") return PathKind::kHold;
   if (name == "circle") return PathKind::kCircle;
-  throw std::invalid_argument("unknown path '" + name + "' (expected hold or circle)");
+  if (name == "steps") return PathKind::kSteps;
+  throw std::invalid_argument("unknown path '" + name + "' (expected hold, circle or steps)");
 }
 
-const char* ToString(PathKind kind) { return kind == PathKind::kHold ? "hold" : "circle"; }
+const char* ToString(PathKind kind) {
+  switch (kind) {
+    case PathKind::kHold: return "hold";
+    case PathKind::kCircle: return "circle";
+    case PathKind::kSteps: return "steps";
+  }
+  return "?";
+}
 
 SetpointPath::SetpointPath(const PathConfig& config) : config_(config) {
   if (!(config_.period_s > 0.0)) throw std::invalid_argument("path period must be positive");
@@ -26,6 +36,23 @@ Setpoint SetpointPath::At(double t_s) const {
   const Eigen::Vector3d& c = config_.centre_m;
   if (config_.kind == PathKind::kHold) {
     s.position_m = c;
+    return s;
+  }
+  if (config_.kind == PathKind::kSteps) {
+    // Held `step_hold_s` each: centre, +x, centre, +y, centre, +z, centre, tilt about y,
+    // centre, tilt about x, then again.
+    const long k = static_cast<long>(std::floor(t_s / config_.step_hold_s)) % 10;
+    s.position_m = c;
+    const double d = config_.step_m, a = config_.step_tilt_rad;
+    const Eigen::Vector3d& u = config_.direction;
+    switch (k) {
+      case 1: s.position_m.x() += d; break;
+      case 3: s.position_m.y() += d; break;
+      case 5: s.position_m.z() += d; break;
+      case 7: s.direction = (Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()) * u).normalized(); break;
+      case 9: s.direction = (Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()) * u).normalized(); break;
+      default: break;
+    }
     return s;
   }
   // p = c + (R cos wt, R sin wt, h sin 2wt).

@@ -167,3 +167,88 @@ TEST(WrenchMatrixTest, ForceIsTheGradientOfTheEnergyAndTorqueIsMCrossB) {
 
 }  // namespace
 }  // namespace magloc::control
+
+namespace magloc::control {
+namespace {
+
+TEST(AllocatorChangePenaltyTest, StaysWithinLimitsMeetsTheWrenchAndChangesLess) {
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> d(0.0, 1.0);
+  std::uniform_real_distribution<double> uni(-1.0, 1.0);
+  const int n = 27;
+  const Eigen::VectorXd limits = Eigen::VectorXd::Constant(n, 4.0);
+  CurrentAllocator plain(limits), penalized(limits);
+  penalized.set_change_weight(4.0);
+  AllocationResult a, b;
+  int feasible = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const WrenchMatrix6 A = RandomA(n, &rng);
+    const Eigen::Vector3d u = Eigen::Vector3d(0.2 * d(rng), 0.2 * d(rng), 1.0).normalized();
+    CoilVector prev(n);
+    for (int i = 0; i < n; ++i) prev[i] = 4.0 * uni(rng);
+    Wrench w;
+    const double scale = trial % 3 == 0 ? 10.0 : 1.0;  // A third are far beyond the limits.
+    for (int k = 0; k < 3; ++k) w(k) = scale * 0.02 * d(rng);
+    for (int k = 3; k < 6; ++k) w(k) = scale * 6e-4 * d(rng);
+    plain.Allocate(A, u, w, &a);
+    penalized.Allocate(A, u, w, &b, &prev);
+    ASSERT_TRUE(b.currents_A.allFinite());
+    for (int i = 0; i < n; ++i) ASSERT_LE(std::abs(b.currents_A[i]), limits[i]) << trial;
+    ASSERT_TRUE(std::isfinite(b.residual));
+    if (a.feasible && a.saturated_coils == 0 && b.saturated_coils == 0) {
+      ++feasible;
+      // Same wrench, exactly, and no larger a jump from the previous currents.
+      ASSERT_TRUE(b.feasible) << trial;
+      EXPECT_LE((b.currents_A - prev).norm(), (a.currents_A - prev).norm() + 1e-9) << trial;
+    }
+  }
+  EXPECT_GT(feasible, 500);
+}
+
+TEST(AllocatorHostileTest, MillionRandomRequestsGiveFiniteCurrentsWithinLimitsAndResidual) {
+  std::mt19937_64 rng(20261216);
+  std::uniform_real_distribution<double> mant(-1.0, 1.0);
+  std::uniform_int_distribution<int> expo(-320, 308);
+  std::uniform_int_distribution<int> pick(0, 9);
+  auto hostile = [&]() {
+    switch (pick(rng)) {
+      case 0: return 0.0;
+      case 1: return mant(rng);
+      case 2: return std::numeric_limits<double>::max() * mant(rng);
+      case 3: return std::numeric_limits<double>::denorm_min() * (pick(rng) - 5);
+      default: return mant(rng) * std::pow(10.0, expo(rng));
+    }
+  };
+  const int n = 3;  // Few coils: the guards, not the size, are under test (and it stays fast).
+  const Eigen::VectorXd limits = Eigen::VectorXd::Constant(n, 4.0);
+  CurrentAllocator alloc(limits);
+  alloc.set_change_weight(4.0);
+  AllocationResult r;
+  WrenchMatrix6 A(6, n);
+  CoilVector field_row(n), prev(n);
+  long nonfinite_residual = 0;
+  for (long trial = 0; trial < 1000000; ++trial) {
+    for (int i = 0; i < n; ++i) {
+      for (int k = 0; k < 6; ++k) A(k, i) = hostile();
+      field_row[i] = hostile();
+      prev[i] = std::clamp(hostile(), -4.0, 4.0);
+    }
+    Wrench w;
+    for (int k = 0; k < 6; ++k) w(k) = hostile();
+    const Eigen::Vector3d u(hostile(), hostile(), hostile());
+    if (trial % 2 == 0) {
+      alloc.Allocate(A, u, w, &r, trial % 4 == 0 ? &prev : nullptr);
+    } else {
+      alloc.Allocate(A, u, w, field_row, hostile(), &r, trial % 4 == 1 ? &prev : nullptr);
+    }
+    for (int i = 0; i < n; ++i) {
+      ASSERT_TRUE(std::isfinite(r.currents_A[i])) << trial;
+      ASSERT_LE(std::abs(r.currents_A[i]), 4.0) << trial;
+    }
+    if (!std::isfinite(r.residual) || r.residual < 0.0) ++nonfinite_residual;
+  }
+  EXPECT_EQ(nonfinite_residual, 0);
+}
+
+}  // namespace
+}  // namespace magloc::control

@@ -236,3 +236,68 @@ TEST(ClosedLoopTest, AlternationWithTheOptotrakHoldsAndCostsTracking) {
 
 }  // namespace
 }  // namespace magloc::control
+
+namespace magloc::control {
+namespace {
+
+class KalmanControllerTest : public ::testing::Test {
+ protected:
+  KalmanControllerTest()
+      : rig_(LoadRig(DefaultRigPath())),
+        coils_(std::make_shared<const physics::CoilArrayField>(physics::MakeCoilArray(rig_))) {}
+  Rig rig_;
+  std::shared_ptr<const physics::CoilArrayField> coils_;
+};
+
+TEST_F(KalmanControllerTest, AbsurdPosesAreRejectedCountedAndTheLoopRecovers) {
+  ControllerConfig cfg;
+  ASSERT_EQ(cfg.estimator, EstimatorKind::kKalman);
+  LevitationController c(rig_, coils_, cfg);
+  Setpoint sp;
+  sp.position_m = Eigen::Vector3d(0, 0, 0.082);
+  const double dt = 1.0 / cfg.rate_hz;
+  const ControlOutput* o = nullptr;
+  int k = 0;
+  for (; k < 80; ++k) {
+    c.OnPose(Pose(k * dt, sp.position_m));
+    o = &c.Step(k * dt, sp);
+  }
+  ASSERT_EQ(o->state, ControllerState::kLevitating);
+  ASSERT_TRUE(c.design().ok) << c.design().error;
+  const CoilVector hover = o->currents_A;
+  // A finite pose at 1e200 m, one just beyond the workspace margin, one NaN: each rejected,
+  // counted and reported; the currents stay the hover currents.
+  for (const Eigen::Vector3d& bad : {Eigen::Vector3d(1e200, 0, 0.08),
+                                     Eigen::Vector3d(0, 0, rig_.workspace.z_max_m + 0.011),
+                                     Eigen::Vector3d(0, std::nan(""), 0.08)}) {
+    c.OnPose(Pose(k * dt, bad));
+    o = &c.Step(k * dt, sp);
+    ++k;
+    EXPECT_EQ(o->state, ControllerState::kLevitating);
+    EXPECT_TRUE(o->currents_A.allFinite());
+    EXPECT_TRUE(std::isfinite(o->residual));
+    EXPECT_LT((o->currents_A - hover).cwiseAbs().maxCoeff(), 0.05);
+    EXPECT_LT((o->estimate.position_m - sp.position_m).norm(), 1e-4);
+  }
+  EXPECT_EQ(c.rejected_estimates(), 3);
+  EXPECT_EQ(c.estimator().fault_count(estimate::Fault::kOutsideWorkspace), 2);
+  // Good poses again: still levitating, no watchdog.
+  for (int j = 0; j < 20; ++j, ++k) {
+    c.OnPose(Pose(k * dt, sp.position_m));
+    o = &c.Step(k * dt, sp);
+  }
+  EXPECT_EQ(o->state, ControllerState::kLevitating);
+  EXPECT_EQ(c.watchdog_trips(), 0);
+  // Only absurd poses for longer than the timeout: the watchdog trips and says why.
+  const int n_bad = static_cast<int>(1.5 * cfg.watchdog_timeout_s / dt);
+  for (int j = 0; j < n_bad; ++j, ++k) {
+    c.OnPose(Pose(k * dt, Eigen::Vector3d(0, 0, 1e200)));
+    o = &c.Step(k * dt, sp);
+  }
+  EXPECT_EQ(o->state, ControllerState::kWatchdog);
+  EXPECT_EQ(c.watchdog_trips(), 1);
+  EXPECT_STRNE(o->reason, "");
+}
+
+}  // namespace
+}  // namespace magloc::control

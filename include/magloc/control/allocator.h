@@ -19,6 +19,17 @@
 // `feasible` is false and `residual` says by how much it falls short. A non-finite input gives
 // zero currents and `feasible` false; a non-finite number never leaves this function.
 //
+// Change penalty: with `set_change_weight(rho)` and the previous cycle's currents I_p, the
+// solution minimizes |I|^2 + rho |I - I_p|^2 subject to the same rows, i.e.
+//   I = I_c + A5^T (A5 A5^T + lambda^2 1)^-1 (w5 - A5 I_c),   I_c = rho / (1 + rho) I_p:
+// the wrench is met exactly as before (so the penalty costs no tracking while feasible); what
+// changes is how the 27 - 5 free directions of the null space are used - they follow the last
+// currents instead of jumping to the new minimum norm each cycle. The cost is a current norm
+// above the minimum (bounded by the limits; rho = 0 is the thesis's minimum norm).
+//
+// Every output is finite for every input: rows are scaled by a norm that cannot overflow, and a
+// request beyond the floating-point range gives zero currents, feasible false, residual 1.
+//
 // No heap allocation: work arrays have a compile-time maximum size (kMaxCoils).
 #pragma once
 
@@ -52,7 +63,7 @@ class CurrentAllocator {
   /// Allocates currents for the requested wrench. `A` is 6 x N; `direction` the magnet axis.
   /// Writes into `result` (no allocation). The torque about `direction` in `wrench` is ignored.
   void Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction, const Wrench& wrench,
-                AllocationResult* result) const;
+                AllocationResult* result, const CoilVector* previous_A = nullptr) const;
 
   /// The same with a sixth row: the field along the magnet axis, sum_i I_i (u . B_i) =
   /// `field_target_T`, with `field_row(i)` = u . B_i (T/A). With a positive target the magnet
@@ -61,14 +72,19 @@ class CurrentAllocator {
   /// stiffness -M_T |B|.
   void Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction, const Wrench& wrench,
                 const CoilVector& field_row, double field_target_T,
-                AllocationResult* result) const;
+                AllocationResult* result, const CoilVector* previous_A = nullptr) const;
+
+  /// rho >= 0 (see the header note); applies when `previous_A` is given.
+  void set_change_weight(double rho) { change_weight_ = rho > 0.0 ? rho : 0.0; }
+  double change_weight() const { return change_weight_; }
 
   /// Relative feasibility threshold on `residual`.
   static constexpr double kFeasibleTolerance = 1e-6;
 
  private:
-  void Solve(int rows, AllocationResult* result) const;
+  void Solve(int rows, AllocationResult* result, const CoilVector* previous_A) const;
   CoilVector limits_A_;
+  double change_weight_ = 0.0;
   // Work arrays (mutable: Allocate is logically const). Not thread-safe per instance.
   mutable Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kMaxCoils> Ak_;
   mutable Eigen::Matrix<double, 6, 1> wk_;

@@ -7,7 +7,25 @@
 // The controller only ever sees the MODEL of the rig (nominal coils, nominal magnet, a modelled
 // background field) and the ESTIMATED pose — never the plant's truth.
 //
-// Each control cycle:
+// Two designs, chosen by `estimator`:
+//
+// kKalman (default): the rigid-body EKF of estimate/rigid_body_estimator.h and an LQR.
+//  1. Estimator: each cycle the coil model is evaluated once at the estimated position
+//     (B_i, G_i per coil); the wrench of the MEASURED currents (Step's argument; the last
+//     command when none is given) drives the prediction; pose estimates are fused at their
+//     sample time (late ones re-propagated), gated, and rejected when outside the workspace by
+//     more than `estimator_config.workspace_margin_m` (default 10 mm).
+//  2. LQR (control/lqr_design.h): designed at the setpoint from the model linearized with the
+//     currents frozen (so the 5-row tilt instability and the 6-row passive stiffness are in the
+//     design), sampled at the control rate with the actuation delay `actuation_delay_s`;
+//     redesigned when the setpoint has moved `redesign_distance_m` / `redesign_angle_rad`.
+//     Wrench asked for at the estimated pose: W = -K z + Ks e + feed-forward (weight / duty,
+//     m a_sp, Earth's torque) - the estimated force and torque biases (the integral action).
+//  3. Allocation with the change penalty `current_change_weight` (see allocator.h).
+//  The alpha-beta gains and the PD gains below are not used; the natural frequencies set the
+//  LQR's Bryson weights.
+//
+// kAlphaBeta (the thesis's PD with a fixed-gain observer), each control cycle:
 //  1. Observer: the last pose estimate is propagated to "now" with the model dynamics
 //     (commanded force / mass - g, commanded torque / inertia) and corrected by each new
 //     estimate with fixed alpha-beta gains (a steady-state Kalman filter), giving position,
@@ -36,9 +54,11 @@
 #include <Eigen/Geometry>
 
 #include "magloc/control/allocator.h"
+#include "magloc/control/lqr_design.h"
 #include "magloc/control/setpoint_path.h"
 #include "magloc/core/pose.h"
 #include "magloc/core/rig.h"
+#include "magloc/estimate/rigid_body_estimator.h"
 #include "magloc/localize/localizer.h"
 #include "magloc/physics/coil_field.h"
 
@@ -57,7 +77,13 @@ struct AlternationConfig {
   double duty() const { return enabled ? 1.0 - window_s / period_s : 1.0; }
 };
 
+enum class EstimatorKind : std::uint8_t { kKalman, kAlphaBeta };
+/// "kalman" / "alpha-beta"; @throws std::invalid_argument for anything else.
+EstimatorKind ParseEstimatorKind(const std::string& name);
+const char* ToString(EstimatorKind k);
+
 struct ControllerConfig {
+  EstimatorKind estimator = EstimatorKind::kKalman;
   double rate_hz = 800.0;              ///< Control cycles per second.
   double position_natural_hz = 12.0;   ///< Closed-loop natural frequency, translation.
   double position_damping = 0.9;       ///< Damping ratio, translation.
@@ -85,6 +111,19 @@ struct ControllerConfig {
   /// loop, fatal for a 50 Hz one (alternation). A positive target turns the magnet into a
   /// compass pointing the right way, at the price of more current.
   double field_along_axis_T = std::numeric_limits<double>::quiet_NaN();
+  /// Kalman design only. Command -> current delay the LQR designs for (amplifier latency plus
+  /// the current loop's time constant).
+  double actuation_delay_s = 6e-4;
+  /// rho of the allocation's change penalty (allocator.h): 4 keeps 80 % of the last currents
+  /// in the null space. 0 = minimum norm.
+  double current_change_weight = 4.0;
+  double lqr_position_ref_m = 1e-4;   ///< Bryson: acceptable position error.
+  double lqr_tilt_ref_rad = 5e-3;     ///< Bryson: acceptable tilt.
+  double redesign_distance_m = 0.004;
+  double redesign_angle_rad = 0.05;
+  /// Noise and gates (mass, inertia, moment, background, workspace and rate are filled in
+  /// from the model rig and this config).
+  estimate::EstimatorConfig estimator_config;
   /// @return "" if valid, else what is wrong.
   std::string Validate() const;
 };
@@ -99,6 +138,8 @@ struct ControlOutput {
   double residual = 0.0;
   ControllerState state = ControllerState::kIdle;
   const char* reason = "";   ///< Static string: why the state is not nominal.
+  /// Static string: the estimator's last fault ("" when none since the last cycle).
+  const char* estimator_fault = "";
   MagnetPose estimate;       ///< Observer pose used this cycle.
   double compute_time_s = 0.0;
 };
@@ -118,12 +159,14 @@ class LevitationController {
                        std::shared_ptr<const physics::CoilArrayField> model_coils,
                        const ControllerConfig& config);
 
-  /// A new pose estimate (time = estimate.utime_sample). kOk and kColdStart (a cold start
-  /// that passed the localizer's gates) are used; others are counted and ignored (they do not
-  /// feed the watchdog).
+  /// A new pose estimate, sampled at estimate.utime_sample, with estimate.covariance. kOk and
+  /// kColdStart (a cold start that passed the localizer's gates) are used; others are counted
+  /// and ignored (they do not feed the watchdog), as are poses the estimator rejects.
   void OnPose(const localize::PoseEstimate& estimate);
-  /// One control cycle at time `t_s` (s, same clock as utime_sample / 1e6).
-  const ControlOutput& Step(double t_s, const Setpoint& setpoint);
+  /// One control cycle at time `t_s` (s, same clock as utime_sample / 1e6). `measured_A`: the
+  /// coil currents measured now (null: the last command is taken as applied).
+  const ControlOutput& Step(double t_s, const Setpoint& setpoint,
+                            const CoilVector* measured_A = nullptr);
 
   /// Re-arms after a watchdog trip (forgets the observer state).
   void Reset();
@@ -132,9 +175,15 @@ class LevitationController {
   int watchdog_trips() const { return watchdog_trips_; }
   long rejected_estimates() const { return rejected_estimates_; }
   const CurrentAllocator& allocator() const { return allocator_; }
+  const estimate::RigidBodyEstimator& estimator() const { return estimator_; }
+  /// The LQR in use (Kalman design; ok == false before the first cycle).
+  const LqrDesign& design() const { return design_; }
 
  private:
   void Propagate(double t_s);
+  const ControlOutput& StepKalman(double t_s, const Setpoint& setpoint,
+                                  const CoilVector* measured_A);
+  void WatchdogRamp(ControlOutput* o);
 
   Rig model_rig_;
   std::shared_ptr<const physics::CoilArrayField> coils_;
@@ -162,6 +211,19 @@ class LevitationController {
   CoilVector field_row_;
   AllocationResult alloc_;
   ControlOutput out_;
+
+  // Kalman design.
+  estimate::RigidBodyEstimator estimator_;
+  LqrDesign design_;
+  Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, kMaxCoils> coil_B_;  ///< B_i at the estimate.
+  Eigen::Matrix<double, 9, Eigen::Dynamic, 0, 9, kMaxCoils> coil_G_;  ///< G_i, column-major.
+  Eigen::Matrix<double, 5, 8> past_inputs_;  ///< v_{k-1}, v_{k-2}, ... (delay slots).
+  CoilVector last_command_;
+  bool have_command_ = false;
+  bool designed_ = false;
+  long faults_seen_ = 0;
+  Eigen::Matrix<double, 5, Eigen::Dynamic, 0, 5, 50> K_;  ///< design_.K without heap use.
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 50, 1> z_;
 };
 
 /// Rotates unit `u` by rotation vector `theta` (Rodrigues) and renormalizes.

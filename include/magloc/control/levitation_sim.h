@@ -115,6 +115,8 @@ struct LevitationResult {
   double realtime_factor = 0.0;  ///< Simulated seconds per wall second of the loop.
   DriverFaults driver_faults;
   std::vector<double> cycle_compute_s;  ///< Localize + PD + allocate, per control cycle.
+  /// Largest per-coil change of the commanded current between consecutive cycles (A).
+  std::vector<double> current_step_A;
 };
 
 /// Returns false from the callback to stop the run early.

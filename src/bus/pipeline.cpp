@@ -66,7 +66,11 @@ PipelineResult RunPipeline(const Rig& model_rig, const PipelineConfig& config,
   for (std::size_t k = 0; k < localizers.size(); ++k) {
     loc_buses.push_back(std::make_unique<LcmBus>(config.lcm_url));
   }
-  control::LevitationController controller(model_rig, model_coils, sc.controller);
+  // This threaded pipeline feeds neither measured currents nor a shared clock with the plant:
+  // it keeps the alpha-beta/PD controller until the runtime replaces it.
+  control::ControllerConfig ctrl_cfg = sc.controller;
+  ctrl_cfg.estimator = control::EstimatorKind::kAlphaBeta;
+  control::LevitationController controller(model_rig, model_coils, ctrl_cfg);
 
   std::atomic<bool> stop{false};
   PipelineResult res;

@@ -147,8 +147,26 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
       ->check(NonNegativeNumber(1e4));
   cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)")
       ->check(NonNegativeNumber(1e4));
-  cmd->add_option("--path", o->path, "Setpoint path: hold|circle")
-      ->check(CLI::IsMember({"hold", "circle"}));
+  cmd->add_option("--path", o->path,
+                  "Setpoint path: hold|circle|steps (steps: 5 mm in x, y, z and 0.2 rad tilt, "
+                  "2 s each)")
+      ->check(CLI::IsMember({"hold", "circle", "steps"}));
+  cmd->add_option("--estimator", o->estimator,
+                  "kalman (EKF with bias states + LQR, default) | alpha-beta (the thesis's PD "
+                  "with a fixed alpha-beta observer)")
+      ->check(CLI::IsMember({"kalman", "alpha-beta"}));
+  cmd->add_option("--measurement-inflation", o->measurement_inflation,
+                  "Kalman: the localizer's covariance is trusted times this squared (a fit's "
+                  "covariance knows nothing of coil-model error)")
+      ->check(PositiveNumber(1e6));
+  cmd->add_option("--current-change-weight", o->current_change_weight,
+                  "Kalman: allocation penalty rho on |I - I_previous|^2 against |I|^2 (0 = "
+                  "minimum norm)")
+      ->check(NonNegativeNumber(1e6));
+  cmd->add_option("--allocation-rows", o->allocation_rows,
+                  "5 (force + 2 torques) | 6 (also the field along the magnet axis, "
+                  "--field-along-axis-mT, default 1.0 mT)")
+      ->check(CLI::IsMember({5, 6}));
   cmd->add_option("--duration", o->duration_s, "Simulated seconds")
       ->check(PositiveNumber(86400.0));
   cmd->add_flag("--lockstep", o->lockstep,
@@ -165,7 +183,7 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
       ->check(NonNegativeNumber(1000.0));
   cmd->add_option("--field-along-axis-mT", o->field_along_axis_mT,
                   "Also ask the allocation for this field along the magnet axis (mT): > 0 makes "
-                  "the tilt passively stable (default: the thesis's 5-row allocation)")
+                  "the tilt passively stable (implies --allocation-rows 6)")
       ->check(FiniteNumber());
   cmd->add_option("--height-mm", o->height_mm,
                   "Height of the path centre above the coil tops (mm; workspace 20-60)")
@@ -215,7 +233,21 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.controller.position_natural_hz = o.position_hz;
   c.controller.direction_natural_hz = o.direction_hz;
   c.controller.position_integral_hz = o.integral_hz;
-  c.controller.field_along_axis_T = o.field_along_axis_mT * 1e-3;
+  int rows = o.allocation_rows;
+  if (rows == 0) rows = std::isnan(o.field_along_axis_mT) ? 5 : 6;
+  if (rows == 5 && !std::isnan(o.field_along_axis_mT)) {
+    throw UsageError("--field-along-axis-mT: needs --allocation-rows 6");
+  }
+  c.controller.field_along_axis_T =
+      rows == 6 ? (std::isnan(o.field_along_axis_mT) ? 1.0 : o.field_along_axis_mT) * 1e-3
+                : std::numeric_limits<double>::quiet_NaN();
+  c.controller.estimator_config.measurement_inflation = o.measurement_inflation;
+  c.controller.current_change_weight = o.current_change_weight;
+  try {
+    c.controller.estimator = control::ParseEstimatorKind(o.estimator);
+  } catch (const std::exception& e) {
+    throw UsageError(std::string("--estimator: ") + e.what());
+  }
   c.controller.direction_integral_hz = o.integral_hz;
   c.controller.alternation.enabled = o.alternation;
   c.controller.alternation.period_s = o.alt_period_ms * 1e-3;
@@ -223,6 +255,13 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.controller.alternation.settle_s = o.alt_settle_ms * 1e-3;
   if (const std::string e = c.controller.Validate(); !e.empty()) throw UsageError(e);
   c.amplifier.latency_s = o.latency_ms * 1e-3;
+  // The LQR's actuation delay: the latency plus the current loop's time constant L / (R + K).
+  if (rig.num_coils() > 0) {
+    const CoilSpec& coil = rig.coils.front();
+    c.controller.actuation_delay_s =
+        c.amplifier.latency_s + control::WheelerInductance_H(coil) /
+                                    (coil.resistance_ohm + c.amplifier.loop_gain_ohm);
+  }
   c.amplifier.supply_V = o.supply_V;
   c.plant_field = o.exact_field ? physics::CoilModelKind::kExact : physics::CoilModelKind::kTable;
   c.realtime.enabled = !o.no_realtime;
@@ -346,7 +385,8 @@ void RegisterSimStudy(CLI::App& sim) {
                   "Coil-model axis: physical (nominal) and/or calibrated[:FRAMES] (in-place coil "
                   "test first; comma list)")
       ->capture_default_str();
-  cmd->add_option("--path", o->path, "hold|circle")->check(CLI::IsMember({"hold", "circle"}));
+  cmd->add_option("--path", o->path, "hold|circle|steps")
+      ->check(CLI::IsMember({"hold", "circle", "steps"}));
   cmd->add_option("--duration", o->duration_s, "Simulated seconds per cell")
       ->check(PositiveNumber(86400.0));
   cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)")
@@ -595,6 +635,12 @@ void RegisterDemo(CLI::App& root) {
   o->sensor = "future";
   o->coil_model_error = "0.0001";
   o->duration_s = 15.0;
+  // Real time on a shared machine: the 6th allocation row (1 mT along the magnet axis) makes
+  // the tilt passively stable, so a cycle lost to the scheduler costs millimetres, not the
+  // magnet (5 rows: tilt e-folds in 4-5 ms); the Optotrak's covariance is trusted 3x less,
+  // which halves the current chatter a jittery loop feeds back.
+  o->allocation_rows = 6;
+  o->measurement_inflation = 3.0;
   auto rig_path = std::make_shared<std::string>();
   auto json_out = std::make_shared<bool>(false);
   auto seed = std::make_shared<std::uint64_t>(1);
@@ -620,7 +666,9 @@ void RegisterDemo(CLI::App& root) {
       "Real time by default: the threaded pipeline (sim, localizer and controller threads)\n"
       "over LCM, so `magloc viewer` can watch it live; --lockstep runs in-process, fast.\n"
       "Defaults: circle, 15 s, Optotrak in the loop, maglev localizer beside it on the\n"
-      "'future' sensor, coil model calibrated to 0.01%. Finishes by itself; needs no terminal.\n"
+      "'future' sensor, coil model calibrated to 0.01%, Kalman estimator + LQR with 6\n"
+      "allocation rows (1 mT along the axis), --measurement-inflation 3. Finishes by itself;\n"
+      "needs no terminal.\n"
       "Example:\n  magloc demo\n  magloc demo --sensor hmc5983 --coil-model-error realistic "
       "--duration 10\n  magloc demo --lockstep --localizer maglev --coil-model-error none");
   cmd->callback([=] {

@@ -1,5 +1,6 @@
 // The one result layout of a levitation run (JSON and summary), whichever scheduler.
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
@@ -18,6 +19,25 @@ namespace {
 
 json StatsJson(const runtime::ErrorStats& s, double scale) {
   return json{{"rms", s.rms * scale}, {"max", s.max * scale}};
+}
+
+struct StepQuantiles {
+  double p50 = 0.0, p95 = 0.0, max = 0.0;
+};
+
+StepQuantiles Quantiles(std::vector<double> v) {
+  StepQuantiles q;
+  if (v.empty()) return q;
+  std::sort(v.begin(), v.end());
+  auto at = [&v](double f) { return v[static_cast<std::size_t>(f * static_cast<double>(v.size() - 1))]; };
+  q.p50 = at(0.5);
+  q.p95 = at(0.95);
+  q.max = v.back();
+  return q;
+}
+
+int AllocationRows(const LevitationSimConfig& c) {
+  return std::isnan(c.controller.field_along_axis_T) ? 5 : 6;
 }
 
 }  // namespace
@@ -51,10 +71,16 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
                            : 0.0;
   j["sim_time_s"] = r.sim_time_s;
   j["frames"] = r.frames;
+  const StepQuantiles step = Quantiles(r.current_step_A);
+  j["current_step_A"] = {{"p50", step.p50}, {"p95", step.p95}, {"max", step.max}};
+  j["estimator"] = control::ToString(c.controller.estimator);
+  j["allocation_rows"] = AllocationRows(c);
   j["config"] = {{"localizer", c.control_source},
                  {"sensor", c.sensor},
                  {"coil_model_error", c.coil_error.label},
                  {"alternation", c.controller.alternation.enabled},
+                 {"estimator", control::ToString(c.controller.estimator)},
+                 {"allocation_rows", AllocationRows(c)},
                  {"path", control::ToString(c.path.kind)},
                  {"duration_s", c.duration_s},
                  {"seed", c.seed}};
@@ -119,6 +145,13 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
              "{:.1f}x real time\n",
              100.0 * r.saturated_axis_fraction, r.control_rate_hz, r.max_abs_current_A,
              r.watchdog_trips, r.realtime_factor);
+  if (!r.current_step_A.empty()) {
+    const StepQuantiles step = Quantiles(r.current_step_A);
+    fmt::print("  estimator {}, {} allocation rows; current step per cycle p50 {:.3f} A, p95 "
+               "{:.3f} A, max {:.3f} A\n",
+               control::ToString(c.controller.estimator), AllocationRows(c), step.p50, step.p95,
+               step.max);
+  }
   if (r.scheduler == "realtime") fmt::print("  {}\n", DeadlineLine(r));
 }
 

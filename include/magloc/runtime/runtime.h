@@ -143,6 +143,8 @@ struct RunResult {
   long environment_slips = 0;
   double environment_slipped_s = 0.0;
   std::vector<double> cycle_compute_s;  ///< Localize + control, per cycle (if recorded).
+  /// Largest per-coil change of the commanded current between consecutive cycles (A).
+  std::vector<double> current_step_A;
 };
 
 /// What one control cycle looks like to a hook (status lines, pacing, recording).
@@ -256,6 +258,10 @@ class Runtime {
   double path_t0_s_ = -1.0;  ///< Run time of the first non-idle cycle (path_starts_at_first_pose).
   double floor_z_m_ = 0.0;
   bool control_is_tracker_ = true;
+  Eigen::VectorXd measured_A_;        ///< Current monitor scratch (no allocation per cycle).
+  control::CoilVector measured_cv_;
+  control::CoilVector last_command_A_;
+  bool have_last_command_ = false;
 };
 
 }  // namespace magloc::runtime

@@ -247,7 +247,8 @@ std::string StatusLine(const runtime::CycleSnapshot& s) {
 }
 
 LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
-                               const LevitationOptions& o, bool status_line) {
+                               const LevitationOptions& o, bool status_line,
+                               runtime::Outbox* outbox, world::World::Taps taps) {
   const bool tty = StdoutIsTerminal() || status_line;
   const auto wall0 = std::chrono::steady_clock::now();
   double last_print = -1.0;
@@ -271,7 +272,7 @@ LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
   LevitationResult r = RunSimulated(
       rig, cfg,
       MakeLocalizerFactory(cfg.coil_error.gain_sigma, ResolveCoilModel(rig, o, cfg, !status_line)),
-      Scheduler::kLockstep, observer);
+      Scheduler::kLockstep, observer, outbox, false, nullptr, std::move(taps));
   if (status_line && StdoutIsTerminal()) std::fprintf(stdout, "\n");
   return r;
 }
@@ -645,11 +646,28 @@ void RegisterDemo(CLI::App& root) {
       }
     }
     if (!use_pipeline) {
+      // One thread on the simulated clock; with --record the run still goes out on the bus
+      // (paced to the wall clock, so the recorder keeps up).
+      std::unique_ptr<runtime::LcmOutbox> outbox;
+      std::unique_ptr<BusRecorder> recorder;
       if (!record_path->empty()) {
-        throw UsageError("--record needs the LCM pipeline (drop --lockstep/--in-process, or use "
-                         "`magloc record --source sim --path levitate`)");
+        if (o->lockstep) {
+          throw UsageError("--record: not with --lockstep (unpaced); use --in-process, or "
+                           "`magloc record --source sim --path levitate`");
+        }
+        outbox = std::make_unique<runtime::LcmOutbox>(*lcm_url, 0);
+        recorder = std::make_unique<BusRecorder>(*lcm_url, *record_path);
       }
-      const LevitationResult r = RunWithPacing(rig, cfg, *o, !*json_out);
+      const LevitationResult r =
+          RunWithPacing(rig, cfg, *o, !*json_out, outbox.get(),
+                        outbox ? WorldTaps(outbox.get()) : world::World::Taps{});
+      if (outbox) outbox->Close();
+      if (recorder) {
+        recorder->Stop();
+        if (!*json_out) {
+          fmt::print("  recorded {} bus events to {}\n", recorder->events(), *record_path);
+        }
+      }
       if (*json_out) {
         std::cout << ResultJson(cfg, r).dump(2) << "\n";
       } else {

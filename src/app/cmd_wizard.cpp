@@ -28,6 +28,7 @@ struct WizardOptions {
   std::string source;  // "" = detect
   bool dry_run = false;
   bool quick = false;
+  bool in_process = false;  // the levitation demo on the simulated clock, one thread
   std::string lcm_url;  // "" = each command's default
 };
 
@@ -166,6 +167,7 @@ int Run(const WizardOptions& opt) {
       if (!opt.lcm_url.empty() && (cmd[0] == "demo" || cmd[0] == "replay")) {
         cmd.insert(cmd.end(), {"--lcm", opt.lcm_url});
       }
+      if (opt.in_process && cmd[0] == "demo") cmd.push_back("--in-process");
       const std::string line = CommandLine(cmd);
       script.push_back(line);
       std::cout << "  $ " << line << "\n";
@@ -201,6 +203,9 @@ void RegisterWizard(CLI::App& root) {
   cmd->add_option("--lcm", opt->lcm_url, "LCM provider URL for the runs that use the bus");
   cmd->add_flag("--dry-run", opt->dry_run, "Ask the questions, print the commands, run nothing");
   cmd->add_flag("--quick", opt->quick, "Short runs everywhere (for rehearsals and tests)");
+  cmd->add_flag("--in-process", opt->in_process,
+                "Levitation demo in one thread on the simulated clock, paced to the wall clock "
+                "(still recorded over the bus): a busy or slow machine slows it, never drops it");
   cmd->footer("Example:\n  magloc wizard --quick\n  printf 'n\\nn\\nn\\nn\\nn\\nn\\n' | magloc wizard --dry-run");
   cmd->callback([opt] {
     const int rc = Run(*opt);

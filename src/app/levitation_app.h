@@ -75,8 +75,12 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r);
 /// One line of deadline figures ("deadlines: 8000 cycles, 3 late (> 0.62 ms), ...").
 std::string DeadlineLine(const LevitationResult& r);
 /// Runs the lockstep sim, paced to the wall clock unless o.lockstep; optional status line.
+/// `outbox`/`taps` (optional): publish the run on the bus (frames, poses, commands, truth and
+/// measured currents), e.g. for a recorder.
 LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
-                               const LevitationOptions& o, bool status_line);
+                               const LevitationOptions& o, bool status_line,
+                               runtime::Outbox* outbox = nullptr,
+                               world::World::Taps taps = {});
 
 /// `magloc virtual-board --plant`: the simulated rig behind the virtual board (both bridges of
 /// the bus contract for the simulated world).

@@ -111,6 +111,7 @@ runtime::RunResult RunSimulated(const Rig& rig, const LevitationSimConfig& cfg,
   d.outbox = outbox;
   d.frame_source = "sim " + cfg.sensor;
   runtime::RunResult r;
+  world.set_taps(std::move(world_taps));
   if (scheduler == Scheduler::kLockstep) {
     devices::SimClock clock;
     d.clock = &clock;
@@ -119,7 +120,6 @@ runtime::RunResult RunSimulated(const Rig& rig, const LevitationSimConfig& cfg,
   } else {
     devices::WallClock clock;
     d.clock = &clock;
-    world.set_taps(std::move(world_taps));
     runtime::Runtime rt(rig, model_coils, cfg.ToRuntime(), d, std::move(localizers));
     world.set_epoch_us(clock.NowMicros());
     r = rt.RunRealtime(&world, stop, hook);

@@ -239,14 +239,16 @@ TEST(WizardPtyRun, RecordCalibrateErrorAndSimulatedReplayReallyRun) {
 TEST(WizardPtyRun, AllNoLevitatesTheCircleAndRecordsIt) {
   const std::string dir = TempDir("demo");
   ASSERT_FALSE(dir.empty());
-  PtySession s({"wizard", "--quick", "--source", "sim", "--runs-dir", dir, "--lcm",
-                "udpm://239.255.76.67:7697?ttl=0"});
+  // The claim is the decision tree and the recording, not real time: the demo runs on the
+  // simulated clock (--in-process), still published and recorded over udpm.
+  PtySession s({"wizard", "--quick", "--in-process", "--source", "sim", "--runs-dir", dir,
+                "--lcm", "udpm://239.255.76.67:7697?ttl=0"});
   ASSERT_TRUE(s.ok());
   for (const char* q : {kQ0, kQ2, kQ4, kQ9, kQ14, kQ18}) {
     ASSERT_TRUE(s.Expect(q)) << s.output();
     s.Type("n");
   }
-  ASSERT_TRUE(s.Expect("demo: STABLE", 180)) << s.output();
+  ASSERT_TRUE(s.Expect("levitation: STABLE", 180)) << s.output();
   ASSERT_TRUE(s.Expect("The same session without the wizard:", 60)) << s.output();
   EXPECT_EQ(s.Wait(), 0) << s.output();
   EXPECT_TRUE(FileNonEmpty(dir + "/levitation_circle.lcmlog"));

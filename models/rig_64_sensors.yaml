@@ -99,3 +99,7 @@ coils:
     - {centre_mm: [52.5, -75.777223, 28.5]}  # 26
 magnet: {shape: cylinder, diameter_mm: 6.35, length_mm: 6.35, remanence_T: 1.3, density_kgpm3: 7500}
 workspace: {height_above_coils_mm: [20, 60], xy_radius_mm: 80}
+# First-order lag of the coil field at the sensors (eddy currents in the copper spools,
+# ~0.1-0.3 ms, and the aluminium plate under the sensors, perhaps 0.7-4 ms). Unknown for
+# the thesis rig: 0 here; `sim levitate --eddy-ms T` overrides it.
+sensor_board: {eddy_tau_ms: 0}

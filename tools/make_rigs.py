@@ -60,6 +60,10 @@ def write(path, name, desc, sens):
         f.write("magnet: {shape: cylinder, diameter_mm: 6.35, length_mm: 6.35, remanence_T: 1.3, "
                 "density_kgpm3: 7500}\n")
         f.write("workspace: {height_above_coils_mm: [20, 60], xy_radius_mm: 80}\n")
+        f.write("# First-order lag of the coil field at the sensors (eddy currents in the copper spools,\n"
+                "# ~0.1-0.3 ms, and the aluminium plate under the sensors, perhaps 0.7-4 ms). Unknown for\n"
+                "# the thesis rig: 0 here; `sim levitate --eddy-ms T` overrides it.\n")
+        f.write("sensor_board: {eddy_tau_ms: 0}\n")
 
 
 if __name__ == "__main__":

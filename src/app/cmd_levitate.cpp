@@ -22,8 +22,10 @@
 #include "levitation_app.h"
 #include "magloc/bus/lcm_bus.h"
 #include "magloc/bus/recording.h"
+#include "magloc/calib/coil_identification.h"
 #include "magloc/calib/coil_test.h"
-#include "magloc/control/coil_model_error.h"
+#include "magloc/core/coil_model_error.h"
+#include "magloc/core/units.h"
 #include "magloc/physics/coil_field.h"
 #include "magloc/sensors/sensor_spec.h"
 #include "magloc/localize/lm_localizer.h"
@@ -51,12 +53,36 @@ LocalizerFactory MakeLocalizerFactory(
   };
 }
 
+namespace {
+
+/// FRAMES of "calibrated[:FRAMES]" / "empirical[:FRAMES]" (default 32).
+int CoilTestFrames(const std::string& spec, std::size_t prefix) {
+  if (spec.size() <= prefix) return 32;
+  if (spec[prefix] != ':') {
+    throw UsageError("--coil-model: expected " + spec.substr(0, prefix) + "[:FRAMES]");
+  }
+  long long n = 0;
+  std::string why;
+  if (!validate::ParseInteger(spec.substr(prefix + 1), 1, 1024, &n, &why)) {
+    throw UsageError("--coil-model " + spec.substr(0, prefix) + ":FRAMES: " + why);
+  }
+  return static_cast<int>(n);
+}
+
+}  // namespace
+
 std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
-                                                        const LevitationSimConfig& cfg,
-                                                        bool quiet) {
+                                                        LevitationSimConfig* cfg, bool quiet) {
+  cfg->model_coils.clear();
   if (o.coil_model.empty() || o.coil_model == "physical") return nullptr;
-  if (o.coil_model.rfind("calibrated", 0) != 0) {
+  const bool identify = o.coil_model.rfind("calibrated", 0) == 0;
+  const bool empirical = o.coil_model.rfind("empirical", 0) == 0;
+  if (!identify && !empirical) {
     try {
+      if (calib::IsIdentifiedCoilsFile(o.coil_model)) {
+        cfg->model_coils = calib::LoadIdentifiedCoils(o.coil_model, rig);
+        return nullptr;
+      }
       auto G = std::make_shared<Eigen::MatrixXd>(calib::LoadCoilModel(o.coil_model));
       if (G->rows() != rig.num_axes() || G->cols() != rig.num_coils()) {
         throw UsageError(fmt::format("--coil-model {}: a {}x{} model for a rig of {}x{}",
@@ -70,32 +96,26 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
       throw UsageError(std::string("--coil-model: ") + e.what());
     }
   }
-  int frames = 32;
-  if (o.coil_model.size() > 10) {
-    if (o.coil_model[10] != ':') throw UsageError("--coil-model: calibrated[:FRAMES]");
-    long long n = 0;
-    std::string why;
-    if (!validate::ParseInteger(o.coil_model.substr(11), 1, 1024, &n, &why)) {
-      throw UsageError("--coil-model calibrated:FRAMES: " + why);
-    }
-    frames = static_cast<int>(n);
-  }
+  const int frames = CoilTestFrames(o.coil_model, identify ? 10 : 9);
   // The coil test of section 4.2.2, run in place on the same (perturbed) plant coils the
   // levitation sim will use, read by the run's own sensor model.
   Rig plant_rig = rig;
-  plant_rig.coils = control::PerturbCoils(rig.coils, cfg.coil_error, cfg.seed);
+  plant_rig.coils = PerturbCoils(rig.coils, cfg->coil_error, cfg->seed);
   const Eigen::MatrixXd plant_G =
-      physics::GainMatrix(plant_rig, physics::MakeCoilArray(plant_rig, cfg.plant_field));
+      physics::GainMatrix(plant_rig, physics::MakeCoilArray(plant_rig, cfg->plant_field));
   const Eigen::MatrixXd model_G =
-      physics::GainMatrix(rig, physics::MakeCoilArray(rig, cfg.model_field));
-  const sensors::SensorSpec spec = sensors::SensorSpecByName(cfg.sensor);
+      physics::GainMatrix(rig, physics::MakeCoilArray(rig, cfg->model_field));
+  const sensors::SensorSpec spec = sensors::SensorSpecByName(cfg->sensor);
   calib::CoilTestSimOptions t;
   t.frames_per_step = frames;
   t.rate_hz = spec.rate_Hz > 0 ? spec.rate_Hz : 1000.0;
   t.noise_T = spec.noise_floor_T;
   t.lsb_T = spec.lsb_T;
   t.max_count = spec.lsb_T > 0 ? spec.max_count : 1 << 30;
-  t.seed = cfg.seed + 7919;
+  t.range_T = spec.range_T;
+  t.overload_offset_sigma_T = spec.overload_offset_sigma_T;
+  t.set_reset_period_s = spec.set_reset_period_s;
+  t.seed = cfg->seed + 7919;
   char tmpl[] = "/tmp/magloc_coil_test_XXXXXX";
   const int fd = mkstemp(tmpl);
   if (fd < 0) throw RunError("--coil-model calibrated: cannot create a temporary log");
@@ -114,13 +134,38 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
     throw;
   }
   std::remove(log_path.c_str());
+  if (empirical) {
+    if (!quiet) {
+      fmt::print(stderr, "coil model: in-place coil test ({} frames/step, {} sensor): empirical G "
+                 "off the plant by {:.2e} (physical model {:.2e})\n",
+                 frames, cfg->sensor, calib::GainMatrixRelativeError(a.empirical_G, plant_G),
+                 calib::GainMatrixRelativeError(model_G, plant_G));
+    }
+    return std::make_shared<const Eigen::MatrixXd>(a.empirical_G);
+  }
+  calib::CoilIdentificationOptions io;
+  io.field = cfg->model_field;
+  const calib::CoilIdentification id = calib::IdentifyCoils(rig, a, io);
+  cfg->model_coils = id.Specs();
   if (!quiet) {
-    fmt::print(stderr, "coil model: in-place coil test ({} frames/step, {} sensor): empirical G off the "
-               "plant by {:.2e} (physical model {:.2e})\n",
-               frames, cfg.sensor, calib::GainMatrixRelativeError(a.empirical_G, plant_G),
+    Rig id_rig = rig;
+    id_rig.coils = cfg->model_coils;
+    const Eigen::MatrixXd id_G =
+        physics::GainMatrix(id_rig, physics::MakeCoilArray(id_rig, cfg->model_field));
+    const calib::CoilParameterError e = calib::CompareCoils(id, plant_rig.coils);
+    const calib::CoilParameterError e0 = calib::CompareCoils(rig.coils, plant_rig.coils);
+    fmt::print(stderr,
+               "coil model: in-place coil test ({} frames/step, {} sensor), coils identified "
+               "({} failed): gain rms {:.2e} (nominal {:.2e}), centre rms {:.3f} mm ({:.3f}), "
+               "tilt rms {:.3f} deg ({:.3f}); {}/{} within 3 sigma; G off the plant by {:.2e} "
+               "(empirical {:.2e}, physical {:.2e})\n",
+               frames, cfg->sensor, id.failed, e.gain_rms, e0.gain_rms, e.centre_rms_m * 1e3,
+               e0.centre_rms_m * 1e3, e.tilt_rms_rad * 180 / kPi, e0.tilt_rms_rad * 180 / kPi,
+               e.within_3_sigma, e.coils, calib::GainMatrixRelativeError(id_G, plant_G),
+               calib::GainMatrixRelativeError(a.empirical_G, plant_G),
                calib::GainMatrixRelativeError(model_G, plant_G));
   }
-  return std::make_shared<const Eigen::MatrixXd>(a.empirical_G);
+  return nullptr;
 }
 
 void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
@@ -135,9 +180,34 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
                   "How the real coils differ from the model: none|realistic|FRACTION (0.001 or "
                   "0.1%); realistic = gain 2%, centre 0.5 mm, tilt 1 deg (1 sigma)");
   cmd->add_option("--coil-model", o->coil_model,
-                  "Coil model the magnetic localizers subtract: physical (nominal rig) | "
-                  "calibrated[:FRAMES] (run the coil test on the plant first, use the empirical "
-                  "G) | FILE (from coil-test --save-model)");
+                  "The lab's coil model: physical (nominal rig) | calibrated[:FRAMES] (run the "
+                  "coil test on the plant first, identify each coil's gain, centre and tilt: G "
+                  "for the localizers and A(pose) for the controller) | empirical[:FRAMES] (the "
+                  "same test, its empirical G for the localizers only) | FILE (coil-test "
+                  "--save-model G or --save-coils identified coils)");
+  cmd->add_option("--sensor-timing", o->sensor_timing,
+                  "window: a reading is the field averaged over the sensor's conversion window "
+                  "(HMC5983 6 ms, future 1 ms), ready at its end; instant: sampled at the trigger")
+      ->check(CLI::IsMember({"window", "instant"}));
+  cmd->add_option("--eddy-ms", o->eddy_ms,
+                  "Eddy-current lag of the coil field at the sensors, first order (ms; default "
+                  "the rig's sensor_board.eddy_tau_ms)")
+      ->check(NumberInRange(0.0, 100.0));
+  cmd->add_option("--eddy-model-ms", o->eddy_model_ms,
+                  "The localizers' model of the eddy lag: they subtract G x the measured currents "
+                  "through this first-order lag (ms; default the rig's sensor_board.eddy_tau_ms)")
+      ->check(NumberInRange(0.0, 100.0));
+  cmd->add_option("--localizer-currents", o->localizer_currents,
+                  "What the magnetic localizers subtract: window (G x the measured currents "
+                  "averaged over the frame's window) | latest (the latest measured currents)")
+      ->check(CLI::IsMember({"window", "latest"}));
+  cmd->add_option("--amp-ripple-mA", o->amp_ripple_mA,
+                  "Amplifier PWM ripple amplitude per coil (mA, x U(0.5, 1.5), 20 kHz, seeded)")
+      ->check(NumberInRange(0.0, 1000.0));
+  cmd->add_option("--amp-offset-mA", o->amp_offset_mA,
+                  "Amplifier zero offset, 1 sigma per coil (mA, seeded; the lab's offset "
+                  "calibration removes its field)")
+      ->check(NumberInRange(0.0, 1000.0));
   cmd->add_flag("--alternation", o->alternation,
                 "Coil-quiet sensing windows: currents zero for --alt-window-ms every "
                 "--alt-period-ms, sensors sampled --alt-settle-ms into the window");
@@ -223,7 +293,7 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   }
   c.sensor = o.sensor;
   try {
-    c.coil_error = control::ParseCoilModelError(o.coil_model_error);
+    c.coil_error = ParseCoilModelError(o.coil_model_error);
   } catch (const std::exception& e) {
     throw UsageError(e.what());
   }
@@ -265,6 +335,12 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.amplifier.supply_V = o.supply_V;
   c.plant_field = o.exact_field ? physics::CoilModelKind::kExact : physics::CoilModelKind::kTable;
   c.realtime.enabled = !o.no_realtime;
+  c.sensor_timing = sensors::SensorTimingByName(o.sensor_timing);
+  c.eddy_tau_s = std::isnan(o.eddy_ms) ? rig.eddy_tau_s : o.eddy_ms * 1e-3;
+  c.eddy_model_tau_s = std::isnan(o.eddy_model_ms) ? rig.eddy_tau_s : o.eddy_model_ms * 1e-3;
+  c.localizer_latest_currents = o.localizer_currents == "latest";
+  c.amplifier_errors.ripple_A = o.amp_ripple_mA * 1e-3;
+  c.amplifier_errors.zero_offset_sigma_A = o.amp_offset_mA * 1e-3;
   c.path.kind = control::ParsePathKind(o.path);
   c.path.centre_m = Eigen::Vector3d(0.0, 0.0, rig.coil_top_z_m() + o.height_mm * 1e-3);
   return c;
@@ -308,10 +384,11 @@ LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
     }
     return true;
   };
-  LevitationResult r = RunSimulated(
-      rig, cfg,
-      MakeLocalizerFactory(cfg.coil_error.gain_sigma, ResolveCoilModel(rig, o, cfg, !status_line)),
-      Scheduler::kLockstep, observer, outbox, false, nullptr, std::move(taps));
+  LevitationSimConfig run = cfg;
+  const auto gain = ResolveCoilModel(rig, o, &run, !status_line);
+  LevitationResult r =
+      RunSimulated(rig, run, MakeLocalizerFactory(run.coil_error.gain_sigma, gain),
+                   Scheduler::kLockstep, observer, outbox, false, nullptr, std::move(taps));
   if (status_line && StdoutIsTerminal()) std::fprintf(stdout, "\n");
   return r;
 }
@@ -443,10 +520,9 @@ void RegisterSimStudy(CLI::App& sim) {
           }
           LevitationSimConfig cfg = BuildSimConfig(rig, c, *seed);
           cfg.score_after_s = 0.0;  // Failed cells last ~30 ms: score from the start.
+          const auto gain = ResolveCoilModel(rig, c, &cfg, /*quiet=*/true);
           const LevitationResult r = RunSimulated(
-              rig, cfg,
-              MakeLocalizerFactory(cfg.coil_error.gain_sigma,
-                                   ResolveCoilModel(rig, c, cfg, /*quiet=*/true)),
+              rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
               Scheduler::kLockstep);
           const auto& st = r.localizers.at(cfg.control_source);
           json cell = ResultJson(cfg, r);
@@ -674,7 +750,7 @@ void RegisterDemo(CLI::App& root) {
       "--duration 10\n  magloc demo --lockstep --localizer maglev --coil-model-error none");
   cmd->callback([=] {
     const Rig rig = LoadRigOrDefault(*rig_path);
-    const LevitationSimConfig cfg = BuildSimConfig(rig, *o, *seed);
+    LevitationSimConfig cfg = BuildSimConfig(rig, *o, *seed);
     if (!*json_out) {
       fmt::print("magloc demo: levitating along the {} for {:.0f} s, controller on {}, {} beside "
                  "it, sensor {}, coil model error {}\n",
@@ -739,10 +815,9 @@ void RegisterDemo(CLI::App& root) {
       std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let it subscribe
     }
 #endif
+    const auto gain = ResolveCoilModel(rig, *o, &cfg, *json_out);
     const LevitationResult r =
-        RunSimulated(rig, cfg,
-                     MakeLocalizerFactory(cfg.coil_error.gain_sigma,
-                                          ResolveCoilModel(rig, *o, cfg, *json_out)),
+        RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
                      Scheduler::kRealtime, RealtimeStatusHook(!*json_out), outbox.get(),
                      false, nullptr, WorldTaps(outbox.get()));
     outbox->Close();

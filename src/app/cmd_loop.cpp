@@ -115,14 +115,14 @@ void RunLoop(const LoopFlags& f) {
     runtime::LcmOutbox* ob = outbox.get();
     taps.on_truth = [ob](std::int64_t u, const control::PlantState& s) { ob->Truth(s.pose, u); };
     taps.on_currents = [ob](std::int64_t u, const control::CoilVector& c) { ob->Measured(c, u); };
-    r = RunSimulated(rig, cfg,
-                     MakeLocalizerFactory(cfg.coil_error.gain_sigma,
-                                          ResolveCoilModel(rig, f.o, cfg, f.json)),
+    const auto gain = ResolveCoilModel(rig, f.o, &cfg, f.json);
+    r = RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
                      Scheduler::kRealtime, hook, ob, false, &g_loop_stop, taps);
   } else {
-    if (f.o.coil_model.rfind("calibrated", 0) == 0) {
-      throw UsageError("--coil-model calibrated runs the coil test on the simulated plant; on a "
-                       "live rig give the model file of `magloc coil-test --save-model`");
+    if (f.o.coil_model.rfind("calibrated", 0) == 0 || f.o.coil_model.rfind("empirical", 0) == 0) {
+      throw UsageError("--coil-model: calibrated/empirical run the coil test on the simulated "
+                       "plant; on a live rig give the file of `magloc coil-test --save-coils` "
+                       "(identified coils) or `--save-model` (empirical G)");
     }
     runtime::RuntimeConfig rc = cfg.ToRuntime();
     rc.path_starts_at_first_pose = true;
@@ -137,14 +137,19 @@ void RunLoop(const LoopFlags& f) {
     runtime::LcmTruthSource truth(f.lcm_url);
     std::unique_ptr<runtime::LcmTracker> lcm_tracker;
     if (tracker == "lcm") lcm_tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
-    auto model_coils = std::make_shared<const physics::CoilArrayField>(
-        physics::MakeCoilArray(rig, cfg.model_field));
     const LocalizerFactory factory = MakeLocalizerFactory(
-        cfg.coil_error.gain_sigma, ResolveCoilModel(rig, f.o, cfg, f.json));
+        cfg.coil_error.gain_sigma, ResolveCoilModel(rig, f.o, &cfg, f.json));
+    // The lab's model: the nominal coils, or identified ones (coil-test --save-coils).
+    Rig model_rig = rig;
+    if (!cfg.model_coils.empty()) model_rig.coils = cfg.model_coils;
+    auto model_coils = std::make_shared<const physics::CoilArrayField>(
+        physics::MakeCoilArray(model_rig, cfg.model_field));
     const sensors::SensorSpec spec = sensors::SensorSpecByName(cfg.sensor);
-    const Eigen::MatrixXd gain = physics::GainMatrix(rig, *model_coils);
+    const Eigen::MatrixXd gain = physics::GainMatrix(model_rig, *model_coils);
     std::vector<runtime::NamedLocalizer> locs;
-    for (const std::string& n : cfg.LocalizerNames()) locs.push_back({n, factory(n, rig, spec, gain)});
+    for (const std::string& n : cfg.LocalizerNames()) {
+      locs.push_back({n, factory(n, model_rig, spec, gain)});
+    }
     devices::WallClock clock;
     runtime::Devices d;
     d.clock = &clock;
@@ -157,7 +162,7 @@ void RunLoop(const LoopFlags& f) {
     d.publish_tracker = false;   // already on the bus
     d.publish_commands = false;  // the driver publishes them
     d.frame_source = array.Describe();
-    runtime::Runtime rt(rig, model_coils, rc, d, std::move(locs));
+    runtime::Runtime rt(model_rig, model_coils, rc, d, std::move(locs));
     if (!f.json) {
       fmt::print(stderr, "magloc levitate: sensors {}, coils on {} (MAGLOC_CURRENTS), tracker {}, "
                  "controller on {}, {:.0f} s\n", array.Describe(), f.lcm_url, tracker,

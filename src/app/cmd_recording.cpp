@@ -23,7 +23,9 @@
 #include "magloc/bus/recording.h"
 #include "magloc/calib/array_fit.h"
 #include "magloc/calib/calibration.h"
+#include "magloc/calib/coil_identification.h"
 #include "magloc/calib/coil_test.h"
+#include "magloc/core/coil_model_error.h"
 #include "magloc/calib/pose_fit.h"
 #include "magloc/calib/sim_session.h"
 #include "magloc/localize/lm_localizer.h"
@@ -51,7 +53,28 @@ physics::CoilArrayField MakeCoils(const Rig& rig) {
   }
 }
 
-Eigen::MatrixXd ModelGainMatrix(const Rig& rig, const std::string& coil_model_path) {
+bool IsCoilsFile(const std::string& path) {
+  return !path.empty() && calib::IsIdentifiedCoilsFile(path);
+}
+
+// The rig with the coils of an identified-coils file (coil-test --save-coils), or as it is.
+Rig WithCoilModel(const Rig& rig, const std::string& coil_model_path) {
+  if (!IsCoilsFile(coil_model_path)) return rig;
+  Rig out = rig;
+  try {
+    out.coils = calib::LoadIdentifiedCoils(coil_model_path, rig);
+  } catch (const std::runtime_error& e) {
+    throw UsageError(e.what());
+  }
+  return out;
+}
+
+Eigen::MatrixXd ModelGainMatrix(const Rig& rig_in, const std::string& coil_model_path) {
+  if (IsCoilsFile(coil_model_path)) {
+    const Rig rig = WithCoilModel(rig_in, coil_model_path);
+    return physics::GainMatrix(rig, MakeCoils(rig));
+  }
+  const Rig& rig = rig_in;
   if (!coil_model_path.empty()) {
     Eigen::MatrixXd G;
     try {
@@ -190,7 +213,7 @@ std::function<Eigen::VectorXd(double)> WanderingCurrents(int n, double amp_A, st
 // ---------------------------------------------------------------------------------------------
 struct RecordFlags {
   std::string source = "sim", out, path = "optotrak", rig, localizer, calibration, currents = "off",
-              coil_error = "realistic";
+              coil_error = "realistic", sensor = "hmc5983";
   double duration_s = 10.0, rate_hz = 160.0, noise_gauss = 0.002, current_amp_A = 0.2;
   std::uint64_t sensor_errors = 0, seed = 1;
   bool json = false;
@@ -247,6 +270,7 @@ void RunRecordLevitation(const RecordFlags& f) {
   // The lockstep sim reads the sensor array only for magnetic localizers: run one (maglev by
   // default) so that frames exist; the controller still follows the Optotrak.
   cfg.magnetic_localizers = {f.localizer.empty() ? std::string("maglev") : f.localizer};
+  cfg.sensor = f.sensor;
   try {
     cfg.coil_error = control::ParseCoilModelError(f.coil_error);
   } catch (const std::invalid_argument& e) {
@@ -281,7 +305,7 @@ void RunRecordLevitation(const RecordFlags& f) {
     bus::CurrentsToLcm(currents, t, true, &cmsg);
     writer.Write(bus::kChannelCurrents, t, cmsg);
     if (c.truth != nullptr) {
-      bus::PoseToLcm(*c.truth, t, t, "truth", &pmsg);
+      bus::PoseToLcm(c.frame_truth != nullptr ? *c.frame_truth : *c.truth, t, t, "truth", &pmsg);
       writer.Write(bus::kChannelTruth, t, pmsg);
     }
     if (c.latest != nullptr) {
@@ -751,7 +775,9 @@ void RunCalibrate(const CalibrateFlags& f) {
   // Every input is read and checked before the fit, and the output only written when the fit
   // is usable: a failed run leaves an existing --out untouched.
   io::CheckOutputPath(f.out, {f.in, f.rig, f.injected, f.coil_model}, "--out");
-  const Rig rig = LoadRigOrDefault(f.rig);
+  // An identified-coils model replaces the rig's coils: G at the (refitted) sensors from it.
+  const bool physical_coils = f.coil_model.empty() || IsCoilsFile(f.coil_model);
+  const Rig rig = WithCoilModel(LoadRigOrDefault(f.rig), f.coil_model);
   bus::Recording rec = LoadLog(f.in, f.json);
   CheckLogForRig(&rec, rig, f.in);
   CheckDataKind(kind, rec, f.in);
@@ -800,7 +826,7 @@ void RunCalibrate(const CalibrateFlags& f) {
       rig, held, nullptr, Gp, false, [&](int d, int) { pval.Update(d); }));
   // With a calibration the coil model sees the sensors where they are.
   Eigen::MatrixXd G_after;
-  if (Gp != nullptr && f.coil_model.empty()) {
+  if (Gp != nullptr && physical_coils) {
     Rig moved = rig;
     calib::ApplyCalibration(cal, &moved);
     G_after = physics::GainMatrix(moved, *coils);
@@ -962,10 +988,11 @@ void RunErrorReport(const ErrorFlags& f) {
 
 // ---------------------------------------------------------------------------------------------
 struct CoilTestFlags {
-  std::string source, out, analyze, rig, save_model, coil_model, trace_csv;
+  std::string source, out, analyze, rig, save_model, save_coils, coil_model, trace_csv;
   int trace_sensor = 6;
   std::string trace_axis = "z";
   double gain_error = 0.03, position_error_mm = 0.5;
+  std::string coil_model_error;  ///< Overrides gain/position error when given.
   int frames_per_step = 8;
   std::uint64_t seed = 1;
   bool json = false;
@@ -1050,6 +1077,7 @@ void RunCoilTest(const CoilTestFlags& f) {
   std::string log = f.analyze;
   double true_err_phys = -1, true_err_emp = -1;
   Eigen::MatrixXd true_G;
+  std::vector<CoilSpec> true_coils;
   const Eigen::MatrixXd model_G = ModelGainMatrix(rig, f.coil_model);
   if (f.analyze.empty()) {
     if (f.source.empty()) throw UsageError("give --source sim|serial:PATH|usb with --out LOG, or --analyze LOG");
@@ -1059,11 +1087,30 @@ void RunCoilTest(const CoilTestFlags& f) {
                      ": driving real coils is not available yet (no maglev driver); use --source sim");
     }
     if (f.frames_per_step < 1 || f.frames_per_step > 1000) throw UsageError("--frames-per-step: expected 1..1000");
-    const Rig truth_rig = calib::PerturbCoils(rig, f.gain_error, f.position_error_mm * kMPerMm, f.seed);
+    CoilModelError err;
+    if (!f.coil_model_error.empty()) {
+      try {
+        err = ParseCoilModelError(f.coil_model_error);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError(e.what());
+      }
+    } else {
+      err.label = "gain/position";
+      err.gain_sigma = f.gain_error;
+      err.centre_sigma_m = f.position_error_mm * kMPerMm;
+    }
+    Rig truth_rig = rig;
+    truth_rig.coils = PerturbCoils(rig.coils, err, f.seed);
+    true_coils = truth_rig.coils;
     true_G = physics::GainMatrix(truth_rig, physics::MakeCoilArray(truth_rig, physics::CoilModelKind::kExact));
     calib::CoilTestSimOptions o;
     o.frames_per_step = f.frames_per_step;
     o.seed = f.seed;
+    // The thesis's sensors: HMC5983 at gain 7, rated range masked, post-overload offsets.
+    const sensors::SensorSpec hmc = sensors::Hmc5983Gain7();
+    o.range_T = hmc.range_T;
+    o.overload_offset_sigma_T = hmc.overload_offset_sigma_T;
+    o.set_reset_period_s = hmc.set_reset_period_s;
     io::AtomicOutput out_file(f.out, inputs, "--out");
     bus::LogWriter writer(out_file.temp_path());
     Progress p("coil-test: simulating", 2 * 2 * 17 * rig.num_coils());
@@ -1090,6 +1137,50 @@ void RunCoilTest(const CoilTestFlags& f) {
   }
   if (!f.save_model.empty()) {
     calib::SaveCoilModel(A.empirical_G, A.baseline_T, "empirical coil model from " + log, f.save_model);
+  }
+  // Each coil's gain, centre and tilt from the same data (a physical model of the real coils).
+  json ident;
+  if (!f.save_coils.empty() || true_coils.size() > 0) {
+    const calib::CoilIdentification id = calib::IdentifyCoils(WithCoilModel(rig, f.coil_model), A);
+    if (!f.save_coils.empty()) {
+      try {
+        calib::SaveIdentifiedCoils(id, "identified from the coil test " + log, f.save_coils);
+      } catch (const std::runtime_error& e) {
+        throw RunError(e.what());
+      }
+    }
+    double sg = 0, sc = 0, st = 0;
+    for (const auto& c : id.coils) {
+      sg += c.sigma(calib::kGain) * c.sigma(calib::kGain);
+      sc += c.sigma.segment<3>(calib::kCentreX_mm).squaredNorm();
+      st += c.sigma.segment<2>(calib::kTilt1_mrad).squaredNorm();
+    }
+    const double n = std::max<double>(1.0, static_cast<double>(id.coils.size()));
+    ident = {{"failed", id.failed},
+             {"predicted_sigma_rms", {{"gain", std::sqrt(sg / n)},
+                                      {"centre_mm", std::sqrt(sc / n)},
+                                      {"tilt_mrad", std::sqrt(st / n)}}}};
+    if (!true_coils.empty()) {
+      const Rig idr = [&] {
+        Rig r = rig;
+        r.coils = id.Specs();
+        return r;
+      }();
+      const calib::CoilParameterError e = calib::CompareCoils(id, true_coils);
+      const calib::CoilParameterError e0 = calib::CompareCoils(rig.coils, true_coils);
+      const auto js = [](const calib::CoilParameterError& x) {
+        return json{{"gain_rms", x.gain_rms},
+                    {"gain_max", x.gain_max},
+                    {"centre_rms_mm", kMmPerM * x.centre_rms_m},
+                    {"centre_max_mm", kMmPerM * x.centre_max_m},
+                    {"tilt_rms_deg", x.tilt_rms_rad * 180 / kPi},
+                    {"tilt_max_deg", x.tilt_max_rad * 180 / kPi}};
+      };
+      ident["error_vs_truth"] = {{"identified", js(e)}, {"nominal", js(e0)},
+                                 {"within_3_sigma", e.within_3_sigma}, {"coils", e.coils}};
+      ident["gain_matrix_error_vs_truth"] =
+          calib::GainMatrixRelativeError(physics::GainMatrix(idr, MakeCoils(idr)), true_G);
+    }
   }
   if (!f.trace_csv.empty()) {
     const int axis = f.trace_axis == "x" ? 0 : f.trace_axis == "y" ? 1 : f.trace_axis == "z" ? 2 : -1;
@@ -1120,10 +1211,14 @@ void RunCoilTest(const CoilTestFlags& f) {
     json j{{"log", log}};
     PrintAnalysis(A, &j, true_err_phys, true_err_emp);
     if (!f.save_model.empty()) j["saved_model"] = f.save_model;
+    if (!ident.is_null()) j["coil_identification"] = ident;
+    if (!f.save_coils.empty()) j["saved_coils"] = f.save_coils;
     std::cout << j.dump(2) << "\n";
   } else {
     PrintAnalysisText(A, true_err_phys, true_err_emp);
     if (!f.save_model.empty()) std::cout << "empirical coil model saved to " << f.save_model << "\n";
+    if (!ident.is_null()) std::cout << "coil identification (gain, centre, tilt per coil): " << ident.dump() << "\n";
+    if (!f.save_coils.empty()) std::cout << "identified coils saved to " << f.save_coils << "\n";
   }
 }
 
@@ -1157,6 +1252,9 @@ void RegisterRecord(CLI::App& root) {
       ->capture_default_str()
       ->check(NonNegativeNumber(100));
   cmd->add_option("--localizer", f->localizer, "Also record estimates: dipole | maglev | given-orientation");
+  cmd->add_option("--sensor", f->sensor, "sim --path levitate: hmc5983 | future | ideal")
+      ->check(CLI::IsMember({"hmc5983", "future", "ideal"}))
+      ->capture_default_str();
   cmd->add_option("--coil-error", f->coil_error,
                   "sim --path levitate: plant coils vs model: none | realistic | 0.001 | 0.1%")
       ->capture_default_str();
@@ -1279,6 +1377,9 @@ void RegisterCoilTest(CLI::App& root) {
   cmd->add_option("--gain-error", f->gain_error, "sim: coil gain error, 1 sigma (fraction)")
       ->capture_default_str()
       ->check(NonNegativeNumber(1.0));
+  cmd->add_option("--coil-model-error", f->coil_model_error,
+                  "sim: the coils' errors as in sim levitate (none | realistic | FRACTION); "
+                  "overrides --gain-error/--position-error-mm");
   cmd->add_option("--position-error-mm", f->position_error_mm, "sim: coil position error, 1 sigma per axis (mm)")
       ->capture_default_str()
       ->check(NonNegativeNumber(100.0));
@@ -1286,6 +1387,9 @@ void RegisterCoilTest(CLI::App& root) {
       ->capture_default_str()
       ->check(WholeNumber(1, 1000));
   cmd->add_option("--save-model", f->save_model, "Save the empirical coil model (YAML)");
+  cmd->add_option("--save-coils", f->save_coils,
+                  "Identify each coil's gain, centre and tilt (Ceres, with covariances) and save them "
+                  "(YAML; --coil-model of sim levitate, calibrate, localize)");
   cmd->add_option("--coil-model", f->coil_model, "Use this coil model as the 'physical' one");
   cmd->add_option("--trace-csv", f->trace_csv, "Write measured/expected per step of one axis (Figure 4-10)");
   cmd->add_option("--trace-sensor", f->trace_sensor, "Sensor of --trace-csv")

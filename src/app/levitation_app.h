@@ -51,19 +51,33 @@ struct LevitationOptions {
   double supply_V = 48.0;
   double height_mm = 40.0;  ///< Path centre height above the coil tops.
   bool exact_field = false;
-  /// The coil model the magnetic localizers subtract: "physical" (the rig's nominal model),
-  /// "calibrated[:FRAMES]" (run the coil test of section 4.2.2 on the simulated plant first and
-  /// use the fitted empirical G, FRAMES frames per step), or a file from coil-test --save-model.
+  /// The lab's coil model: "physical" (the rig's nominal coils), "calibrated[:FRAMES]" (run the
+  /// coil test of section 4.2.2 on the simulated plant first, FRAMES frames per step, and
+  /// identify the coils: localizers and controller use them), "empirical[:FRAMES]" (the same
+  /// test's empirical G, localizers only), or a file (coil-test --save-model / --save-coils).
   std::string coil_model = "physical";
+  /// "window" (a reading averages its conversion window) | "instant".
+  std::string sensor_timing = "window";
+  /// Eddy-current lag of the coil field at the sensors (ms); NaN = the rig's sensor_board value.
+  double eddy_ms = std::numeric_limits<double>::quiet_NaN();
+  /// The localizers' model of that lag (ms); NaN = the rig's value.
+  double eddy_model_ms = std::numeric_limits<double>::quiet_NaN();
+  /// Amplifier PWM ripple amplitude (mA, per coil x U(0.5, 1.5), 20 kHz) and zero offset (mA,
+  /// 1 sigma per coil), as the sensors see them.
+  double amp_ripple_mA = 10.0;
+  double amp_offset_mA = 2.0;
+  /// "window" (G x the measured currents averaged over the frame's window) | "latest".
+  std::string localizer_currents = "window";
   /// Real-time runs: no SCHED_FIFO / mlockall attempt (plain threads).
   bool no_realtime = false;
 };
 
-/// The gain matrix the localizers get instead of the physical model's, or null for "physical".
-/// "calibrated" prints one line about the in-place coil test unless `quiet`.
+/// Resolves o.coil_model: sets cfg->model_coils (identified coils: "calibrated", or a coils
+/// file) and returns the gain matrix the localizers get instead of the model coils' (an
+/// empirical G: "empirical" or a G file), or null. The in-place coil test prints one line
+/// unless `quiet`.
 std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
-                                                        const LevitationSimConfig& cfg,
-                                                        bool quiet);
+                                                        LevitationSimConfig* cfg, bool quiet);
 
 void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o);
 LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,

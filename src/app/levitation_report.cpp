@@ -61,6 +61,11 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
   j["localization_error_mm"] = loc;
   j["localization_direction_error_rad"] = dir;
   j["saturated_axis_fraction"] = r.saturated_axis_fraction;
+  j["masked_axis_fraction"] = r.masked_axis_fraction;
+  j["overflow_axis_fraction"] = r.overflow_axis_fraction;
+  j["overload_events"] = r.overload_events;
+  const StepQuantiles wl = Quantiles(r.window_vs_latest_A);
+  j["window_vs_latest_current_A"] = {{"p50", wl.p50}, {"p95", wl.p95}, {"max", wl.max}};
   j["control_rate_hz"] = r.control_rate_hz;
   j["max_abs_current_A"] = r.max_abs_current_A;
   j["watchdog_trips"] = r.watchdog_trips;
@@ -82,6 +87,13 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
                  {"estimator", control::ToString(c.controller.estimator)},
                  {"allocation_rows", AllocationRows(c)},
                  {"path", control::ToString(c.path.kind)},
+                 {"sensor_timing", sensors::ToString(c.sensor_timing)},
+                 {"eddy_tau_ms", c.eddy_tau_s * 1e3},
+                 {"eddy_model_tau_ms", c.eddy_model_tau_s * 1e3},
+                 {"amp_ripple_mA", c.amplifier_errors.ripple_A * 1e3},
+                 {"amp_offset_mA", c.amplifier_errors.zero_offset_sigma_A * 1e3},
+                 {"localizer_currents", c.localizer_latest_currents ? "latest" : "window"},
+                 {"coil_model", c.model_coils.empty() ? "nominal coils" : "identified coils"},
                  {"duration_s", c.duration_s},
                  {"seed", c.seed}};
   j["scheduler"] = r.scheduler;
@@ -151,6 +163,13 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
                "{:.3f} A, max {:.3f} A\n",
                control::ToString(c.controller.estimator), AllocationRows(c), step.p50, step.p95,
                step.max);
+  }
+  if (r.frames > 0) {
+    fmt::print("  sensor timing {}, eddy lag {:.2f} ms (modelled {:.2f} ms); masked {:.1f}% "
+               "(rated range), overflow {:.1f}% (ADC); window vs latest current p95 {:.3f} A\n",
+               sensors::ToString(c.sensor_timing), c.eddy_tau_s * 1e3, c.eddy_model_tau_s * 1e3,
+               100.0 * r.masked_axis_fraction, 100.0 * r.overflow_axis_fraction,
+               Quantiles(r.window_vs_latest_A).p95);
   }
   if (r.scheduler == "realtime") fmt::print("  {}\n", DeadlineLine(r));
 }

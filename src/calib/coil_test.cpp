@@ -17,6 +17,7 @@
 #include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/lcmt_sensor_frame.hpp"
 #include "magloc/physics/dipole.h"
+#include "magloc/sensors/sensor_model.h"
 
 namespace magloc::calib {
 
@@ -43,17 +44,6 @@ std::vector<CoilTestStep> CoilTestSequence(int num_coils, double max_A, double s
   return steps;
 }
 
-Rig PerturbCoils(const Rig& nominal, double gain_sigma, double position_sigma_m, std::uint64_t seed) {
-  Rig rig = nominal;
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> n01(0.0, 1.0);
-  for (CoilSpec& c : rig.coils) {
-    c.gain *= 1.0 + gain_sigma * n01(rng);
-    for (int k = 0; k < 3; ++k) c.centre_m(k) += position_sigma_m * n01(rng);
-  }
-  return rig;
-}
-
 std::int64_t SimulateCoilTest(const Rig& rig, const Eigen::MatrixXd& true_G,
                               const CoilTestSimOptions& o, bus::LogWriter* writer,
                               const std::function<void(int, int)>& progress) {
@@ -62,15 +52,21 @@ std::int64_t SimulateCoilTest(const Rig& rig, const Eigen::MatrixXd& true_G,
     throw std::invalid_argument("coil test: gain matrix size does not match the rig");
   }
   const std::vector<CoilTestStep> steps = CoilTestSequence(rig.num_coils());
-  std::mt19937_64 rng(o.seed);
-  std::normal_distribution<double> n01(0.0, 1.0);
-  const double moment = rig.magnet.Moment_Am2();
-  Eigen::VectorXd magnet_T = Eigen::VectorXd::Zero(3 * ns);
-  for (int s = 0; s < ns; ++s) {
-    const SensorSite& site = rig.sensors[static_cast<std::size_t>(s)];
-    magnet_T.segment<3>(3 * s) =
-        site.axes * physics::DipoleField(moment * o.magnet.direction, o.magnet.position_m, site.position_m);
-  }
+  sensors::SensorModelOptions so;
+  so.spec.name = "coil-test";
+  so.spec.range_T = o.range_T;
+  so.spec.lsb_T = o.lsb_T;
+  so.spec.max_count = o.max_count;
+  so.spec.overflow_code = -o.max_count - 2;
+  so.spec.noise_floor_T = o.noise_T;
+  so.spec.rate_Hz = o.rate_hz;
+  so.spec.overload_offset_sigma_T = o.overload_offset_sigma_T;
+  so.spec.set_reset_period_s = o.set_reset_period_s;
+  so.timing = sensors::SensorTiming::kInstant;
+  so.truth = sensors::TruthModel::kDipole;
+  so.seed = o.seed;
+  sensors::SensorModel sensors(rig, true_G, so);
+  const sensors::PoseAt magnet_at = [&o](std::int64_t) { return o.magnet; };
   lcmt_sensor_frame fmsg;
   lcmt_magnet_pose pmsg;
   lcmt_coil_currents cmsg;
@@ -86,25 +82,18 @@ std::int64_t SimulateCoilTest(const Rig& rig, const Eigen::MatrixXd& true_G,
       const std::int64_t t_step = std::llround(1e6 * dt * static_cast<double>(frames + done));
       bus::CurrentsToLcm(step.currents_A, t_step, true, &cmsg);
       writer->Write(bus::kChannelCurrents, t_step, cmsg);
+      sensors.PushCurrents(t_step, step.currents_A);
       if (magnet) {
         bus::PoseToLcm(o.magnet, t_step, t_step, "optotrak", &pmsg);
         writer->Write(bus::PoseChannel("optotrak"), t_step, pmsg);
       }
-      const Eigen::VectorXd clean = true_G * step.currents_A + (magnet ? magnet_T : Eigen::VectorXd::Zero(3 * ns));
       for (int f = 0; f < o.frames_per_step; ++f) {
         const std::int64_t t = t_step + std::llround(1e6 * dt * (f + 1));
-        frame.Reset(ns, t);
+        sensors.PushCurrents(t, step.currents_A);
+        sensors.Read(t, magnet ? magnet_at : sensors::PoseAt(), &frame);
         frame.sequence = static_cast<std::uint32_t>(frames);
         for (int i = 0; i < 3 * ns; ++i) {
-          double v = clean(i) + o.noise_T * n01(rng);
-          bool ok = true;
-          if (o.lsb_T > 0.0) {
-            const double counts = std::round(v / o.lsb_T);
-            ok = counts >= -(o.max_count + 1) && counts <= o.max_count;
-            v = counts * o.lsb_T;
-          }
-          frame.valid[static_cast<std::size_t>(i)] = ok;
-          frame.field_T(i) = ok ? v : 0.0;
+          if (!frame.valid[static_cast<std::size_t>(i)]) frame.field_T(i) = 0.0;
         }
         bus::FrameToLcm(frame, t, "sim coil-test", 0, &fmsg);
         writer->Write(bus::kChannelFrameRaw, t, fmsg);
@@ -323,9 +312,11 @@ CoilTestAnalysis AnalyzeCoilTest(const Rig& rig, const bus::Recording& rec, cons
       ++spread_n;
     }
   }
+  A.empirical_steps = Eigen::MatrixXi::Zero(na, nc);
   for (int i = 0; i < na; ++i) {
     for (int c = 0; c < nc; ++c) {
       if (cnt(i, c) >= 4 && sxx(i, c) > 0) {
+        A.empirical_steps(i, c) = cnt(i, c);
         A.empirical_G(i, c) = sxy(i, c) / sxx(i, c);
       } else {
         ++A.fallback_entries;

@@ -222,7 +222,8 @@ namespace {
 Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
   const Reader rd(origin);
   if (!root || !root.IsMap()) rd.Fail("(top)", "expected a mapping with sensors, coils, magnet");
-  rd.CheckKeys(root, "", {"name", "description", "sensors", "coils", "magnet", "workspace"});
+  rd.CheckKeys(root, "", {"name", "description", "sensors", "coils", "magnet", "workspace",
+                          "sensor_board"});
 
   Rig rig;
   rig.name = root["name"] ? rd.Text(root["name"], "name") : "unnamed";
@@ -305,6 +306,16 @@ Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
     }
     if (ws["xy_radius_mm"]) {
       rig.workspace.xy_radius_m = rd.Positive(ws, "workspace", "xy_radius_mm") * kMPerMm;
+    }
+  }
+  if (const YAML::Node board = root["sensor_board"]) {
+    rd.CheckKeys(board, "sensor_board", {"eddy_tau_ms"});
+    if (board["eddy_tau_ms"]) {
+      const double tau = rd.Number(board["eddy_tau_ms"], "sensor_board.eddy_tau_ms");
+      if (!(tau >= 0.0 && tau <= 100.0)) {
+        rd.Fail("sensor_board.eddy_tau_ms", "expected 0..100 ms, got " + Reader::Format(tau));
+      }
+      rig.eddy_tau_s = tau * 1e-3;
     }
   }
   return rig;

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "magloc/core/units.h"
+#include "magloc/sensors/current_history.h"
 
 namespace magloc::runtime {
 
@@ -29,6 +30,9 @@ std::string RuntimeConfig::Validate() const {
   if (!(score_after_s >= 0.0)) return "score_after_s: must be >= 0";
   if (!(status_rate_hz > 0.0)) return "status_rate_hz: must be positive";
   if (!(realtime.late_fraction > 0.0)) return "realtime.late_fraction: must be positive";
+  if (!std::isfinite(eddy_model_tau_s) || eddy_model_tau_s < 0.0 || eddy_model_tau_s > 0.1) {
+    return "eddy_model_tau_s: must be in [0, 100 ms]";
+  }
   if (const std::string e = controller.Validate(); !e.empty()) return "controller: " + e;
   if (!(path.direction.norm() > 0.0) || !path.centre_m.allFinite()) return "path: bad pose";
   return "";
@@ -120,13 +124,52 @@ void Runtime::CalibrateFrame(sensors::SensorFrame* frame) const {
   if (dev_.frame_calibration) dev_.frame_calibration(frame);
 }
 
+void Runtime::FrameCurrents(const sensors::SensorFrame& frame, Eigen::VectorXd* out) {
+  const Eigen::Index nc = model_rig_.num_coils();
+  const std::int64_t w = std::max<std::int64_t>(0, frame.window_us);
+  const std::int64_t t0 = frame.utime_sample - w / 2, t1 = t0 + w;
+  bool ok = false;
+  if (config_.localizer_latest_currents) {
+    const std::int64_t now = dev_.clock->NowMicros();
+    ok = dev_.currents->Currents(now, now, out);
+  } else if (config_.eddy_model_tau_s <= 0.0) {
+    ok = dev_.currents->Currents(t0, t1, out);
+  } else {
+    // The measured currents through the first-order lag: integrated exactly for currents
+    // linear between grid points (sensors::FirstOrderLag), from six time constants before the
+    // window (the lag's memory, e^-6) to its end; the window mean of the output by the
+    // trapezoid rule on the same grid.
+    const double tau = config_.eddy_model_tau_s;
+    const std::int64_t step = std::clamp<std::int64_t>(
+        std::min<std::int64_t>(w > 0 ? w / 8 : 125, std::llround(tau * 1e6 / 4.0)), 25, 250);
+    const std::int64_t start = t0 - static_cast<std::int64_t>(std::llround(6.0 * tau * 1e6));
+    sensors::FirstOrderLag lag(static_cast<int>(nc), tau);
+    Eigen::VectorXd sum = Eigen::VectorXd::Zero(nc), prev, sample;
+    std::int64_t t = start, t_prev = start;
+    ok = true;
+    while (true) {
+      if (!dev_.currents->Currents(t, t, &sample) || sample.size() != nc) {
+        ok = false;
+        break;
+      }
+      const Eigen::VectorXd& y = lag.Push(t, sample);
+      if (t > t0) sum += 0.5 * static_cast<double>(t - t_prev) * (prev + y);
+      prev = y;
+      t_prev = t;
+      if (t >= t1) break;
+      std::int64_t next = t + step;
+      if (t < t0 && next > t0) next = t0;
+      t = std::min(next, t1);
+    }
+    if (ok) *out = w > 0 ? Eigen::VectorXd(sum / static_cast<double>(w)) : prev;
+  }
+  if (!ok || out->size() != nc || !out->allFinite()) *out = Eigen::VectorXd::Zero(nc);
+}
+
 localize::PoseEstimate Runtime::Solve(LocalizerStage* stage, const sensors::SensorFrame& frame,
                                       Eigen::VectorXd* currents) {
   Eigen::VectorXd& c = stage->currents;
-  if (dev_.currents != nullptr) {
-    dev_.currents->Currents(frame.utime_sample, frame.utime_sample, &c);
-    if (c.size() != model_rig_.num_coils()) c = Eigen::VectorXd::Zero(model_rig_.num_coils());
-  }
+  if (dev_.currents != nullptr) FrameCurrents(frame, &c);
   Eigen::Vector3d given;
   if (dev_.imu == nullptr || !dev_.imu->DirectionAt(frame.utime_sample, &given)) {
     given = path_.At(1e-6 * static_cast<double>(frame.utime_sample - epoch_us_)).direction;
@@ -283,8 +326,9 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
   }
   std::map<std::string, localize::PoseEstimate> latest;
   sensors::SensorFrame frame;
-  Eigen::VectorXd frame_currents;
-  bool have_frame = false;
+  Eigen::VectorXd frame_currents, latest_currents;
+  bool have_frame = false, have_frame_truth = false;
+  MagnetPose frame_truth;
   long saturated = 0, axes = 0;
   double localize_compute_s = 0.0;
   localize::PoseEstimate e;
@@ -315,10 +359,18 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
       saturated += frame.num_axes() - frame.num_valid();
       CalibrateFrame(&frame);
       have_frame = new_frame = true;
+      have_frame_truth =
+          dev_.truth != nullptr && dev_.truth->TruthAt(frame.utime_sample, &frame_truth);
       if (dev_.outbox != nullptr) dev_.outbox->Frame(frame, dev_.frame_source);
       for (std::size_t k = 0; k < stages_.size(); ++k) {
         LocalizerStage& st = *stages_[k];
         const localize::PoseEstimate est = Solve(&st, frame, k == 0 ? &frame_currents : nullptr);
+        if (k == 0 && dev_.currents != nullptr &&
+            dev_.currents->Currents(utime, utime, &latest_currents) &&
+            latest_currents.size() == frame_currents.size()) {
+          res.window_vs_latest_A.push_back(
+              (frame_currents - latest_currents).cwiseAbs().maxCoeff());
+        }
         Score(&res.localizers[st.name], est);
         latest[st.name] = est;
         if (dev_.outbox != nullptr) dev_.outbox->Pose(st.name, est);
@@ -353,6 +405,7 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
         snap.latest = &latest;
         snap.frame = have_frame ? &frame : nullptr;
         snap.frame_currents_A = have_frame ? &frame_currents : nullptr;
+        snap.frame_truth = have_frame && have_frame_truth ? &frame_truth : nullptr;
         snap.new_frame = new_frame;
         snap.deadlines = &res.deadlines;
         if (!hook(snap)) {

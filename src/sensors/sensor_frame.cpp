@@ -11,6 +11,7 @@ int SensorFrame::num_valid() const {
 void SensorFrame::Reset(int n, std::int64_t utime) {
   num_sensors = n;
   utime_sample = utime;
+  window_us = 0;
   field_T.setZero();
   valid.fill(false);
   for (int i = 0; i < 3 * n; ++i) valid[static_cast<std::size_t>(i)] = true;

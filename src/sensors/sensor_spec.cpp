@@ -2,12 +2,34 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "magloc/core/units.h"
 
 namespace magloc::sensors {
 
 double SensorSpec::QuantizationSigma_T() const { return lsb_T / std::sqrt(12.0); }
+
+double SensorSpec::Period_s() const { return rate_Hz > 0.0 ? 1.0 / rate_Hz : 1e-3; }
+
+std::string SensorSpec::Validate() const {
+  const auto bad = [](double v) { return !std::isfinite(v) || v < 0.0; };
+  if (bad(range_T) || bad(lsb_T) || bad(noise_floor_T) || bad(rate_Hz)) {
+    return name + ": range, lsb, noise floor and rate must be finite and >= 0";
+  }
+  if (bad(conversion_window_s) || conversion_window_s > Period_s() + 1e-12) {
+    return name + ": conversion_window_s: must be in [0, frame period " +
+           std::to_string(Period_s()) + " s]";
+  }
+  if (max_rate_Hz > 0.0 && rate_Hz > max_rate_Hz + 1e-9) {
+    return name + ": rate_Hz: " + std::to_string(rate_Hz) + " above the chip's " +
+           std::to_string(max_rate_Hz) + " Hz";
+  }
+  if (bad(overload_offset_sigma_T) || bad(set_reset_period_s)) {
+    return name + ": overload offset and set/reset period must be finite and >= 0";
+  }
+  return "";
+}
 
 SensorSpec Hmc5983Gain7() {
   SensorSpec s;
@@ -17,7 +39,13 @@ SensorSpec Hmc5983Gain7() {
   s.max_count = 2047;
   s.overflow_code = -4096;
   s.noise_floor_T = 2e-3 * kTeslaPerGauss;  // ~2 mG.
-  s.rate_Hz = 160.0;
+  s.rate_Hz = 160.0;               // Single-measurement mode, 16 chips triggered together.
+  s.conversion_window_s = 6e-3;    // Datasheet measurement period, command to data ready.
+  s.max_rate_Hz = 160.0;           // Datasheet: single-measurement mode (continuous: 220 Hz).
+  // Assumptions (the datasheet gives no numbers): 20 mG per axis after an overload, cleared by
+  // a set/reset once a second.
+  s.overload_offset_sigma_T = 20e-3 * kTeslaPerGauss;
+  s.set_reset_period_s = 1.0;
   return s;
 }
 
@@ -30,6 +58,7 @@ SensorSpec FutureSensor() {
   s.overflow_code = -s.max_count - 2;
   s.noise_floor_T = 1e-3 * kTeslaPerGauss;  // 1 mG.
   s.rate_Hz = 1000.0;
+  s.conversion_window_s = 1e-3;  // Back to back: each reading averages the whole period.
   return s;
 }
 

@@ -68,36 +68,45 @@ void SimulatedSensorArray::SetTruth(const MagnetPose& pose, const Eigen::VectorX
   }
 }
 
-ReadStatus SimulatedSensorArray::Read(SensorFrame* frame, double /*timeout_s*/) {
-  const SensorSpec& spec = config_.spec;
-  const double p = config_.noise.percent;
+void ApplyReadingErrors(const SensorSpec& spec, const NoiseModel& noise,
+                        const Eigen::Ref<const Eigen::VectorXd>& truth_T,
+                        const Eigen::Ref<const Eigen::VectorXd>& magnet_T, std::mt19937_64* rng,
+                        SensorFrame* frame, ReadingCounts* counts) {
+  const double p = noise.percent;
   std::uniform_real_distribution<double> uniform(-1.0, 1.0);
   std::normal_distribution<double> normal(0.0, 1.0);
-  frame->Reset(num_sensors(), utime_);
-  frame->sequence = sequence_++;
-  const double rate = spec.rate_Hz > 0 ? spec.rate_Hz : 1000.0;
-  utime_ += static_cast<std::int64_t>(std::llround(1e6 / rate));
-  for (int i = 0; i < 3 * num_sensors(); ++i) {
-    double b = truth_readings_[i];
-    if (p > 0) {
-      b += p * uniform(rng_) * (config_.noise.percent_of_magnet_only ? magnet_readings_[i] : b);
-    }
-    if (spec.noise_floor_T > 0) b += spec.noise_floor_T * normal(rng_);
+  for (int i = 0; i < truth_T.size(); ++i) {
+    double b = truth_T[i];
+    if (p > 0) b += p * uniform(*rng) * (noise.percent_of_magnet_only ? magnet_T[i] : b);
+    if (spec.noise_floor_T > 0) b += spec.noise_floor_T * normal(*rng);
     bool ok = true;
     if (spec.lsb_T > 0) {
-      const double counts = std::nearbyint(b / spec.lsb_T);
-      if (counts > spec.max_count || counts < -spec.max_count - 1) {
+      const double c = std::nearbyint(b / spec.lsb_T);
+      if (c > spec.max_count || c < -spec.max_count - 1) {
         ok = false;
         b = spec.overflow_code * spec.lsb_T;
+        if (counts != nullptr) ++counts->overflow;
       } else {
-        b = counts * spec.lsb_T;
+        b = c * spec.lsb_T;
       }
-    } else if (spec.range_T > 0 && std::abs(b) > spec.range_T) {
+    }
+    if (ok && spec.range_T > 0 && std::abs(b) > spec.range_T) {
       ok = false;
+      if (counts != nullptr) ++counts->masked;
     }
     frame->field_T[i] = b;
     frame->valid[static_cast<std::size_t>(i)] = ok;
   }
+}
+
+ReadStatus SimulatedSensorArray::Read(SensorFrame* frame, double /*timeout_s*/) {
+  const SensorSpec& spec = config_.spec;
+  frame->Reset(num_sensors(), utime_);
+  frame->sequence = sequence_++;
+  const double rate = spec.rate_Hz > 0 ? spec.rate_Hz : 1000.0;
+  utime_ += static_cast<std::int64_t>(std::llround(1e6 / rate));
+  ApplyReadingErrors(spec, config_.noise, truth_readings_, magnet_readings_, &rng_, frame,
+                     &counts_);
   return ReadStatus::kOk;
 }
 

@@ -28,6 +28,8 @@ runtime::RuntimeConfig LevitationSimConfig::ToRuntime() const {
   r.controller = controller;
   r.path = path;
   r.realtime = realtime;
+  r.localizer_latest_currents = localizer_latest_currents;
+  r.eddy_model_tau_s = eddy_model_tau_s;
   return r;
 }
 
@@ -56,6 +58,9 @@ world::WorldConfig LevitationSimConfig::ToWorld() const {
   w.amplifier = amplifier;
   w.optotrak = optotrak;
   w.imu_noise_rad = imu_noise_rad;
+  w.sensor_timing = sensor_timing;
+  w.eddy_tau_s = eddy_tau_s;
+  w.amplifier_errors = amplifier_errors;
   const control::Setpoint s0 = control::SetpointPath(path).At(0.0);
   w.initial.pose.position_m = s0.position_m;
   w.initial.pose.direction = s0.direction;
@@ -86,17 +91,26 @@ runtime::RunResult RunSimulated(const Rig& rig, const LevitationSimConfig& cfg,
                                 bool record_cycle_times, std::atomic<bool>* stop,
                                 world::World::Taps world_taps) {
   if (const std::string e = cfg.Validate(); !e.empty()) throw std::invalid_argument(e);
+  // The lab's model: the nominal rig, or its identified coils.
+  Rig model_rig = rig;
+  if (!cfg.model_coils.empty()) {
+    if (cfg.model_coils.size() != rig.coils.size()) {
+      throw std::invalid_argument("model_coils: " + std::to_string(cfg.model_coils.size()) +
+                                  " coils for a rig of " + std::to_string(rig.coils.size()));
+    }
+    model_rig.coils = cfg.model_coils;
+  }
   auto model_coils = std::make_shared<const physics::CoilArrayField>(
-      physics::MakeCoilArray(rig, cfg.model_field));
+      physics::MakeCoilArray(model_rig, cfg.model_field));
   world::World world(rig, cfg.ToWorld());
   std::vector<runtime::NamedLocalizer> localizers;
   const std::vector<std::string> names = cfg.LocalizerNames();
   if (!names.empty()) {
     if (!factory) throw std::invalid_argument("magnetic localizers requested but no factory");
     const sensors::SensorSpec spec = sensors::SensorSpecByName(cfg.sensor);
-    const Eigen::MatrixXd model_gain = physics::GainMatrix(rig, *model_coils);
+    const Eigen::MatrixXd model_gain = physics::GainMatrix(model_rig, *model_coils);
     for (const std::string& n : names) {
-      auto loc = factory(n, rig, spec, model_gain);
+      auto loc = factory(n, model_rig, spec, model_gain);
       if (!loc) throw std::invalid_argument("unknown localizer '" + n + "'");
       localizers.push_back({n, std::move(loc)});
     }
@@ -110,21 +124,39 @@ runtime::RunResult RunSimulated(const Rig& rig, const LevitationSimConfig& cfg,
   d.truth = &world.truth();
   d.outbox = outbox;
   d.frame_source = "sim " + cfg.sensor;
+  // The lab's offset calibration (coils on at 0 A, no magnet) also removes the field of the
+  // amplifiers' zero offsets.
+  if (const Eigen::VectorXd zero = world.ZeroCurrentOffsets(); zero.size() > 0) {
+    d.frame_calibration = [zero](sensors::SensorFrame* f) {
+      const Eigen::Index n = std::min<Eigen::Index>(zero.size(), f->num_axes());
+      for (Eigen::Index i = 0; i < n; ++i) {
+        if (f->valid[static_cast<std::size_t>(i)]) f->field_T(i) -= zero(i);
+      }
+    };
+  }
   runtime::RunResult r;
   world.set_taps(std::move(world_taps));
   if (scheduler == Scheduler::kLockstep) {
     devices::SimClock clock;
     d.clock = &clock;
-    runtime::Runtime rt(rig, model_coils, cfg.ToRuntime(), d, std::move(localizers));
+    runtime::Runtime rt(model_rig, model_coils, cfg.ToRuntime(), d, std::move(localizers));
     r = rt.RunLockstep(&world, &clock, hook, record_cycle_times);
   } else {
     devices::WallClock clock;
     d.clock = &clock;
-    runtime::Runtime rt(rig, model_coils, cfg.ToRuntime(), d, std::move(localizers));
+    runtime::Runtime rt(model_rig, model_coils, cfg.ToRuntime(), d, std::move(localizers));
     world.set_epoch_us(clock.NowMicros());
     r = rt.RunRealtime(&world, stop, hook);
   }
-  r.max_abs_current_A = world.report().max_abs_current_A;
+  const world::WorldReport wr = world.report();
+  r.max_abs_current_A = wr.max_abs_current_A;
+  if (wr.total_axes > 0) {
+    r.masked_axis_fraction =
+        static_cast<double>(wr.masked_axes) / static_cast<double>(wr.total_axes);
+    r.overflow_axis_fraction =
+        static_cast<double>(wr.overflow_axes) / static_cast<double>(wr.total_axes);
+  }
+  r.overload_events = wr.overload_events;
   return r;
 }
 

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -31,8 +32,13 @@ std::string WorldConfig::Validate() const {
   if (!(frames.period_s >= 0.0) || !(frames.first_s >= 0.0)) {
     return "frames: period and first sample time must be >= 0";
   }
+  if (!std::isfinite(eddy_tau_s) || eddy_tau_s < 0.0 || eddy_tau_s > 0.1) {
+    return "eddy_tau_s: must be in [0, 100 ms]";
+  }
+  if (const std::string e = amplifier_errors.Validate(); !e.empty()) return e;
   try {
     const sensors::SensorSpec spec = sensors::SensorSpecByName(sensor);
+    if (const std::string e = spec.Validate(); !e.empty()) return "sensor: " + e;
     if (sensors_enabled && frames.period_s <= 0.0 && !(spec.rate_Hz > 0.0)) {
       return "frames.period_s: the sensor '" + sensor + "' has no rate; give a frame period";
     }
@@ -111,25 +117,12 @@ class World::MonitorDevice final : public devices::CurrentMonitor {
   bool Currents(std::int64_t from_utime, std::int64_t to_utime,
                 Eigen::VectorXd* currents_A) override {
     std::lock_guard<std::mutex> lock(w_->mutex_);
-    if (w_->history_count_ == 0) return false;
-    if (to_utime <= from_utime) {
-      *currents_A = w_->Find(to_utime)->currents_A;
-      return true;
-    }
-    Eigen::VectorXd sum = Eigen::VectorXd::Zero(w_->amps_->num_coils());
-    long n = 0;
-    const std::size_t cap = w_->history_.size();
-    for (std::size_t i = 0; i < w_->history_count_; ++i) {
-      const Stamped& s =
-          w_->history_[(w_->history_head_ + cap - w_->history_count_ + i) % cap];
-      if (s.utime >= from_utime && s.utime <= to_utime) {
-        sum += s.currents_A;
-        ++n;
-      }
-    }
-    *currents_A = n > 0 ? Eigen::VectorXd(sum / static_cast<double>(n))
-                        : Eigen::VectorXd(w_->Find(to_utime)->currents_A);
-    return true;
+    const sensors::CurrentHistory& h = *w_->measured_;
+    if (h.empty()) return false;
+    currents_A->resize(h.num_coils());
+    // The amplifiers' currents are continuous: linear between plant steps, exact means.
+    return to_utime <= from_utime ? h.At(to_utime, currents_A)
+                                  : h.Average(from_utime, to_utime, currents_A);
   }
 
  private:
@@ -187,16 +180,22 @@ World::World(const Rig& model_rig, const WorldConfig& config)
   plant_ = std::make_unique<control::MagnetPlant>(model_rig.magnet, plant_coils_, config_.plant,
                                                   config_.initial);
   optotrak_ = std::make_unique<control::SimulatedOptotrak>(config_.optotrak, config_.seed);
-  if (config_.sensors_enabled) {
-    sensors::SimulatedArrayConfig acfg;
-    acfg.spec = spec_;
-    acfg.noise.background_T = config_.plant.background_field_T;
-    acfg.seed = config_.seed + 17;
-    plant_gain_ = physics::GainMatrix(plant_rig_, *plant_coils_);
-    array_ = std::make_unique<sensors::SimulatedSensorArray>(plant_rig_, acfg, plant_gain_);
-  }
   const double dt = config_.plant_dt_s;
   dt_us_ = std::llround(dt * 1e6);
+  if (config_.sensors_enabled) {
+    sensors::SensorModelOptions so;
+    so.spec = spec_;
+    so.noise.background_T = config_.plant.background_field_T;
+    so.seed = config_.seed + 17;
+    so.timing = config_.sensor_timing;
+    so.eddy_tau_s = config_.eddy_tau_s;
+    so.amplifier = config_.amplifier_errors;
+    // The lagged currents over the longest window and then some.
+    so.history_capacity = static_cast<int>(
+        std::max(64L, 2 * StepsPer(spec_.conversion_window_s + 4e-3, dt)));
+    plant_gain_ = physics::GainMatrix(plant_rig_, *plant_coils_);
+    array_ = std::make_unique<sensors::SensorModel>(plant_rig_, plant_gain_, so);
+  }
   opt_steps_ = StepsPer(1.0 / config_.optotrak.rate_hz, dt);
   const double frame_period =
       config_.frames.period_s > 0.0 ? config_.frames.period_s : 1.0 / spec_.rate_Hz;
@@ -205,6 +204,8 @@ World::World(const Rig& model_rig, const WorldConfig& config)
   const std::size_t cap =
       static_cast<std::size_t>(std::max(16L, std::lround(config_.history_s / dt)));
   history_.resize(cap);
+  measured_ = std::make_unique<sensors::CurrentHistory>(plant_rig_.num_coils(),
+                                                        static_cast<int>(cap));
   for (Stamped& s : history_) s.currents_A.setZero(plant_rig_.num_coils());
   imu_ring_.assign(64, {0, Eigen::Vector3d::Zero()});
   array_dev_ = std::make_unique<ArrayDevice>(this);
@@ -263,6 +264,8 @@ void World::Sample() {
     h.pose = truth;
     history_head_ = (history_head_ + 1) % history_.size();
     history_count_ = std::min(history_count_ + 1, history_.size());
+    measured_->Push(t_us, h.currents_A);
+    if (array_) array_->PushCurrents(t_us, h.currents_A);
 
     if (n_ % opt_steps_ == 0) {
       const double drop = config_.optotrak.dropout_after_s;
@@ -277,31 +280,22 @@ void World::Sample() {
     }
     bool due = false;
     if (array_) {
+      // A conversion ends before the next one starts (the chips are busy until data ready).
+      CompleteConversion(t_us);
       if (config_.frames.first_s > 0.0) {
         if (t + 1e-9 >= next_alt_s_) {
-          due = true;
+          due = !converting_;
           next_alt_s_ += config_.frames.period_s > 0.0 ? config_.frames.period_s
                                                        : 1.0 / spec_.rate_Hz;
         }
       } else {
-        due = n_ % sensor_steps_ == 0;
+        due = n_ % sensor_steps_ == 0 && !converting_;
       }
     }
     if (due) {
-      const Eigen::VectorXd currents = amps_->currents_A();
-      array_->SetTruth(truth, currents);
-      array_->Read(&frame_, 0.0);
-      frame_.utime_sample = t_us;
-      frame_ready_ = true;
-      ++report_.frames;
-      report_.total_axes += frame_.num_axes();
-      report_.saturated_axes += frame_.num_axes() - frame_.num_valid();
-      Eigen::Vector3d e1, e2;
-      control::PerpendicularBasis(truth.direction, &e1, &e2);
-      const double a = normal_(imu_rng_), b = normal_(imu_rng_);
-      imu_ring_[imu_head_] = {t_us, control::RotateDirection(
-                                        truth.direction, config_.imu_noise_rad * (a * e1 + b * e2))};
-      imu_head_ = (imu_head_ + 1) % imu_ring_.size();
+      converting_ = true;
+      conversion_start_us_ = t_us;
+      CompleteConversion(t_us);  // An instant sample is complete at its trigger.
       if (taps_.on_currents) {
         tap_currents = true;
         tap_I = amps_->currents_A();
@@ -313,6 +307,34 @@ void World::Sample() {
   // Outside the lock: a tap that blocks must not hold up the devices' readers.
   if (tap_truth) taps_.on_truth(tap_utime, tap_state);
   if (tap_currents) taps_.on_currents(tap_utime, tap_I);
+}
+
+void World::CompleteConversion(std::int64_t t_us) {
+  if (!converting_ || t_us < array_->ReadyAt(conversion_start_us_)) return;
+  converting_ = false;
+  array_->Read(conversion_start_us_, [this](std::int64_t u) { return Find(u)->pose; }, &frame_);
+  frame_ready_ = true;
+  ++report_.frames;
+  report_.total_axes += frame_.num_axes();
+  report_.saturated_axes += frame_.num_axes() - frame_.num_valid();
+  report_.masked_axes = array_->counts().masked;
+  report_.overflow_axes = array_->counts().overflow;
+  report_.overload_events = array_->overload_events();
+  // The IMU reads at the frame's time (the given-orientation localizer asks for it there).
+  const MagnetPose at = Find(frame_.utime_sample)->pose;
+  Eigen::Vector3d e1, e2;
+  control::PerpendicularBasis(at.direction, &e1, &e2);
+  const double a = normal_(imu_rng_), b = normal_(imu_rng_);
+  imu_ring_[imu_head_] = {frame_.utime_sample,
+                          control::RotateDirection(at.direction,
+                                                   config_.imu_noise_rad * (a * e1 + b * e2))};
+  imu_head_ = (imu_head_ + 1) % imu_ring_.size();
+}
+
+Eigen::VectorXd World::ZeroCurrentOffsets() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!array_ || plant_gain_.size() == 0) return Eigen::VectorXd();
+  return plant_gain_ * array_->amplifier_errors().offset_A;
 }
 
 void World::Integrate() {

@@ -1,5 +1,6 @@
 // Coil calibration test (section 4.2.2): sequence, simulation, empirical model, analysis.
 #include "magloc/calib/coil_test.h"
+#include "magloc/core/coil_model_error.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -44,9 +45,19 @@ CoilTestAnalysis RunAndAnalyze(const Rig& rig, const Eigen::MatrixXd& true_G, co
   return AnalyzeCoilTest(rig, rec, model_G);
 }
 
+// A build's coils: gain and centre errors (no tilt), the one perturbation model.
+Rig Perturbed(const Rig& nominal, double gain_sigma, double centre_sigma_m, std::uint64_t seed) {
+  CoilModelError e;
+  e.gain_sigma = gain_sigma;
+  e.centre_sigma_m = centre_sigma_m;
+  Rig r = nominal;
+  r.coils = PerturbCoils(nominal.coils, e, seed);
+  return r;
+}
+
 TEST(CoilTestTest, NoiseFreeDataGiveTheTrueGainsExactly) {
   Fixture fx;
-  const Rig truth = PerturbCoils(fx.rig, 0.03, 0.5e-3, 3);
+  const Rig truth = Perturbed(fx.rig, 0.03, 0.5e-3, 3);
   const Eigen::MatrixXd true_G = physics::GainMatrix(truth, physics::MakeCoilArray(truth));
   CoilTestSimOptions o;
   o.frames_per_step = 1;
@@ -73,7 +84,7 @@ TEST(CoilTestTest, PerfectCoilsMakeThePhysicalModelAgreeToNoise) {
 
 TEST(CoilTestTest, EmpiricalModelBeatsThePhysicalOneWithImperfectCoils) {
   Fixture fx;
-  const Rig truth = PerturbCoils(fx.rig, 0.03, 0.5e-3, 1);
+  const Rig truth = Perturbed(fx.rig, 0.03, 0.5e-3, 1);
   const Eigen::MatrixXd true_G = physics::GainMatrix(truth, physics::MakeCoilArray(truth));
   CoilTestSimOptions o;
   o.frames_per_step = 4;

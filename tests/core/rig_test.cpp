@@ -110,6 +110,21 @@ TEST(Rig, ErrorsNameFileKeyAndProblem) {
             "bad.yaml: coils.list[1].centre_mm: overlaps coils.list[0] (centres 20 mm apart)");
 }
 
+TEST(Rig, EddyLagOfTheSensorBoardIsReadAndValidated) {
+  const std::string good = kGood;
+  EXPECT_EQ(ParseRig(good, "x").eddy_tau_s, 0.0);  // absent: no lag
+  EXPECT_DOUBLE_EQ(ParseRig(good + "sensor_board: {eddy_tau_ms: 1.5}\n", "x").eddy_tau_s, 1.5e-3);
+  EXPECT_EQ(ErrorOf(good + "sensor_board: {eddy_tau_ms: -1}\n"),
+            "bad.yaml: sensor_board.eddy_tau_ms: expected 0..100 ms, got -1");
+  EXPECT_EQ(ErrorOf(good + "sensor_board: {eddy_tau_ms: 500}\n"),
+            "bad.yaml: sensor_board.eddy_tau_ms: expected 0..100 ms, got 500");
+  EXPECT_EQ(ErrorOf(good + "sensor_board: {eddy_tau_ms: fast}\n"),
+            "bad.yaml: sensor_board.eddy_tau_ms: expected a number, got 'fast'");
+  EXPECT_EQ(ErrorOf(good + "sensor_board: {eddy_ms: 1}\n").rfind(
+                "bad.yaml: sensor_board.eddy_ms: unknown key", 0),
+            0u);
+}
+
 TEST(Rig, MissingFile) {
   try {
     LoadRig("/nonexistent/rig.yaml");

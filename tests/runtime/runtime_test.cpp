@@ -151,6 +151,7 @@ class FakeEnv final : public devices::Environment, public sensors::SensorArray,
       std::lock_guard<std::mutex> lock(m_);
       pending_ = true;
       frame_.Reset(16, t_.load());
+      frame_.window_us = window_us_;
     }
   }
   void Integrate() override { t_ += 1000; }
@@ -181,14 +182,22 @@ class FakeEnv final : public devices::Environment, public sensors::SensorArray,
     *d = Direction(u);
     return true;
   }
-  bool Currents(std::int64_t, std::int64_t, Eigen::VectorXd* c) override {
+  /// 0.5 A on every coil; coils 1 and 2 carry the interval asked for (ms since the epoch).
+  bool Currents(std::int64_t from, std::int64_t to, Eigen::VectorXd* c) override {
     *c = Eigen::VectorXd::Constant(27, 0.5);
+    (*c)[1] = 1e-3 * static_cast<double>(from - epoch_);
+    (*c)[2] = 1e-3 * static_cast<double>(to - epoch_);
     return true;
   }
-  void set_utime(std::int64_t u) { t_ = u; }
+  void set_utime(std::int64_t u) {
+    t_ = u;
+    epoch_ = u;
+  }
+  void set_window_us(std::int64_t w) { window_us_ = w; }
 
  private:
   std::atomic<std::int64_t> t_{0};
+  std::int64_t epoch_ = 0, window_us_ = 0;
   std::mutex m_;
   bool pending_ = false;
   sensors::SensorFrame frame_;
@@ -201,11 +210,13 @@ class RecordingLocalizer final : public localize::Localizer {
     std::int64_t utime;
     Eigen::Vector3d given;
     double current0;
+    double from_ms, to_ms;  ///< The current interval the stage asked for (FakeEnv).
   };
   explicit RecordingLocalizer(std::vector<Seen>* seen) : seen_(seen) {}
   std::string name() const override { return "given-orientation"; }
   localize::PoseEstimate Solve(const localize::LocalizerInput& in) override {
-    seen_->push_back({in.frame->utime_sample, *in.given_direction, (*in.currents_A)[0]});
+    seen_->push_back({in.frame->utime_sample, *in.given_direction, (*in.currents_A)[0],
+                      (*in.currents_A)[1], (*in.currents_A)[2]});
     localize::PoseEstimate e;
     e.status = localize::EstimateStatus::kOk;
     e.pose.position_m = Eigen::Vector3d(0, 0, 0.08);
@@ -247,6 +258,47 @@ TEST_F(RuntimeTest, BothSchedulersGiveTheLocalizerTheImuDirectionAtTheFrameTime)
     }
     EXPECT_EQ(r.localizers.at("given-orientation").estimates, static_cast<long>(seen.size()));
   }
+}
+
+TEST_F(RuntimeTest, TheLocalizerGetsTheCurrentsAveragedOverTheFramesWindow) {
+  for (const bool latest : {false, true}) {
+    SCOPED_TRACE(latest ? "latest" : "window");
+    FakeEnv env;
+    env.set_window_us(2000);  // frames stamped at their window's centre
+    FakeDriver driver(rig_.num_coils());
+    std::vector<RecordingLocalizer::Seen> seen;
+    std::vector<NamedLocalizer> locs;
+    locs.push_back({"given-orientation", std::make_unique<RecordingLocalizer>(&seen)});
+    RuntimeConfig cfg = HoldConfig(rig_);
+    cfg.duration_s = 0.05;
+    cfg.localizer_latest_currents = latest;
+    devices::SimClock clock;
+    Devices d;
+    d.clock = &clock;
+    FakeTracker tracker(d.clock, cfg.path.centre_m);
+    d.coils = &driver;
+    d.tracker = &tracker;
+    d.sensors = &env;
+    d.currents = &env;
+    Runtime rt(rig_, coils_, cfg, d, std::move(locs));
+    rt.RunLockstep(&env, &clock);
+    ASSERT_GT(seen.size(), 5u);
+    for (const auto& s : seen) {
+      const double centre_ms = 1e-3 * static_cast<double>(s.utime);
+      if (latest) {  // the currents when the frame is solved (it arrives at its stamp here)
+        EXPECT_EQ(s.from_ms, centre_ms);
+        EXPECT_EQ(s.to_ms, centre_ms);
+      } else {
+        EXPECT_EQ(s.from_ms, centre_ms - 1.0);
+        EXPECT_EQ(s.to_ms, centre_ms + 1.0);
+      }
+      EXPECT_EQ(s.current0, 0.5);
+    }
+  }
+  // The lab's eddy model must be a time constant in [0, 100 ms].
+  RuntimeConfig bad = HoldConfig(rig_);
+  bad.eddy_model_tau_s = -1e-3;
+  EXPECT_NE(bad.Validate().find("eddy_model_tau_s"), std::string::npos);
 }
 
 TEST_F(RuntimeTest, WithoutAnImuTheGivenDirectionIsTheSetpointDirection) {
@@ -367,7 +419,8 @@ TEST(WorldTest, TheMagnetRestsUntilTheFirstCommandAndFramesFollowTheSensorRate) 
     w.Integrate();
   }
   EXPECT_EQ((w.state().pose.position_m - p0).norm(), 0.0);  // in the launch fixture
-  EXPECT_EQ(frames, 161);  // hmc5983: 160 Hz, and the first at t = 0
+  // hmc5983: a conversion every 6.25 ms (160 Hz) from t = 0, each complete 6 ms later.
+  EXPECT_EQ(frames, 160);
   EXPECT_EQ(poses, 801);   // Optotrak 800 Hz
   w.coil_driver().Command(control::CoilVector::Zero(rig.num_coils()), w.utime());
   for (int n = 0; n < 800; ++n) {
@@ -412,6 +465,53 @@ TEST(WorldTest, TheCurrentMonitorAndTheTruthKeepATimeStampedHistory) {
   EXPECT_EQ(w.sensor_array().Read(&f, 1.0), sensors::ReadStatus::kEnd);
 }
 
+TEST(WorldTest, FramesAverageTheirConversionWindowAndTheMonitorGivesItsCurrents) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  for (const bool instant : {false, true}) {
+    SCOPED_TRACE(instant ? "instant" : "window");
+    world::WorldConfig cfg = QuietWorld(rig);
+    cfg.sensor = "future";  // 1 ms window, 1 kHz
+    cfg.sensor_timing = instant ? sensors::SensorTiming::kInstant : sensors::SensorTiming::kWindow;
+    cfg.amplifier_errors = sensors::AmplifierErrorModel();
+    world::World w(rig, cfg);
+    std::vector<sensors::SensorFrame> frames;
+    std::vector<std::int64_t> arrived;
+    sensors::SensorFrame f;
+    control::CoilVector c = control::CoilVector::Zero(rig.num_coils());
+    for (int n = 0; n < 160; ++n) {  // 20 ms; coil 0 driven from 5 ms
+      if (n == 40) {
+        c[0] = 2.0;
+        w.coil_driver().Command(c, w.utime());
+      }
+      w.Sample();
+      if (w.sensor_array().Read(&f, 0.0) == sensors::ReadStatus::kOk) {
+        frames.push_back(f);
+        arrived.push_back(w.utime());
+      }
+      w.Integrate();
+    }
+    ASSERT_GE(frames.size(), 19u);
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+      if (instant) {
+        EXPECT_EQ(frames[k].window_us, 0);
+        EXPECT_EQ(frames[k].utime_sample, arrived[k]);
+      } else {
+        EXPECT_EQ(frames[k].window_us, 1000);
+        EXPECT_EQ(frames[k].utime_sample + 500, arrived[k]);  // ready at the window's end
+      }
+    }
+    // The monitor's window mean of a rising current lies between its ends (exact means of
+    // the linear pieces), and equals the instant value when the window is empty.
+    Eigen::VectorXd a, b, m;
+    ASSERT_TRUE(w.current_monitor().Currents(6000, 6000, &a));
+    ASSERT_TRUE(w.current_monitor().Currents(7000, 7000, &b));
+    ASSERT_TRUE(w.current_monitor().Currents(6000, 7000, &m));
+    EXPECT_GT(b[0], a[0]);
+    EXPECT_GT(m[0], a[0]);
+    EXPECT_LT(m[0], b[0]);
+  }
+}
+
 TEST(WorldTest, InvalidConfigsSayWhichKey) {
   const Rig rig = LoadRig(DefaultRigPath());
   world::WorldConfig cfg = QuietWorld(rig);
@@ -423,6 +523,12 @@ TEST(WorldTest, InvalidConfigsSayWhichKey) {
   cfg = QuietWorld(rig);
   cfg.frames.period_s = -0.01;
   EXPECT_NE(cfg.Validate().find("frames"), std::string::npos);
+  cfg = QuietWorld(rig);
+  cfg.eddy_tau_s = -1e-3;
+  EXPECT_NE(cfg.Validate().find("eddy_tau_s"), std::string::npos);
+  cfg = QuietWorld(rig);
+  cfg.amplifier_errors.ripple_A = -1.0;
+  EXPECT_NE(cfg.Validate().find("ripple"), std::string::npos);
   EXPECT_THROW(world::World(rig, cfg), std::invalid_argument);
 }
 

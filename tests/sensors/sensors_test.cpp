@@ -137,8 +137,9 @@ TEST(SimulatedArray, PercentErrorOfMagnetOnlyIgnoresTheCoilField) {
   EXPECT_GT(whole_max, 1.0) << "noise on the whole reading dwarfs the magnet (coils ~100x)";
 }
 
-// Realistic HMC5983: values are whole counts of 1/230 G, saturation marks the axis invalid
-// with the overflow code as its value; the background field is added to every sensor.
+// Realistic HMC5983: values are whole counts of 1/230 G, ADC saturation marks the axis invalid
+// with the overflow code as its value, a reading beyond the rated 8.1 G is masked (invalid,
+// value kept); the background field is added to every sensor.
 TEST(SimulatedArray, QuantizationSaturationBackground) {
   const Rig& rig = DefaultRig();
   const Eigen::MatrixXd G =
@@ -162,8 +163,13 @@ TEST(SimulatedArray, QuantizationSaturationBackground) {
     }
     if (!f.valid[static_cast<std::size_t>(i)]) {
       ++saturated;
-      EXPECT_NEAR(counts, -4096, 1e-6);
-      EXPECT_GT(std::abs(a.true_readings()[i]), 8.8e-4) << "only near-range readings saturate";
+      if (std::abs(counts + 4096) < 1e-6) {
+        EXPECT_GT(std::abs(a.true_readings()[i]), 8.8e-4) << "only beyond-ADC readings overflow";
+      } else {
+        // Masked: within the ADC's 8.9 G but beyond the rated 8.1 G; the value is kept.
+        EXPECT_GT(std::abs(f.field_T[i]), cfg.spec.range_T) << i;
+        EXPECT_LE(std::abs(counts), 2048.0) << i;
+      }
     }
   }
   EXPECT_GT(saturated, 10) << "27 coils at 4 A drive the +-8.1 G sensor far past its range";

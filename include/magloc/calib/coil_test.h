@@ -39,22 +39,24 @@ struct CoilTestStep {
 
 std::vector<CoilTestStep> CoilTestSequence(int num_coils, double max_A = 0.8, double step_A = 0.1);
 
-/// A rig whose coils differ from the nominal one as a real build would: gain 1 + N(0,
-/// gain_sigma), centre + N(0, position_sigma_m) per axis. Seeded.
-Rig PerturbCoils(const Rig& nominal, double gain_sigma, double position_sigma_m, std::uint64_t seed);
-
+/// The sensors of the simulated test (sensors::SensorModel, instantaneous: the steps are static).
 struct CoilTestSimOptions {
   int frames_per_step = 8;
   double rate_hz = 160.0;
   double noise_T = 2e-7;
   double lsb_T = 1e-4 / 230.0;
   int max_count = 2047;
+  double range_T = 0.0;  ///< Rated range (masked beyond; 0 = none). HMC5983 gain 7: 8.1e-4.
+  /// Per-chip offset after an exposure beyond range_T, until the next set/reset (sensor_spec.h).
+  double overload_offset_sigma_T = 0.0;
+  double set_reset_period_s = 0.0;
   std::uint64_t seed = 1;
   MagnetPose magnet;  ///< Where the magnet sits in the with-magnet run.
   CoilTestSimOptions() { magnet.position_m = Eigen::Vector3d(0.005, -0.02, 0.08); }
 };
 
-/// Simulates both runs against the true gain matrix `true_G` (3S x N) and writes them to a log:
+/// Simulates both runs against the true gain matrix `true_G` (3S x N) and writes them to a log
+/// (the magnet as a dipole in the with-magnet run, none in the other):
 /// MAGLOC_CURRENTS at each step, MAGLOC_FRAME_RAW for each frame, MAGLOC_POSE_OPTOTRAK with the
 /// magnet pose in the with-magnet run. Returns the number of frames.
 std::int64_t SimulateCoilTest(const Rig& rig, const Eigen::MatrixXd& true_G,
@@ -83,6 +85,8 @@ struct CoilTestAnalysis {
   Eigen::MatrixXd empirical_G;      ///< 3S x N (T/A), from the no-magnet single steps.
   Eigen::VectorXd baseline_T;       ///< Zero-current average without the magnet.
   int fallback_entries = 0;         ///< Entries of empirical_G taken from the model.
+  /// Per entry of empirical_G, the unsaturated single steps its slope used (0: fell back).
+  Eigen::MatrixXi empirical_steps;
   RelativeError physical_without, physical_with, empirical_without, empirical_with;
   LocalizationDuringTest localize_physical, localize_empirical;
   /// Noise floor: rms over axes of the spread of frames within a step (T), and the predicted

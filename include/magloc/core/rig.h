@@ -68,6 +68,10 @@ struct Rig {
   std::vector<CoilSpec> coils;
   MagnetSpec magnet;
   Workspace workspace;
+  /// Time constant of the eddy-current lag of the coil field at the sensors (s): the copper
+  /// spools and the plate under the sensors make the field there follow the currents through a
+  /// first-order lag. 0 = none. YAML: `sensor_board: {eddy_tau_ms: T}`.
+  double eddy_tau_s = 0.0;
   /// Height of the coil tops above the sensor plane (m); workspace heights refer to it.
   double coil_top_z_m() const;
 

@@ -7,7 +7,10 @@
 //                      (config.controller.background_field_T, on each sensor's axes) removed
 //                      from every valid axis; then the optional array calibration hook
 //   3. localizers      each Localizer solves the calibrated frame with the coil currents
-//                      flowing at the frame's sample time (devices::CurrentMonitor) and, for
+//                      the sensors saw: the measured currents (devices::CurrentMonitor)
+//                      averaged over the frame's conversion window [utime_sample - window/2,
+//                      utime_sample + window/2] (at utime_sample for an instant frame), seen
+//                      through the lab's model of the eddy lag when one is configured; and, for
 //                      the given-orientation localizer, the direction at that time
 //                      (devices::DirectionSource, else the setpoint direction) -> estimates
 //   4. pose sources    the tracker (control::Tracker, the Optotrak) -> estimates
@@ -79,6 +82,13 @@ struct RuntimeConfig {
   /// The setpoint path's clock starts at the first control cycle with a pose (not at the start
   /// of the run): for a rig whose pose sources come up some time after the runtime does.
   bool path_starts_at_first_pose = false;
+  /// The currents the localizers subtract G times: the measured currents averaged over each
+  /// frame's window (what the sensors saw), or, for comparison, the latest measured currents
+  /// when the frame is solved.
+  bool localizer_latest_currents = false;
+  /// The lab's model of the eddy-current lag of the coil field at the sensors (s, first order;
+  /// 0 = none): the localizers subtract G times the measured currents through this lag.
+  double eddy_model_tau_s = 0.0;
   /// MAGLOC_STATUS rate (real time).
   double status_rate_hz = 50.0;
   RealtimeOptions realtime;
@@ -145,6 +155,14 @@ struct RunResult {
   std::vector<double> cycle_compute_s;  ///< Localize + control, per cycle (if recorded).
   /// Largest per-coil change of the commanded current between consecutive cycles (A).
   std::vector<double> current_step_A;
+  /// Per frame solved (lockstep), the largest per-coil difference between the currents the
+  /// first localizer subtracted (the window's) and the latest measured currents (A): what
+  /// subtracting the latest current instead would get wrong.
+  std::vector<double> window_vs_latest_A;
+  /// Filled by a simulated environment (its sensor model), else 0: fractions of all axes
+  /// masked beyond the rated range / at the ADC overflow code; chips driven past the range.
+  double masked_axis_fraction = 0.0, overflow_axis_fraction = 0.0;
+  long overload_events = 0;
 };
 
 /// What one control cycle looks like to a hook (status lines, pacing, recording).
@@ -160,6 +178,8 @@ struct CycleSnapshot {
   const std::map<std::string, localize::PoseEstimate>* latest = nullptr;
   const sensors::SensorFrame* frame = nullptr;
   const Eigen::VectorXd* frame_currents_A = nullptr;
+  /// The truth at that frame's sample time (null without a truth source).
+  const MagnetPose* frame_truth = nullptr;
   bool new_frame = false;
   const DeadlineStats* deadlines = nullptr;
 };
@@ -237,6 +257,8 @@ class Runtime {
   void CalibrateFrame(sensors::SensorFrame* frame) const;
   localize::PoseEstimate Solve(LocalizerStage* stage, const sensors::SensorFrame& frame,
                                Eigen::VectorXd* currents);
+  /// The currents the localizers subtract for `frame` (see stage 3) into `out`.
+  void FrameCurrents(const sensors::SensorFrame& frame, Eigen::VectorXd* out);
   void Score(LocalizerStats* stats, const localize::PoseEstimate& e);
   localize::PoseEstimate Rebased(const localize::PoseEstimate& e) const;
   /// OnPose of the controller (the one place estimates enter it).

@@ -19,7 +19,11 @@ constexpr int kMaxSensors = 64;
 constexpr int kMaxAxes = 3 * kMaxSensors;
 
 struct SensorFrame {
-  std::int64_t utime_sample = 0;  ///< Time of the measurement, microseconds.
+  /// Time of the measurement, microseconds: the centre of the conversion window.
+  std::int64_t utime_sample = 0;
+  /// Conversion window (microseconds): the reading averages the field over
+  /// [utime_sample - window_us / 2, utime_sample + window_us / 2]; 0 = an instant (or unknown).
+  std::int64_t window_us = 0;
   std::uint32_t sequence = 0;     ///< Source frame counter.
   int num_sensors = 0;
   /// field_T(3 s + a): sensor s, axis a. Entries past 3 num_sensors are unused.

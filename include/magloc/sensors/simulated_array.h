@@ -9,8 +9,9 @@
 // where B_magnet is the exact uniformly magnetized cylinder (physics::CylinderMagnetField) or,
 // as an option, the point dipole; G is the 3S x N coil gain matrix (T/A, physics::GainMatrix,
 // constant per rig) and I the currents (A). Then the NoiseModel/SensorSpec errors are applied
-// (sensor_spec.h): percentError, noise floor, quantization, saturation (axis marked invalid and
-// its value set to the overflow code times the LSB, never a reading).
+// (sensor_spec.h, ApplyReadingErrors): percentError, noise floor, quantization, ADC overflow
+// (axis invalid, value = overflow code times the LSB, never a reading) and rated-range masking
+// (axis invalid). Instantaneous: sensor_model.h has the timed model (conversion windows).
 //
 // Seeded (std::mt19937_64); every Read() draws fresh noise for the same truth. There is no
 // clock: utime_sample advances by 1 / spec.rate_Hz per frame and Read() never blocks.
@@ -40,6 +41,20 @@ struct SimulatedArrayConfig {
   std::uint64_t seed = 1;
 };
 
+/// What ApplyReadingErrors left out: axes at the ADC overflow code, axes beyond the rated range.
+struct ReadingCounts {
+  long overflow = 0;
+  long masked = 0;
+};
+
+/// The NoiseModel/SensorSpec errors of sensor_spec.h applied to noise-free readings `truth_T`
+/// (3S, T; `magnet_T` is the magnet's part, for percent_of_magnet_only): writes frame->field_T
+/// and frame->valid for the first truth_T.size() axes; adds to `counts` (may be null).
+void ApplyReadingErrors(const SensorSpec& spec, const NoiseModel& noise,
+                        const Eigen::Ref<const Eigen::VectorXd>& truth_T,
+                        const Eigen::Ref<const Eigen::VectorXd>& magnet_T, std::mt19937_64* rng,
+                        SensorFrame* frame, ReadingCounts* counts);
+
 class SimulatedSensorArray final : public SensorArray {
  public:
   /// `gain_matrix` is the 3S x N coil gain matrix (T/A); empty means a rig without coils.
@@ -59,6 +74,7 @@ class SimulatedSensorArray final : public SensorArray {
   const Eigen::VectorXd& true_readings() const { return truth_readings_; }
   const SimulatedArrayConfig& config() const { return config_; }
   const Eigen::MatrixXd& gain_matrix() const { return gain_; }
+  const ReadingCounts& counts() const { return counts_; }
 
  private:
   std::vector<SensorSite> sites_;
@@ -71,6 +87,7 @@ class SimulatedSensorArray final : public SensorArray {
   std::mt19937_64 rng_;
   std::int64_t utime_ = 0;
   std::uint32_t sequence_ = 0;
+  ReadingCounts counts_;
 };
 
 }  // namespace magloc::sensors

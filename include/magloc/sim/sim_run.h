@@ -19,6 +19,7 @@
 #include "magloc/core/rig.h"
 #include "magloc/localize/localizer.h"
 #include "magloc/runtime/runtime.h"
+#include "magloc/sensors/sensor_model.h"
 #include "magloc/sensors/sensor_spec.h"
 #include "magloc/world/world.h"
 
@@ -52,6 +53,20 @@ struct LevitationSimConfig {
   control::PathConfig path;
   double imu_noise_rad = 2e-3;
   bool tracker_enabled = true;  ///< False: no Optotrak in the world (`--tracker none`).
+  /// The lab's coil model (identified coils, calib::IdentifyCoils): the controller's A(pose)
+  /// and the localizers' G come from it. Empty = the rig's nominal coils. The plant's coils
+  /// are always the nominal ones perturbed by coil_error.
+  std::vector<CoilSpec> model_coils;
+  /// Sensor timing of the world's array (window: a reading averages its conversion window).
+  sensors::SensorTiming sensor_timing = sensors::SensorTiming::kWindow;
+  /// Eddy-current lag of the coil field at the sensors in the world (s), and the lab's model
+  /// of it in the runtime (s); the app takes both from the rig unless told otherwise.
+  double eddy_tau_s = 0.0;
+  double eddy_model_tau_s = 0.0;
+  /// Amplifier zero offset and PWM ripple the world's sensors see.
+  sensors::AmplifierErrorModel amplifier_errors = world::WorldConfig::DefaultAmplifierErrors();
+  /// The localizers subtract the latest measured currents instead of the window's.
+  bool localizer_latest_currents = false;
   runtime::RealtimeOptions realtime;
 
   /// The magnetic localizers to build: the followed one first (when it is magnetic).

@@ -17,9 +17,15 @@
 // until the world has produced a sample (a condition variable), so the same devices serve both.
 //
 // Time line of one step at t = epoch + n dt (integer microseconds):
-//   Sample():    an Optotrak sample every 1/rate (n % steps == 0), visible until the dropout;
-//                a frame when the frame schedule is due: the array reads the plant's pose and
-//                the currents flowing now (plus Earth's field); the IMU draws its reading.
+//   Sample():    the currents flowing now enter the current history (the monitor's and the
+//                sensor model's); an Optotrak sample every 1/rate (n % steps == 0), visible
+//                until the dropout; a conversion starts when the frame schedule is due and the
+//                array is not busy, and a frame becomes readable when its conversion is complete
+//                (sensors::SensorModel: the field averaged over the conversion window — the
+//                magnet from the world's pose history, the coils from the current history
+//                through the eddy lag, amplifier zero offsets and PWM ripple, Earth's field —
+//                stamped at the window's centre; with timing "instant", a sample at the
+//                trigger, readable at once); the IMU draws its reading at the frame's time.
 //   Integrate(): the amplifiers advance the coil currents with the commands due by t, and the
 //                plant integrates over dt once released (the magnet rests in its launch fixture
 //                until the first current command arrives).
@@ -41,8 +47,9 @@
 #include "magloc/core/rig.h"
 #include "magloc/devices/devices.h"
 #include "magloc/physics/coil_field.h"
+#include "magloc/sensors/current_history.h"
+#include "magloc/sensors/sensor_model.h"
 #include "magloc/sensors/sensor_spec.h"
-#include "magloc/sensors/simulated_array.h"
 
 namespace magloc::world {
 
@@ -65,6 +72,19 @@ struct WorldConfig {
   control::PlantConfig plant;
   control::AmplifierConfig amplifier;
   control::OptotrakConfig optotrak;
+  /// Window (a reading averages its conversion window) or instant (a sample at the trigger).
+  sensors::SensorTiming sensor_timing = sensors::SensorTiming::kWindow;
+  /// Eddy-current lag of the coil field at the sensors (s, first order; 0 = none).
+  double eddy_tau_s = 0.0;
+  /// Amplifier errors the sensors see (the current monitor does not report them).
+  sensors::AmplifierErrorModel amplifier_errors = DefaultAmplifierErrors();
+  static sensors::AmplifierErrorModel DefaultAmplifierErrors() {
+    sensors::AmplifierErrorModel a;
+    a.zero_offset_sigma_A = 2e-3;
+    a.ripple_A = 10e-3;
+    a.ripple_hz = 20e3;
+    return a;
+  }
   double imu_noise_rad = 2e-3;  ///< 1 sigma of the IMU direction (rad).
   control::PlantState initial;  ///< Where the magnet starts (the launch fixture).
   /// History kept for the current monitor and the truth (s).
@@ -78,6 +98,9 @@ struct WorldReport {
   double max_abs_current_A = 0.0;
   long frames = 0;
   long saturated_axes = 0, total_axes = 0;
+  long masked_axes = 0;    ///< Beyond the rated range (the ADC still read a number).
+  long overflow_axes = 0;  ///< At the ADC overflow code.
+  long overload_events = 0;  ///< Chips driven beyond their rated range.
   long commands = 0;
 };
 
@@ -125,6 +148,11 @@ class World final : public devices::Environment {
   control::PlantState state() const;
   control::CoilVector currents_A() const;
   WorldReport report() const;
+  /// The lab's offset calibration of the sensor board (T, 3S, on the sensors' axes): what the
+  /// array reads with the amplifiers on at a 0 A command and no magnet, less the background
+  /// (Earth's field, which the runtime's calibration stage removes): the field of the
+  /// amplifiers' zero offsets. Empty without sensors.
+  Eigen::VectorXd ZeroCurrentOffsets() const;
   /// The field (T) the board's sensor `s` sees now on its ideal axes: magnet (cylinder) +
   /// coils x currents + background (for the virtual board's chips).
   Eigen::Vector3d FieldAtSensor(int s) const;
@@ -151,7 +179,11 @@ class World final : public devices::Environment {
   std::unique_ptr<control::MagnetPlant> plant_;
   std::unique_ptr<control::SimulatedCoilDriver> amps_;
   std::unique_ptr<control::SimulatedOptotrak> optotrak_;
-  std::unique_ptr<sensors::SimulatedSensorArray> array_;
+  std::unique_ptr<sensors::SensorModel> array_;
+  std::unique_ptr<sensors::CurrentHistory> measured_;  ///< What the current monitor reports.
+  bool converting_ = false;
+  std::int64_t conversion_start_us_ = 0;
+  void CompleteConversion(std::int64_t t_us);  // locked
   std::mt19937_64 imu_rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
 

@@ -1,4 +1,4 @@
-#include "magloc/control/coil_model_error.h"
+#include "magloc/core/coil_model_error.h"
 
 #include <cmath>
 #include <random>
@@ -8,7 +8,7 @@
 
 #include "magloc/core/units.h"
 
-namespace magloc::control {
+namespace magloc {
 
 CoilModelError ParseCoilModelError(const std::string& text) {
   CoilModelError e;
@@ -47,21 +47,32 @@ std::vector<CoilSpec> PerturbCoils(const std::vector<CoilSpec>& nominal,
   std::mt19937_64 rng(seed ^ 0xC011ULL);
   std::normal_distribution<double> normal(0.0, 1.0);
   for (CoilSpec& c : out) {
-    // Draw all five numbers for every coil so the sequence does not depend on which are used.
+    // Draw all six numbers for every coil so the sequence does not depend on which are used.
     const double g = normal(rng), dx = normal(rng), dy = normal(rng), dz = normal(rng);
     const double t1 = normal(rng), t2 = normal(rng);
     c.gain *= 1.0 + error.gain_sigma * g;
     c.centre_m += error.centre_sigma_m * Eigen::Vector3d(dx, dy, dz);
     if (error.tilt_sigma_rad > 0.0) {
-      const Eigen::Vector3d a = std::abs(c.axis.x()) < 0.9 ? Eigen::Vector3d::UnitX()
-                                                            : Eigen::Vector3d::UnitY();
-      const Eigen::Vector3d e1 = a.cross(c.axis).normalized();
-      const Eigen::Vector3d e2 = c.axis.cross(e1);
-      const Eigen::Vector3d theta = error.tilt_sigma_rad * (t1 * e1 + t2 * e2);
-      c.axis = (Eigen::AngleAxisd(theta.norm(), theta.normalized()) * c.axis).normalized();
+      c.axis = TiltAxis(c.axis, error.tilt_sigma_rad * t1, error.tilt_sigma_rad * t2);
     }
   }
   return out;
 }
 
-}  // namespace magloc::control
+void CoilTangentBasis(const Eigen::Vector3d& axis, Eigen::Vector3d* e1, Eigen::Vector3d* e2) {
+  const Eigen::Vector3d a =
+      std::abs(axis.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  *e1 = a.cross(axis).normalized();
+  *e2 = axis.cross(*e1);
+}
+
+Eigen::Vector3d TiltAxis(const Eigen::Vector3d& axis, double t1, double t2) {
+  Eigen::Vector3d e1, e2;
+  CoilTangentBasis(axis, &e1, &e2);
+  const Eigen::Vector3d theta = t1 * e1 + t2 * e2;
+  const double angle = theta.norm();
+  if (angle == 0.0) return axis;
+  return (Eigen::AngleAxisd(angle, theta / angle) * axis).normalized();
+}
+
+}  // namespace magloc

@@ -638,10 +638,8 @@ void RegisterDemo(CLI::App& root) {
   o->duration_s = 15.0;
   // Real time on a shared machine: the 6th allocation row (1 mT along the magnet axis) makes
   // the tilt passively stable, so a cycle lost to the scheduler costs millimetres, not the
-  // magnet (5 rows: tilt e-folds in 4-5 ms); the Optotrak's covariance is trusted 3x less,
-  // which halves the current chatter a jittery loop feeds back.
+  // magnet (5 rows: tilt e-folds in 4-5 ms).
   o->allocation_rows = 6;
-  o->measurement_inflation = 3.0;
   auto rig_path = std::make_shared<std::string>();
   auto json_out = std::make_shared<bool>(false);
   auto seed = std::make_shared<std::uint64_t>(1);
@@ -668,8 +666,7 @@ void RegisterDemo(CLI::App& root) {
       "over LCM, so `magloc viewer` can watch it live; --lockstep runs in-process, fast.\n"
       "Defaults: circle, 15 s, Optotrak in the loop, maglev localizer beside it on the\n"
       "'future' sensor, coil model calibrated to 0.01%, Kalman estimator + LQR with 6\n"
-      "allocation rows (1 mT along the axis), --measurement-inflation 3. Finishes by itself;\n"
-      "needs no terminal.\n"
+      "allocation rows (1 mT along the axis). Finishes by itself; needs no terminal.\n"
       "Example:\n  magloc demo\n  magloc demo --sensor hmc5983 --coil-model-error realistic "
       "--duration 10\n  magloc demo --lockstep --localizer maglev --coil-model-error none");
   cmd->callback([=] {

@@ -7,6 +7,7 @@
 // the simulated rig, plus MAGLOC_TRUTH.
 #include <signal.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -126,6 +127,7 @@ void RunLoop(const LoopFlags& f) {
     }
     runtime::RuntimeConfig rc = cfg.ToRuntime();
     rc.path_starts_at_first_pose = true;
+    rc.predict_with_measured_currents = false;
     if (const std::string e = rc.Validate(); !e.empty()) throw UsageError(e);
     std::string error;
     std::unique_ptr<hw::Transport> transport = hw::MakeTransport(f.sensors, &error);
@@ -272,9 +274,17 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
   const long measured_every = std::max<long>(1, 1000 / world.step_us());  // ~1 kHz
   long steps = 0;
   localize::PoseEstimate e;
+  constexpr std::int64_t kMaxLagUs = 5000;
   while (!stop.load()) {
     const std::int64_t now = clock.NowMicros();
     commands.Handle(0.0);
+    const std::int64_t lag = now - world.utime();
+    res.worst_lag_s = std::max(res.worst_lag_s, 1e-6 * static_cast<double>(lag));
+    if (lag > kMaxLagUs) {
+      world.Resync(now);
+      ++res.slips;
+      res.slipped_s += 1e-6 * static_cast<double>(lag);
+    }
     while (world.utime() <= now) {
       world.Sample();
       if (world.tracker().Read(&e, 0.0)) outbox.Pose("optotrak", e);

@@ -670,7 +670,9 @@ void RegisterVirtualBoard(CLI::App& root) {
         throw RunError(std::string("virtual-board: ") + e.what());
       }
       fmt::print(stderr, "magloc virtual-board: stopped after {} frames, {} current commands "
-                 "({} bad), {} plant steps{}\n", r.frames, r.commands, r.bad_commands, r.steps,
+                 "({} bad), {} plant steps, worst lag {:.1f} ms, {} resyncs ({:.1f} ms "
+                 "skipped){}\n", r.frames, r.commands, r.bad_commands, r.steps,
+                 r.worst_lag_s * 1e3, r.slips, r.slipped_s * 1e3,
                  r.realtime ? ", SCHED_FIFO" : "; warning: " + r.warning);
       return;
     }

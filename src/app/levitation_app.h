@@ -45,7 +45,11 @@ struct LevitationOptions {
   double integral_hz = 0.0;
   double field_along_axis_mT = std::numeric_limits<double>::quiet_NaN();
   std::string estimator = "kalman";  ///< kalman | alpha-beta.
-  double measurement_inflation = 1.0;  ///< Kalman: localizer sigmas times this.
+  /// Kalman: localizer sigmas times this. A localizer's covariance knows nothing of the coil-
+  /// model error, nor a real-time loop's timing jitter; at 1 the filter passes the pose noise
+  /// into the currents (Optotrak circle: current step p95 0.99 A; at 4 about 0.3-0.45 A for
+  /// the same tracking within a few um) and loses the magnet in real time on a shared machine.
+  double measurement_inflation = 4.0;
   double current_change_weight = 4.0;  ///< Kalman: allocation change penalty rho.
   int allocation_rows = 0;           ///< 5 | 6; 0 = 6 if a field along the axis is given, else 5.
   double supply_V = 48.0;
@@ -102,6 +106,12 @@ struct PlantBoardResult {
   std::uint32_t frames = 0;
   bool realtime = false;
   std::string warning;
+  /// Times the plant loop found itself more than 5 ms behind the clock and resynchronized
+  /// (the magnet's time line jumps; nothing is integrated twice), the time skipped, and the
+  /// worst lag seen before catching up.
+  long slips = 0;
+  double slipped_s = 0.0;
+  double worst_lag_s = 0.0;
 };
 /// Runs the plant, its bus bridge and the virtual board on `link` until `stop`: takes
 /// MAGLOC_CURRENTS, integrates the magnet and the coils, feeds the 16 chips the field at their

@@ -168,9 +168,17 @@ localize::PoseEstimate Runtime::Rebased(const localize::PoseEstimate& e) const {
   return r;
 }
 
-void Runtime::Deliver(const localize::PoseEstimate& e) {
+bool Runtime::Deliver(const localize::PoseEstimate& e) {
+  // A pose sampled before the run started (queued on the bus while the rig was being set up)
+  // says nothing about now: it would start the controller on a stale state and trip the
+  // watchdog on the first cycle.
+  if (e.utime_sample < epoch_us_) {
+    ++poses_before_start_;
+    return false;
+  }
   controller_->OnPose(Rebased(e));
   if (e.good() || e.status == localize::EstimateStatus::kColdStart) pose_delivered_ = true;
+  return true;
 }
 
 std::string Runtime::ControlCycle(double t, std::int64_t utime, RunResult* res,
@@ -185,7 +193,7 @@ std::string Runtime::ControlCycle(double t, std::int64_t utime, RunResult* res,
   // The estimator predicts with the wrench of the currents that flow (the current monitor),
   // not of the last command; without a monitor the controller takes its command as applied.
   const control::CoilVector* measured = nullptr;
-  if (dev_.currents != nullptr && dev_.currents->Currents(utime, utime, &measured_A_) &&
+  if (config_.predict_with_measured_currents && dev_.currents != nullptr && dev_.currents->Currents(utime, utime, &measured_A_) &&
       measured_A_.size() == static_cast<Eigen::Index>(model_rig_.num_coils()) &&
       measured_A_.allFinite()) {
     measured_cv_ = measured_A_;
@@ -303,8 +311,7 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
         latest["optotrak"] = e;
         if (dev_.outbox != nullptr && dev_.publish_tracker) dev_.outbox->Pose("optotrak", e);
         if (control_is_tracker_) {
-          Deliver(e);
-          ++res.poses_to_controller;
+          if (Deliver(e)) ++res.poses_to_controller;
         }
       }
     }
@@ -323,8 +330,7 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
         latest[st.name] = est;
         if (dev_.outbox != nullptr) dev_.outbox->Pose(st.name, est);
         if (st.in_loop) {
-          Deliver(est);
-          ++res.poses_to_controller;
+          if (Deliver(est)) ++res.poses_to_controller;
           localize_compute_s += est.solve_time_s;
         }
       }
@@ -568,8 +574,7 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
       if (control_is_tracker_) {
         if (have_tracker) {
           last_tracker_sample = newest.utime_sample;
-          Deliver(newest);
-          ++res.poses_to_controller;
+          if (Deliver(newest)) ++res.poses_to_controller;
         }
       } else {
         bool fresh = false;
@@ -582,8 +587,7 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
           }
         }
         if (fresh) {
-          Deliver(e);
-          ++res.poses_to_controller;
+          if (Deliver(e)) ++res.poses_to_controller;
         }
       }
       bool have_truth = false;

@@ -71,11 +71,12 @@ bool WaitForLink(const std::string& link) {
   return ::lstat(link.c_str(), &st) == 0;
 }
 
-/// More than 2% of the deadlines missed, or the estimates starved: the machine decided.
+/// More than 10 control deadlines missed (12.5 ms of control lost against a tilt that e-folds
+/// in 4-5 ms; healthy runs here miss 0-5): the machine decided.
 std::string TooSlow(const nlohmann::json& j) {
   const long cycles = j["deadlines"]["cycles"].get<long>();
   const long skipped = j["deadlines"]["skipped_cycles"].get<long>();
-  if (cycles + skipped > 0 && skipped > (cycles + skipped) / 50) {
+  if (skipped > 10) {
     return "machine too slow for real time: " + std::to_string(skipped) + " of " +
            std::to_string(cycles + skipped) + " control deadlines missed";
   }

@@ -79,6 +79,12 @@ struct RuntimeConfig {
   /// The setpoint path's clock starts at the first control cycle with a pose (not at the start
   /// of the run): for a rig whose pose sources come up some time after the runtime does.
   bool path_starts_at_first_pose = false;
+  /// The estimator predicts with the current monitor's newest currents (true) or with the
+  /// controller's own commands through its actuation-delay model (false). Over the bus the
+  /// amplifier bridge's MAGLOC_CURRENTS_MEASURED arrive 1-2 ms after they flowed; during the
+  /// start-up ramp such stale currents mislead the prediction of the unstable tilt (hardware
+  /// loop on the virtual board: 1 of 3 runs held 5 s with them, 3 of 4 without).
+  bool predict_with_measured_currents = true;
   /// MAGLOC_STATUS rate (real time).
   double status_rate_hz = 50.0;
   RealtimeOptions realtime;
@@ -240,7 +246,8 @@ class Runtime {
   void Score(LocalizerStats* stats, const localize::PoseEstimate& e);
   localize::PoseEstimate Rebased(const localize::PoseEstimate& e) const;
   /// OnPose of the controller (the one place estimates enter it).
-  void Deliver(const localize::PoseEstimate& e);
+  /// False when the pose is dropped (sampled before the run started).
+  bool Deliver(const localize::PoseEstimate& e);
   /// Control cycle at run time t_s (clock time `utime`): returns a failure ("" if none).
   std::string ControlCycle(double t_s, std::int64_t utime, RunResult* res,
                            control::Setpoint* sp, const control::ControlOutput** out,
@@ -262,6 +269,7 @@ class Runtime {
   control::CoilVector measured_cv_;
   control::CoilVector last_command_A_;
   bool have_last_command_ = false;
+  long poses_before_start_ = 0;  ///< Poses sampled before the run's epoch (dropped).
 };
 
 }  // namespace magloc::runtime

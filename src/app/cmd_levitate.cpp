@@ -486,7 +486,7 @@ void RegisterSimStudy(CLI::App& sim) {
 
 void RegisterBenchControl(CLI::App& bench) {
   CLI::App* cmd = bench.add_subcommand(
-      "control", "Control-cycle compute (localize + PD + allocate) and lockstep speed");
+      "control", "Control-cycle compute (localize + estimator + LQR + allocate) and lockstep speed");
   auto rig_path = std::make_shared<std::string>();
   auto json_out = std::make_shared<bool>(false);
   auto duration = std::make_shared<double>(10.0);
@@ -496,7 +496,8 @@ void RegisterBenchControl(CLI::App& bench) {
       ->check(PositiveNumber(86400.0));
   cmd->footer(
       "cycle_us: per control cycle, the magnetic localizer's solve (maglev, future sensor, no\n"
-      "coil-model error, in the loop) + observer + PD + allocation, p50/p99 over the run.\n"
+      "coil-model error, in the loop) + the controller, p50/p99 over the run; control_us: the\n"
+      "controller alone (estimator + LQR + allocation, the default Kalman design).\n"
       "realtime_factor: lockstep speed of the Done-when run (Optotrak in the loop, realistic\n"
       "coil-model error, circle), simulated seconds per wall second.\n"
       "Example:\n  magloc bench control --json");
@@ -516,6 +517,9 @@ void RegisterBenchControl(CLI::App& bench) {
     std::vector<double> us;
     us.reserve(ra.cycle_compute_s.size());
     for (double s : ra.cycle_compute_s) us.push_back(s * 1e6);
+    std::vector<double> ctrl_us;
+    ctrl_us.reserve(ra.control_compute_s.size());
+    for (double s : ra.control_compute_s) ctrl_us.push_back(s * 1e6);
     LevitationOptions b;
     b.alongside = "none";
     b.lockstep = true;
@@ -526,15 +530,24 @@ void RegisterBenchControl(CLI::App& bench) {
     const json j = {{"cycle_us", {{"p50", Percentile(us, 0.5)}, {"p99", Percentile(us, 0.99)},
                                   {"max", us.empty() ? 0.0 : *std::max_element(us.begin(), us.end())},
                                   {"cycles", us.size()}}},
+                    {"control_us", {{"p50", Percentile(ctrl_us, 0.5)},
+                                    {"p99", Percentile(ctrl_us, 0.99)},
+                                    {"max", ctrl_us.empty() ? 0.0
+                                                            : *std::max_element(ctrl_us.begin(),
+                                                                                ctrl_us.end())}}},
+                    {"estimator", control::ToString(ca.controller.estimator)},
                     {"realtime_factor", rb.realtime_factor},
                     {"cycle_run_stable", ra.stable},
                     {"realtime_run_stable", rb.stable}};
     if (*json_out) {
       std::cout << j.dump(2) << "\n";
     } else {
-      fmt::print("control cycle (maglev solve + PD + allocate): p50 {:.1f} us, p99 {:.1f} us over "
-                 "{} cycles\nlockstep (Optotrak, realistic, circle): {:.1f}x real time\n",
-                 Percentile(us, 0.5), Percentile(us, 0.99), us.size(), rb.realtime_factor);
+      fmt::print("control cycle (maglev solve + estimator + LQR + allocate): p50 {:.1f} us, p99 "
+                 "{:.1f} us over {} cycles\ncontrol alone ({}): p50 {:.1f} us, p99 {:.1f} us\n"
+                 "lockstep (Optotrak, realistic, circle): {:.1f}x real time\n",
+                 Percentile(us, 0.5), Percentile(us, 0.99), us.size(),
+                 control::ToString(ca.controller.estimator), Percentile(ctrl_us, 0.5),
+                 Percentile(ctrl_us, 0.99), rb.realtime_factor);
     }
   });
 }

@@ -288,6 +288,7 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
   for (const auto& s : stages_) res.localizers[s->name];
   if (record_cycle_times) {
     res.cycle_compute_s.reserve(static_cast<std::size_t>(total_steps / ctrl_steps + 1));
+    res.control_compute_s.reserve(static_cast<std::size_t>(total_steps / ctrl_steps + 1));
   }
   std::map<std::string, localize::PoseEstimate> latest;
   sensors::SensorFrame frame;
@@ -340,7 +341,10 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
       double err = 0.0;
       const std::string failure =
           ControlCycle(t, utime, &res, &sp, &out, &truth, &have_truth, &err);
-      if (record_cycle_times) res.cycle_compute_s.push_back(out->compute_time_s + localize_compute_s);
+      if (record_cycle_times) {
+        res.cycle_compute_s.push_back(out->compute_time_s + localize_compute_s);
+        res.control_compute_s.push_back(out->compute_time_s);
+      }
       localize_compute_s = 0.0;
       if (!failure.empty()) {
         res.stable = false;

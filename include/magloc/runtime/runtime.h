@@ -149,6 +149,7 @@ struct RunResult {
   long environment_slips = 0;
   double environment_slipped_s = 0.0;
   std::vector<double> cycle_compute_s;  ///< Localize + control, per cycle (if recorded).
+  std::vector<double> control_compute_s;  ///< Control alone (estimator + LQR + allocation).
   /// Largest per-coil change of the commanded current between consecutive cycles (A).
   std::vector<double> current_step_A;
 };

@@ -75,6 +75,12 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
   j["current_step_A"] = {{"p50", step.p50}, {"p95", step.p95}, {"max", step.max}};
   j["estimator"] = control::ToString(c.controller.estimator);
   j["allocation_rows"] = AllocationRows(c);
+  if (r.lqr.designed) {
+    j["lqr"] = {{"hover_feasible", r.lqr.hover_feasible},
+                {"hover_max_current_A", r.lqr.hover_max_current_A},
+                {"open_loop_max_real_per_s", r.lqr.open_loop_max_real_per_s},
+                {"closed_loop_max_magnitude", r.lqr.closed_loop_max_magnitude}};
+  }
   j["config"] = {{"localizer", c.control_source},
                  {"sensor", c.sensor},
                  {"coil_model_error", c.coil_error.label},
@@ -151,6 +157,12 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
                "{:.3f} A, max {:.3f} A\n",
                control::ToString(c.controller.estimator), AllocationRows(c), step.p50, step.p95,
                step.max);
+  }
+  if (r.lqr.designed) {
+    fmt::print("  LQR at the last setpoint: hover currents up to {:.2f} A ({}), fastest "
+               "open-loop mode {:+.1f} /s, closed-loop |z| max {:.3f}\n",
+               r.lqr.hover_max_current_A, r.lqr.hover_feasible ? "feasible" : "NOT feasible",
+               r.lqr.open_loop_max_real_per_s, r.lqr.closed_loop_max_magnitude);
   }
   if (r.scheduler == "realtime") fmt::print("  {}\n", DeadlineLine(r));
 }

@@ -264,6 +264,16 @@ void Runtime::Finish(RunResult* res) const {
                              ? static_cast<double>(res->control_cycles) / res->sim_time_s
                              : 0.0;
   res->driver_faults = dev_.coils->faults();
+  const control::LqrDesign& d = controller_->design();
+  if (d.ok) {
+    res->lqr.designed = true;
+    res->lqr.hover_feasible = d.hover_feasible;
+    res->lqr.hover_max_current_A =
+        d.hover_currents_A.size() > 0 ? d.hover_currents_A.cwiseAbs().maxCoeff() : 0.0;
+    res->lqr.open_loop_max_real_per_s =
+        d.open_loop_eigenvalues.size() > 0 ? d.open_loop_eigenvalues.real().maxCoeff() : 0.0;
+    res->lqr.closed_loop_max_magnitude = d.max_closed_loop_magnitude;
+  }
 }
 
 // ---- Lockstep --------------------------------------------------------------------------------

@@ -150,6 +150,15 @@ struct RunResult {
   double environment_slipped_s = 0.0;
   std::vector<double> cycle_compute_s;  ///< Localize + control, per cycle (if recorded).
   std::vector<double> control_compute_s;  ///< Control alone (estimator + LQR + allocation).
+  /// The LQR in use at the end of the run (Kalman design; designed == false otherwise): the
+  /// physics that decides a fall.
+  struct LqrFigures {
+    bool designed = false;
+    bool hover_feasible = false;
+    double hover_max_current_A = 0.0;       ///< Largest hover current (limit: the allocator's).
+    double open_loop_max_real_per_s = 0.0;  ///< Fastest open-loop mode, currents frozen (1/s).
+    double closed_loop_max_magnitude = 0.0; ///< Discrete, per period (< 1: stable).
+  } lqr;
   /// Largest per-coil change of the commanded current between consecutive cycles (A).
   std::vector<double> current_step_A;
 };

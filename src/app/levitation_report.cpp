@@ -80,6 +80,12 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
   j["current_step_A"] = {{"p50", step.p50}, {"p95", step.p95}, {"max", step.max}};
   j["estimator"] = control::ToString(c.controller.estimator);
   j["allocation_rows"] = AllocationRows(c);
+  if (r.lqr.designed) {
+    j["lqr"] = {{"hover_feasible", r.lqr.hover_feasible},
+                {"hover_max_current_A", r.lqr.hover_max_current_A},
+                {"open_loop_max_real_per_s", r.lqr.open_loop_max_real_per_s},
+                {"closed_loop_max_magnitude", r.lqr.closed_loop_max_magnitude}};
+  }
   j["config"] = {{"localizer", c.control_source},
                  {"sensor", c.sensor},
                  {"coil_model_error", c.coil_error.label},
@@ -170,6 +176,12 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
                sensors::ToString(c.sensor_timing), c.eddy_tau_s * 1e3, c.eddy_model_tau_s * 1e3,
                100.0 * r.masked_axis_fraction, 100.0 * r.overflow_axis_fraction,
                Quantiles(r.window_vs_latest_A).p95);
+  }
+  if (r.lqr.designed) {
+    fmt::print("  LQR at the last setpoint: hover currents up to {:.2f} A ({}), fastest "
+               "open-loop mode {:+.1f} /s, closed-loop |z| max {:.3f}\n",
+               r.lqr.hover_max_current_A, r.lqr.hover_feasible ? "feasible" : "NOT feasible",
+               r.lqr.open_loop_max_real_per_s, r.lqr.closed_loop_max_magnitude);
   }
   if (r.scheduler == "realtime") fmt::print("  {}\n", DeadlineLine(r));
 }

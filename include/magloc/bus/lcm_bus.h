@@ -9,6 +9,8 @@
 // Handle() on the thread that calls it.
 #pragma once
 
+#include <climits>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <stdexcept>
@@ -44,9 +46,18 @@ class LcmBus {
   void Subscribe(const std::string& channel, std::function<void(const T&)> handler) {
     auto h = std::make_unique<Handler<T>>();
     h->fn = std::move(handler);
-    lcm_->subscribe(channel, &Handler<T>::On, h.get());
+    h->bad = &bad_messages_;
+    h->failed = &handler_failures_;
+    // Raw subscription, decoded here: lcm-gen's decode throws (std::length_error, bad_alloc) on
+    // a hostile array count, and nothing may unwind through LCM's C dispatch.
+    lcm_->subscribe(channel, &Handler<T>::OnRaw, h.get());
     handlers_.push_back(std::move(h));
   }
+
+  /// Messages on a subscribed channel that did not decode as its type (counted, dropped).
+  long bad_messages() const { return bad_messages_; }
+  /// Handler calls that threw (counted; the exception does not reach LCM's C code).
+  long handler_failures() const { return handler_failures_; }
 
   /// Waits up to `timeout_s` for messages and dispatches them; returns the number handled
   /// (0 on timeout, < 0 on error).
@@ -70,12 +81,33 @@ class LcmBus {
   template <typename T>
   struct Handler final : HandlerBase {
     std::function<void(const T&)> fn;
-    void On(const lcm::ReceiveBuffer*, const std::string&, const T* msg) { fn(*msg); }
+    long* bad = nullptr;
+    long* failed = nullptr;
+    void OnRaw(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+      T msg;
+      try {
+        if (rbuf->data_size > static_cast<std::uint32_t>(INT32_MAX) ||
+            msg.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) < 0) {
+          ++*bad;
+          return;
+        }
+      } catch (...) {
+        ++*bad;
+        return;
+      }
+      try {
+        fn(msg);
+      } catch (...) {
+        ++*failed;
+      }
+    }
   };
 
   std::string url_;
   std::unique_ptr<lcm::LCM> lcm_;
   std::vector<std::unique_ptr<HandlerBase>> handlers_;
+  long bad_messages_ = 0;
+  long handler_failures_ = 0;
 };
 
 }  // namespace magloc::bus

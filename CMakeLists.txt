@@ -13,6 +13,8 @@ set(MAGLOC_SANITIZER "" CACHE STRING
   "Instrument everything: address (ASan + UBSan, no recovery), thread (TSan), or empty")
 set(MAGLOC_TEST_LABELS "" CACHE STRING
   "Regex over ctest labels: target magloc_selected_tests builds the tests whose labels match")
+set(MAGLOC_TEST_EXCLUDE_LABELS "" CACHE STRING
+  "Regex over ctest labels: a test with a matching label is left out of magloc_selected_tests")
 set(MAGLOC_TEST_TIMEOUT_SCALE 1 CACHE STRING "Multiplies every magloc_test TIMEOUT (sanitizers)")
 option(MAGLOC_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
 # MAGLOC_BUILD_PYTHON (the `magloc` Python module, python/) is defined below: default ON when
@@ -129,12 +131,21 @@ function(magloc_module name)
   endif()
 endfunction()
 
-# Sanitizer builds build only the tests their label set selects (target magloc_selected_tests).
+# Sanitizer builds build only the tests their label set selects and their exclude set does not
+# (target magloc_selected_tests; the asan and tsan presets exclude `cli`, the tests that run the
+# whole magloc binary, to keep the sanitizer stages inside the CI budget).
 # magloc_test() calls this; a test registered with plain add_test() whose labels may be in a
 # sanitizer set calls magloc_select_for_labels(<its executable target> <its labels>...).
 function(magloc_select_for_labels target)
   if(NOT MAGLOC_TEST_LABELS)
     return()
+  endif()
+  if(MAGLOC_TEST_EXCLUDE_LABELS)
+    foreach(label IN LISTS ARGN)
+      if(label MATCHES "^(${MAGLOC_TEST_EXCLUDE_LABELS})$")
+        return()
+      endif()
+    endforeach()
   endif()
   foreach(label IN LISTS ARGN)
     if(label MATCHES "^(${MAGLOC_TEST_LABELS})$")

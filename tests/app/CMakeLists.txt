@@ -2,17 +2,18 @@
 magloc_test(app_wizard_test SOURCES wizard_test.cpp ${MAGLOC_SOURCE_DIR}/src/app/wizard.cpp
   DEPS magloc_core LABELS "app;quick")
 target_include_directories(app_wizard_test PRIVATE ${MAGLOC_SOURCE_DIR}/include)
-magloc_test(app_wizard_pty_test SOURCES wizard_pty_test.cpp DEPS magloc_core util LABELS app
+magloc_test(app_wizard_pty_test SOURCES wizard_pty_test.cpp DEPS magloc_core util LABELS "app;cli"
   RUN_SERIAL)
 target_compile_definitions(app_wizard_pty_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(app_wizard_pty_test magloc)
 # The coil model in the loop: physical vs in-place calibrated (issue 4 x issue 5).
 magloc_test(app_coil_model_cli_test SOURCES coil_model_cli_test.cpp
-  DEPS nlohmann_json::nlohmann_json TIMEOUT 120 LABELS app)
+  DEPS nlohmann_json::nlohmann_json TIMEOUT 120 LABELS "app;cli")
 target_compile_definitions(app_coil_model_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(app_coil_model_cli_test magloc)
 magloc_test(app_sensors_calibration_cli_test SOURCES sensors_calibration_cli_test.cpp
-  DEPS magloc_calib nlohmann_json::nlohmann_json TIMEOUT 60 LABELS "hil;app" RUN_SERIAL)
+  DEPS magloc_calib nlohmann_json::nlohmann_json TIMEOUT 60 LABELS "hil;app;cli"
+  RUN_SERIAL)
 target_compile_definitions(app_sensors_calibration_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(app_sensors_calibration_cli_test magloc)
 # Hostile input on the real binary (issue 13): every case ends within seconds with exit 1 or 2.

@@ -14,13 +14,14 @@ if(EXISTS ${MAGLOC_SOURCE_DIR}/include/magloc/localize/lm_localizer.h)
 endif()
 # The two commands end to end as separate processes (the issue's done-when).
 magloc_test(hw_cli_virtual_board_test SOURCES cli_virtual_board_test.cpp
-  DEPS magloc_core magloc_physics nlohmann_json::nlohmann_json TIMEOUT 60 LABELS hil RUN_SERIAL)
+  DEPS magloc_core magloc_physics nlohmann_json::nlohmann_json TIMEOUT 60 LABELS "hil;cli"
+  RUN_SERIAL)
 target_compile_definitions(hw_cli_virtual_board_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(hw_cli_virtual_board_test magloc)
 magloc_test(hw_transport_test SOURCES transport_test.cpp DEPS magloc_hw TIMEOUT 30
   LABELS quick)
 # `sensors --self-test` against `virtual-board` with a faulty and an absent chip (real pty).
 magloc_test(hw_cli_self_test_test SOURCES cli_self_test_test.cpp
-  DEPS nlohmann_json::nlohmann_json TIMEOUT 60 LABELS hil RUN_SERIAL)
+  DEPS nlohmann_json::nlohmann_json TIMEOUT 60 LABELS "hil;cli" RUN_SERIAL)
 target_compile_definitions(hw_cli_self_test_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(hw_cli_self_test_test magloc)

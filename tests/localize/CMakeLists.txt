@@ -1,6 +1,6 @@
 # Tests for src/localize.
 magloc_test(localize_test SOURCES localize_test.cpp
-  DEPS magloc_localize magloc_physics magloc_sensors TIMEOUT 120)
+  DEPS magloc_localize magloc_physics magloc_sensors TIMEOUT 120 LABELS localize)
 
 # The no-allocation proof compiles the localizer source itself with EIGEN_RUNTIME_NO_MALLOC so
 # that every Eigen expression in Solve() is checked (linking magloc_localize would bring in a

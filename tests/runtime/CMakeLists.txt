@@ -3,7 +3,8 @@
 # world (closed_loop_test, single-threaded).
 magloc_test(runtime_test SOURCES runtime_test.cpp DEPS magloc_runtime magloc_world
   LABELS threads TIMEOUT 60)
-magloc_test(closed_loop_test SOURCES closed_loop_test.cpp DEPS magloc_sim TIMEOUT 120)
+magloc_test(closed_loop_test SOURCES closed_loop_test.cpp DEPS magloc_sim TIMEOUT 120
+  LABELS control)
 # The real-time scheduler end to end over udpm on loopback (wall clock: realtime, RUN_SERIAL).
 magloc_test(realtime_bus_test SOURCES realtime_bus_test.cpp DEPS magloc_sim magloc_runtime
   LABELS "realtime;threads;lcm" TIMEOUT 60 RUN_SERIAL)

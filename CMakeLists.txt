@@ -51,8 +51,12 @@ elseif(MAGLOC_SANITIZER STREQUAL "thread")
 elseif(NOT MAGLOC_SANITIZER STREQUAL "")
   message(FATAL_ERROR "MAGLOC_SANITIZER: '${MAGLOC_SANITIZER}' is not address, thread or empty")
 endif()
+# Debug information for the sanitizers' reports: -g1 (line tables, enough for a report's stack)
+# compiles noticeably faster than -g on this code's Eigen/Ceres templates.
+set(MAGLOC_SANITIZE_DEBUG_FLAG "-g" CACHE STRING "Debug-info flag of sanitizer builds (-g, -g1)")
 if(MAGLOC_SANITIZE_FLAGS)
-  add_compile_options(${MAGLOC_SANITIZE_FLAGS} -fno-omit-frame-pointer -g)
+  add_compile_options(${MAGLOC_SANITIZE_FLAGS} -fno-omit-frame-pointer
+    ${MAGLOC_SANITIZE_DEBUG_FLAG})
   add_link_options(${MAGLOC_SANITIZE_FLAGS})
 endif()
 if(MAGLOC_BUILD_FUZZERS)

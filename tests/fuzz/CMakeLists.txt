@@ -3,7 +3,7 @@
 # corpus/<name>/ (in git) plus a working corpus in the build tree that grows between runs.
 # A finding is written to <build>/tests/fuzz/artifacts/<name>-crash-... and fails the test;
 # reproduce it with `build-fuzz/tests/fuzz/<name> <that file>`.
-set(MAGLOC_FUZZ_SECONDS 20 CACHE STRING "Seconds each fuzz target runs in ctest")
+set(MAGLOC_FUZZ_SECONDS 30 CACHE STRING "Seconds each fuzz target runs in ctest")
 add_custom_target(magloc_fuzzers)
 
 # magloc_fuzzer(name SOURCES ... DEPS ... [MAX_LEN bytes] [DICT file])

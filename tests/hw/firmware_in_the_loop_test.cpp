@@ -30,6 +30,14 @@ namespace {
 
 constexpr double kLsb_T = 1e-4 / 230.0;
 
+// Under a sanitizer (asan, tsan presets) the board runs several times slower: the frame rate is
+// then a figure about the instrumentation, not a claim; what each frame holds still is.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool kInstrumented = true;
+#else
+constexpr bool kInstrumented = false;
+#endif
+
 double NowS() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -119,8 +127,12 @@ TEST(FirmwareInTheLoop, StreamMatchesSimulationAtAbout160Hz) {
   const int frames = ReadAndCheck(&array, rig, scene, 2.5, &rate, &worst);
   std::printf("firmware in the loop: %d frames, %.1f Hz, worst error %.2f LSB\n", frames, rate,
               worst / 100.0);
-  EXPECT_GT(frames, 150);
-  EXPECT_GT(rate, 110.0);  // 160 Hz nominal; loose for a loaded machine
+  if (kInstrumented) {
+    EXPECT_GT(frames, 20);
+  } else {
+    EXPECT_GT(frames, 150);
+    EXPECT_GT(rate, 110.0);  // 160 Hz nominal; loose for a loaded machine
+  }
   EXPECT_LT(rate, 175.0);  // cannot beat the 6 ms conversion time
   EXPECT_EQ(array.decoder_counters().faults(), 0u);
   EXPECT_GT(array.decoder_counters().preamble_bytes, 100u) << "the greeting came first";

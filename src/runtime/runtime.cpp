@@ -99,6 +99,8 @@ Runtime::Runtime(const Rig& model_rig, std::shared_ptr<const physics::CoilArrayF
   }
   controller_ = std::make_unique<control::LevitationController>(model_rig, std::move(model_coils),
                                                                  config_.controller);
+  // Gains along the path are designed now, not in the loop (milliseconds each).
+  controller_->PrepareDesigns(path_, config_.duration_s);
   floor_z_m_ = model_rig.coil_top_z_m() + 0.5 * model_rig.magnet.length_m;
 }
 
@@ -180,9 +182,23 @@ std::string Runtime::ControlCycle(double t, std::int64_t utime, RunResult* res,
     path_t = path_t0_s_ < 0.0 ? 0.0 : t - path_t0_s_;
   }
   *sp = path_.At(path_t);
-  const control::ControlOutput& out = controller_->Step(t, *sp);
+  // The estimator predicts with the wrench of the currents that flow (the current monitor),
+  // not of the last command; without a monitor the controller takes its command as applied.
+  const control::CoilVector* measured = nullptr;
+  if (dev_.currents != nullptr && dev_.currents->Currents(utime, utime, &measured_A_) &&
+      measured_A_.size() == static_cast<Eigen::Index>(model_rig_.num_coils()) &&
+      measured_A_.allFinite()) {
+    measured_cv_ = measured_A_;
+    measured = &measured_cv_;
+  }
+  const control::ControlOutput& out = controller_->Step(t, *sp, measured);
   *out_p = &out;
   if (out.state != control::ControllerState::kIdle) {
+    if (have_last_command_) {
+      res->current_step_A.push_back((out.currents_A - last_command_A_).cwiseAbs().maxCoeff());
+    }
+    last_command_A_ = out.currents_A;
+    have_last_command_ = true;
     dev_.coils->Command(out.currents_A, utime);
     if (dev_.outbox != nullptr && dev_.publish_commands) {
       dev_.outbox->Commanded(out.currents_A, utime, out.feasible);
@@ -251,6 +267,9 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
   }
   const auto wall0 = std::chrono::steady_clock::now();
   RunResult res;
+  res.current_step_A.reserve(static_cast<std::size_t>(
+      std::min(1e6, config_.duration_s * config_.controller.rate_hz + 16.0)));
+  have_last_command_ = false;
   res.scheduler = "lockstep";
   epoch_us_ = env->utime();
   const std::int64_t dt_us = env->step_us();
@@ -388,6 +407,9 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
   const auto wall0 = std::chrono::steady_clock::now();
   devices::Clock& clock = *dev_.clock;
   RunResult res;
+  res.current_step_A.reserve(static_cast<std::size_t>(
+      std::min(1e6, config_.duration_s * config_.controller.rate_hz + 16.0)));
+  have_last_command_ = false;
   res.scheduler = "realtime";
   Shared sh;
   const RealtimeOptions& rto = config_.realtime;

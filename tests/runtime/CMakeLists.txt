@@ -18,4 +18,4 @@ set_target_properties(hardware_loop_test PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${C
 target_compile_definitions(hardware_loop_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(hardware_loop_test magloc)
 gtest_discover_tests(hardware_loop_test DISCOVERY_TIMEOUT 60
-  PROPERTIES LABELS "realtime;hil;lcm" TIMEOUT 120 RUN_SERIAL TRUE)
+  PROPERTIES LABELS "realtime;hil;lcm;cli" TIMEOUT 120 RUN_SERIAL TRUE)

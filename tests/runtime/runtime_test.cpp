@@ -58,10 +58,13 @@ class ScriptedClock final : public devices::Clock {
 class FakeTracker final : public control::Tracker {
  public:
   FakeTracker(devices::Clock* clock, Eigen::Vector3d p) : clock_(clock), p_(std::move(p)) {}
+  // A 1 kHz tracker: a new pose once a millisecond has passed (a new pose on every new
+  // microsecond never runs dry when one read takes longer than that, as under a sanitizer).
   bool Read(localize::PoseEstimate* out, double) override {
-    out->utime_sample = clock_->NowMicros();
-    if (out->utime_sample == last_) return false;
-    last_ = out->utime_sample;
+    const std::int64_t now = clock_->NowMicros();
+    if (last_ >= 0 && now - last_ < 1000) return false;
+    out->utime_sample = now;
+    last_ = now;
     out->pose.position_m = p_;
     out->pose.direction = Eigen::Vector3d::UnitZ();
     out->status = localize::EstimateStatus::kOk;

@@ -29,8 +29,11 @@ extern char** environ;
 
 namespace {
 
-// A multicast group of its own, so a demo on the default group cannot mix in.
-constexpr const char* kUrl = "udpm://239.255.76.69:7673?ttl=0";
+// A multicast group of its own and a port per test process, so neither a demo on the default
+// group nor another run of this suite on the same machine (a plant bridge publishing
+// MAGLOC_CURRENTS_MEASURED) can mix in.
+const std::string kUrl =
+    "udpm://239.255.76.69:" + std::to_string(20000 + ::getpid() % 20000) + "?ttl=0";
 
 std::string Shell(const std::string& cmd, int* status) {
   std::string out;

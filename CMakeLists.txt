@@ -176,7 +176,9 @@ if(MAGLOC_BUILD_TESTS)
     endif()
     math(EXPR T_TIMEOUT "${T_TIMEOUT} * ${MAGLOC_TEST_TIMEOUT_SCALE}")
     magloc_select_for_labels(${name} ${T_LABELS})
-    set(props TIMEOUT ${T_TIMEOUT})
+    # A GTEST_SKIP (a real-time test on a starved machine, a missing device) shows in ctest as
+    # skipped with its reason, not as passed.
+    set(props TIMEOUT ${T_TIMEOUT} SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
     if(T_LABELS)
       list(APPEND props LABELS "${T_LABELS}")
     endif()

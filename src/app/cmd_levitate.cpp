@@ -21,6 +21,7 @@
 #include "magloc/app/commands.h"
 #include "levitation_app.h"
 #include "magloc/bus/lcm_bus.h"
+#include "magloc/bus/live_log.h"
 #include "magloc/bus/recording.h"
 #include "magloc/calib/coil_identification.h"
 #include "magloc/calib/coil_test.h"
@@ -630,37 +631,58 @@ void RegisterBenchControl(CLI::App& bench) {
 
 namespace {
 
-/// Records every MAGLOC_* channel of `url` into `path` on its own thread until Stop(); the log
-/// is flushed every second and closed on Stop(), so a clean stop loses nothing.
+/// Records every MAGLOC_* channel of `url` into `path` on its own thread until Stop(). The log
+/// (bus::LiveLog) is flushed every second and renamed onto `path` by a clean Stop(), so a clean
+/// stop loses nothing and an existing recording is replaced only by a complete one. A write
+/// error on the thread (full disk) stops the recording; Stop() reports it.
 class BusRecorder {
  public:
-  BusRecorder(const std::string& url, const std::string& path) : lcm_(url), writer_(path) {
+  BusRecorder(const std::string& url, const std::string& path)
+      : lcm_(url), log_(path, {}, "--record") {
     if (!lcm_.good()) throw RunError("--record: cannot open the LCM provider " + url);
     lcm_.subscribe("MAGLOC_.*", &BusRecorder::On, this);
     thread_ = std::thread([this] {
-      while (!stop_) {
-        lcm_.handleTimeout(100);
-        writer_.Flush();
+      try {
+        while (!stop_) {
+          lcm_.handleTimeout(100);
+          log_.writer().Flush();
+        }
+        while (lcm_.handleTimeout(0) > 0) {
+        }
+        log_.writer().Close();
+      } catch (const std::exception& e) {
+        error_ = e.what();
       }
-      while (lcm_.handleTimeout(0) > 0) {
-      }
-      writer_.Close();
     });
   }
-  ~BusRecorder() { Stop(); }
+  ~BusRecorder() { Join(); }
+  /// Ends the recording and commits the log. @throws RunError on a write error.
   void Stop() {
+    Join();
+    if (!error_.empty()) throw RunError("--record: " + error_);
+    try {
+      log_.Finish();
+    } catch (const std::exception& e) {
+      throw RunError(std::string("--record: ") + e.what());
+    }
+  }
+  std::int64_t events() const { return events_; }
+
+ private:
+  void Join() {
     stop_ = true;
     if (thread_.joinable()) thread_.join();
   }
-  std::int64_t events() const { return writer_.events_written(); }
-
- private:
   void On(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
-    writer_.WriteRaw(channel, rbuf->recv_utime, rbuf->data, static_cast<int>(rbuf->data_size));
+    log_.writer().WriteRaw(channel, rbuf->recv_utime, rbuf->data,
+                           static_cast<int>(rbuf->data_size));
+    ++events_;
   }
   lcm::LCM lcm_;
-  bus::LogWriter writer_;
+  bus::LiveLog log_;
   std::atomic<bool> stop_{false};
+  std::atomic<std::int64_t> events_{0};
+  std::string error_;  ///< Set by the thread before it ends; read after the join.
   std::thread thread_;
 };
 

@@ -27,6 +27,7 @@
 #include "magloc/hw/hardware_sensor_array.h"
 #include "magloc/hw/transport.h"
 #include "magloc/hw/virtual_board.h"
+#include "magloc/app/stop_signals.h"
 #include "magloc/lcmt_coil_currents.hpp"
 #include "magloc/physics/coil_field.h"
 #include "magloc/runtime/lcm_devices.h"
@@ -34,30 +35,6 @@
 namespace magloc::app {
 
 namespace {
-
-std::atomic<bool> g_loop_stop{false};
-void OnLoopSignal(int) { g_loop_stop.store(true); }
-
-/// SIGINT/SIGTERM set g_loop_stop while this is alive.
-class LoopSignals {
- public:
-  LoopSignals() {
-    g_loop_stop.store(false);
-    struct sigaction sa {};
-    sa.sa_handler = OnLoopSignal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, &old_int_);
-    sigaction(SIGTERM, &sa, &old_term_);
-  }
-  ~LoopSignals() {
-    sigaction(SIGINT, &old_int_, nullptr);
-    sigaction(SIGTERM, &old_term_, nullptr);
-  }
-
- private:
-  struct sigaction old_int_ {};
-  struct sigaction old_term_ {};
-};
 
 constexpr int kBridgePriority = 70;  ///< The plant bridge's SCHED_FIFO priority.
 
@@ -107,7 +84,7 @@ void RunLoop(const LoopFlags& f) {
   }
   LevitationResult r;
   auto outbox = std::make_unique<runtime::LcmOutbox>(f.lcm_url, f.o.no_realtime ? 0 : 50);
-  LoopSignals signals;
+  StopSignals signals;
   const runtime::CycleHook hook = LoopStatusHook(!f.json);
   if (sim_sensors) {
     cfg.tracker_enabled = tracker != "none";
@@ -118,7 +95,7 @@ void RunLoop(const LoopFlags& f) {
     taps.on_currents = [ob](std::int64_t u, const control::CoilVector& c) { ob->Measured(c, u); };
     const auto gain = ResolveCoilModel(rig, f.o, &cfg, f.json);
     r = RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
-                     Scheduler::kRealtime, hook, ob, false, &g_loop_stop, taps);
+                     Scheduler::kRealtime, hook, ob, false, &StopSignals::Flag(), taps);
   } else {
     if (f.o.coil_model.rfind("calibrated", 0) == 0 || f.o.coil_model.rfind("empirical", 0) == 0) {
       throw UsageError("--coil-model: calibrated/empirical run the coil test on the simulated "
@@ -170,7 +147,7 @@ void RunLoop(const LoopFlags& f) {
                  "controller on {}, {:.0f} s\n", array.Describe(), f.lcm_url, tracker,
                  cfg.control_source, cfg.duration_s);
     }
-    r = rt.RunRealtime(nullptr, &g_loop_stop, hook);
+    r = rt.RunRealtime(nullptr, &StopSignals::Flag(), hook);
     if (monitor.received() == 0) {
       r.failure += r.failure.empty() ? "" : "; ";
       r.failure += "no MAGLOC_CURRENTS_MEASURED arrived (is the amplifier bridge running?)";

@@ -18,6 +18,8 @@
 
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "magloc/app/stop_signals.h"
+#include "magloc/bus/live_log.h"
 #include "levitation_app.h"
 #include "magloc/bus/log_checks.h"
 #include "magloc/bus/recording.h"
@@ -225,7 +227,9 @@ void RunRecordHardware(const RecordFlags& f) {
   if (!transport) throw UsageError("--source " + f.source + ": " + error);
   hw::HardwareSensorArray array(std::move(transport));
   if (!array.Connect(&error)) throw RunError(f.source + ": " + error);
-  bus::LogWriter writer(f.out);
+  bus::LiveLog log(f.out, {f.rig, f.calibration}, "--out");
+  bus::LogWriter& writer = log.writer();
+  StopSignals signals;  // Ctrl-C ends the recording cleanly: the log is kept
   lcmt_sensor_frame msg;
   sensors::SensorFrame frame;
   const auto t0 = std::chrono::steady_clock::now();
@@ -233,7 +237,7 @@ void RunRecordHardware(const RecordFlags& f) {
   Progress progress("recording", static_cast<long>(f.duration_s * 10));
   for (;;) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (elapsed >= f.duration_s) break;
+    if (elapsed >= f.duration_s || StopSignals::Flag().load()) break;
     progress.Update(static_cast<long>(elapsed * 10));
     const sensors::ReadStatus st = array.Read(&frame, 0.1);
     if (st == sensors::ReadStatus::kOk) {
@@ -248,7 +252,11 @@ void RunRecordHardware(const RecordFlags& f) {
     }
   }
   progress.Finish();
-  writer.Close();
+  if (frames == 0) {
+    throw RunError(fmt::format("no valid frame from {} ({} faults): nothing recorded, {} untouched",
+                               f.source, faults, f.out));
+  }
+  log.Finish();
   if (f.json) {
     std::cout << json{{"out", f.out}, {"frames", frames}, {"faults", faults}, {"source", array.Describe()}}.dump(2)
               << "\n";
@@ -368,7 +376,9 @@ void RunRecordLcm(const RecordFlags& f) {
   const std::string url = f.source.size() > 4 ? f.source.substr(4) : std::string();
   lcm::LCM lc(url.empty() ? std::string(kDefaultLcmUrl) : url);
   if (!lc.good()) throw RunError("--source " + f.source + ": cannot open the LCM provider");
-  bus::LogWriter writer(f.out);
+  bus::LiveLog log(f.out, {f.rig, f.calibration}, "--out");
+  bus::LogWriter& writer = log.writer();
+  StopSignals signals;  // Ctrl-C ends the recording cleanly: the log is kept
   std::int64_t events = 0;
   struct Handler {
     bus::LogWriter* writer;
@@ -383,13 +393,18 @@ void RunRecordLcm(const RecordFlags& f) {
   Progress progress("recording " + f.source, static_cast<long>(f.duration_s * 10));
   for (;;) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (elapsed >= f.duration_s) break;
+    if (elapsed >= f.duration_s || StopSignals::Flag().load()) break;
     progress.Update(static_cast<long>(elapsed * 10));
-    if (lc.handleTimeout(100) < 0) throw RunError("--source " + f.source + ": LCM receive failed");
+    // A signal interrupts the wait (EINTR): that is the clean stop, not a receive failure.
+    if (lc.handleTimeout(100) < 0 && !StopSignals::Flag().load()) throw RunError("--source " + f.source + ": LCM receive failed");
     writer.Flush();  // at most ~0.1 s lost on a crash
   }
   progress.Finish();
-  writer.Close();
+  if (events == 0) {
+    throw RunError(fmt::format("no MAGLOC_* event arrived on {}: nothing recorded, {} untouched",
+                               url.empty() ? std::string(kDefaultLcmUrl) : url, f.out));
+  }
+  log.Finish();
   if (f.json) {
     std::cout << json{{"out", f.out}, {"events", events}, {"source", f.source}}.dump(2) << "\n";
   } else {
@@ -1265,7 +1280,10 @@ void RegisterRecord(CLI::App& root) {
   cmd->footer(
       "Example:\n  magloc record --source sim --path optotrak --sensor-errors 5 --duration 20 --out run.lcmlog\n"
       "Channels: MAGLOC_FRAME_RAW, MAGLOC_POSE_OPTOTRAK|VELMEX (truth), MAGLOC_CURRENTS, MAGLOC_POSE_<LOCALIZER>.\n"
-      "The log is flushed every second: a crash loses at most the last second.");
+      "A live recording (serial, usb, lcm) goes to a temporary file beside --out, flushed every\n"
+      "second, and replaces --out only when it ends cleanly (its duration, or Ctrl-C/SIGTERM);\n"
+      "a run that fails keeps what it recorded as OUT.partial; one that recorded nothing exits 1\n"
+      "and leaves --out untouched.");
   cmd->callback([f] { RunRecord(*f); });
 }
 

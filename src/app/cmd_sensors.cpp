@@ -16,6 +16,7 @@
 #include "magloc/calib/calibration.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "magloc/app/stop_signals.h"
 #include "levitation_app.h"
 #include "magloc/bus/lcm_bus.h"
 #include "magloc/core/units.h"
@@ -26,32 +27,6 @@
 namespace magloc::app {
 
 namespace {
-
-std::atomic<bool> g_stop{false};
-
-void OnSignal(int) { g_stop.store(true); }
-
-/// SIGINT/SIGTERM set g_stop while this is alive.
-class StopOnSignals {
- public:
-  StopOnSignals() {
-    g_stop.store(false);
-    struct sigaction sa {};
-    sa.sa_handler = OnSignal;
-    sigemptyset(&sa.sa_mask);
-    sa.sa_flags = 0;
-    sigaction(SIGINT, &sa, &old_int_);
-    sigaction(SIGTERM, &sa, &old_term_);
-  }
-  ~StopOnSignals() {
-    sigaction(SIGINT, &old_int_, nullptr);
-    sigaction(SIGTERM, &old_term_, nullptr);
-  }
-
- private:
-  struct sigaction old_int_ {};
-  struct sigaction old_term_ {};
-};
 
 double NowS() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -305,7 +280,7 @@ void RunSelfTest(hw::HardwareSensorArray* array, bool json) {
   bool done = false;
   // 16 chips x 2 measurements of up to 250 ms each on a real chip (8-sample average).
   const double deadline = NowS() + 15.0;
-  while (NowS() < deadline && !g_stop.load() && !done) {
+  while (NowS() < deadline && !StopSignals::Flag().load() && !done) {
     std::string line;
     const sensors::ReadStatus s = array->ReadLine(&line, 0.2);
     if (s == sensors::ReadStatus::kFault) throw RunError("sensors: " + array->status());
@@ -424,7 +399,7 @@ void RunSensors(const SensorsFlags& flags) {
   hw::HardwareSensorArray array(std::move(transport), options);
   std::string error;
   if (!array.Connect(&error)) throw RunError("sensors: " + error);
-  StopOnSignals signals;
+  StopSignals signals;
 
   if (flags.self_test) {
     RunSelfTest(&array, flags.json);
@@ -437,7 +412,7 @@ void RunSensors(const SensorsFlags& flags) {
     std::vector<std::string> lines;
     bool started = false;
     const double deadline = NowS() + (flags.timing ? 10.0 : 3.0);
-    while (NowS() < deadline && !g_stop.load()) {
+    while (NowS() < deadline && !StopSignals::Flag().load()) {
       std::string line;
       const sensors::ReadStatus s = array.ReadLine(&line, 0.2);
       if (s == sensors::ReadStatus::kFault) throw RunError("sensors: " + array.status());
@@ -511,7 +486,7 @@ void RunSensors(const SensorsFlags& flags) {
     sensors::SensorFrame frame;
     const double start = NowS(), deadline = start + 3.0;
     sensors::ReadStatus s = sensors::ReadStatus::kTimeout;
-    while (NowS() < deadline && !g_stop.load()) {
+    while (NowS() < deadline && !StopSignals::Flag().load()) {
       s = array.Read(&frame, 0.2);
       if (s != sensors::ReadStatus::kTimeout) break;
     }
@@ -539,7 +514,7 @@ void RunSensors(const SensorsFlags& flags) {
   std::uint64_t n = 0;
   std::string last_status;
   sensors::SensorFrame frame;
-  while (!g_stop.load()) {
+  while (!StopSignals::Flag().load()) {
     if (flags.frames > 0 && static_cast<long>(n) >= flags.frames) break;
     if (flags.duration_s > 0 && NowS() - t0 >= flags.duration_s) break;
     const sensors::ReadStatus s = array.Read(&frame, 0.25);
@@ -658,12 +633,12 @@ void RegisterVirtualBoard(CLI::App& root) {
   cmd->callback([link, scene, plant] {
     const Rig rig = LoadRigOrDefault(scene->rig_path);
     if (plant->enabled) {
-      StopOnSignals signals;
+      StopSignals signals;
       fmt::print(stderr, "magloc virtual-board: the simulated plant behind {} on {}; Ctrl-C to "
                  "stop\n", *link, plant->lcm_url);
       PlantBoardResult r;
       try {
-        r = RunPlantBoard(rig, *plant, scene->Options(), scene->seed, *link, g_stop);
+        r = RunPlantBoard(rig, *plant, scene->Options(), scene->seed, *link, StopSignals::Flag());
       } catch (const bus::BusError& e) {
         throw RunError(std::string("virtual-board: ") + e.what());
       } catch (const std::runtime_error& e) {
@@ -684,13 +659,13 @@ void RegisterVirtualBoard(CLI::App& root) {
     } catch (const std::exception& e) {
       throw RunError(std::string("virtual-board: ") + e.what());
     }
-    StopOnSignals signals;
+    StopSignals signals;
     fmt::print(stderr,
                "magloc virtual-board: {} -> {}; magnet at ({:.1f}, {:.1f}, {:.1f}) mm; Ctrl-C "
                "to stop\n",
                *link, pty.slave_path(), s.pose.position_m.x() * kMmPerM,
                s.pose.position_m.y() * kMmPerM, s.pose.position_m.z() * kMmPerM);
-    board.Run(&pty, g_stop);
+    board.Run(&pty, StopSignals::Flag());
     hw::RemoveLink(pty.slave_path(), *link);
     fmt::print(stderr, "magloc virtual-board: stopped after {} frames; {} removed\n",
                board.frames_sent(), *link);

@@ -95,12 +95,7 @@ void FillWrenchMatrix(const physics::CoilArrayField& coils, const MagnetPose& po
 }
 
 Eigen::Vector3d RotateDirection(const Eigen::Vector3d& u, const Eigen::Vector3d& theta) {
-  const double angle = theta.norm();
-  if (angle < 1e-15) return u;
-  const Eigen::Vector3d k = theta / angle;
-  const double c = std::cos(angle), s = std::sin(angle);
-  const Eigen::Vector3d r = u * c + k.cross(u) * s + k * k.dot(u) * (1.0 - c);
-  return r.normalized();
+  return estimate::Rotate(u, theta);  // one Rodrigues rotation for the plant, tracker and EKF
 }
 
 namespace {
@@ -114,6 +109,17 @@ estimate::EstimatorConfig EstimatorConfigFor(const Rig& rig, const ControllerCon
   e.workspace = rig.workspace;
   e.rate_hz = c.rate_hz;
   return e;
+}
+
+/// Zero currents and wrench, in `state` for `reason`.
+void CommandZero(ControlOutput* o, int n, ControllerState state, const char* reason,
+                 bool feasible = true, double residual = 0.0) {
+  o->state = state;
+  o->reason = reason;
+  o->currents_A.setZero(n);
+  o->wrench.setZero();
+  o->feasible = feasible;
+  o->residual = residual;
 }
 
 Eigen::VectorXd Limits(const Rig& rig) {
@@ -249,12 +255,7 @@ const ControlOutput& LevitationController::Step(double t_s, const Setpoint& setp
   o.reason = "";
   const int n = model_rig_.num_coils();
   if (!have_state_) {
-    o.state = ControllerState::kIdle;
-    o.reason = "no pose yet";
-    o.currents_A.setZero(n);
-    o.wrench.setZero();
-    o.feasible = true;
-    o.residual = 0.0;
+    CommandZero(&o, n, ControllerState::kIdle, "no pose yet");
     return o;
   }
   Propagate(t_s);
@@ -280,12 +281,7 @@ const ControlOutput& LevitationController::Step(double t_s, const Setpoint& setp
     return o;
   }
   if (config_.alternation.InWindow(t_s)) {
-    o.state = ControllerState::kSensingWindow;
-    o.reason = "coil-quiet sensing window";
-    o.currents_A.setZero(n);
-    o.wrench.setZero();
-    o.feasible = true;
-    o.residual = 0.0;
+    CommandZero(&o, n, ControllerState::kSensingWindow, "coil-quiet sensing window");
     accel_cmd_ = Eigen::Vector3d(0.0, 0.0, -kGravity_mps2);
     alpha_cmd_.setZero();
     o.compute_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -392,12 +388,7 @@ const ControlOutput& LevitationController::StepKalman(double t_s, const Setpoint
     return finish();
   }
   if (!estimator_.initialized()) {
-    o.state = ControllerState::kIdle;
-    o.reason = "no pose yet";
-    o.currents_A.setZero(n);
-    o.wrench.setZero();
-    o.feasible = true;
-    o.residual = 0.0;
+    CommandZero(&o, n, ControllerState::kIdle, "no pose yet");
     return finish();
   }
   const estimate::RigidBodyState& x = estimator_.state();
@@ -425,12 +416,8 @@ const ControlOutput& LevitationController::StepKalman(double t_s, const Setpoint
     }
   }
   if (!design_.ok) {
-    o.state = ControllerState::kLevitating;
-    o.reason = "no stabilizing LQR at this setpoint";
-    o.currents_A.setZero(n);
-    o.wrench.setZero();
-    o.feasible = false;
-    o.residual = 1.0;
+    CommandZero(&o, n, ControllerState::kLevitating, "no stabilizing LQR at this setpoint",
+                /*feasible=*/false, /*residual=*/1.0);
     return finish();
   }
   Eigen::Vector3d e1, e2;
@@ -513,22 +500,29 @@ LqrSpec LevitationController::DesignSpec() const {
   return spec;
 }
 
-const LqrDesign* LevitationController::PreparedFor(const Eigen::Vector3d& p,
-                                                   const Eigen::Vector3d& u) const {
+namespace {
+/// The design nearest to (p, u) among `designs` within `max_distance_m` and `max_angle_rad`,
+/// or nullptr.
+const LqrDesign* NearestDesign(const std::vector<LqrDesign>& designs, const Eigen::Vector3d& p,
+                               const Eigen::Vector3d& u, double max_distance_m,
+                               double max_angle_rad) {
   const LqrDesign* best = nullptr;
   double best_d = 0.0;
-  for (const LqrDesign& d : prepared_) {
+  for (const LqrDesign& d : designs) {
     const double dist = (p - d.pose.position_m).norm();
-    if (dist > config_.redesign_distance_m ||
-        AngleBetween(u, d.pose.direction) > config_.redesign_angle_rad) {
-      continue;
-    }
+    if (dist > max_distance_m || AngleBetween(u, d.pose.direction) > max_angle_rad) continue;
     if (best == nullptr || dist < best_d) {
       best = &d;
       best_d = dist;
     }
   }
   return best;
+}
+}  // namespace
+
+const LqrDesign* LevitationController::PreparedFor(const Eigen::Vector3d& p,
+                                                   const Eigen::Vector3d& u) const {
+  return NearestDesign(prepared_, p, u, config_.redesign_distance_m, config_.redesign_angle_rad);
 }
 
 int LevitationController::PrepareDesigns(const SetpointPath& path, double duration_s) {
@@ -542,15 +536,10 @@ int LevitationController::PrepareDesigns(const SetpointPath& path, double durati
   for (double t = 0.0; t <= horizon_s + 0.5 * dt; t += dt) {
     const Setpoint sp = path.At(t);
     const Eigen::Vector3d u = sp.direction.normalized();
-    bool covered = false;
-    for (const LqrDesign& d : prepared_) {
-      if ((sp.position_m - d.pose.position_m).norm() <= 0.5 * config_.redesign_distance_m &&
-          AngleBetween(u, d.pose.direction) <= 0.5 * config_.redesign_angle_rad) {
-        covered = true;
-        break;
-      }
+    if (NearestDesign(prepared_, sp.position_m, u, 0.5 * config_.redesign_distance_m,
+                      0.5 * config_.redesign_angle_rad) != nullptr) {
+      continue;  // covered
     }
-    if (covered) continue;
     MagnetPose op;
     op.position_m = sp.position_m;
     op.direction = u;

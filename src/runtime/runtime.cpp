@@ -629,7 +629,10 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
       // Newest tracker pose.
       bool have_tracker = false;
       if (dev_.tracker != nullptr) {
-        while (dev_.tracker->Read(&e, 0.0)) {
+        // Bounded: a tracker flooding the bus cannot hold the control cycle in this loop; what
+        // is left waits for the next cycle (only the newest pose is delivered anyway).
+        constexpr int kMaxPosesPerCycle = 32;
+        for (int k = 0; k < kMaxPosesPerCycle && dev_.tracker->Read(&e, 0.0); ++k) {
           Score(&opt_stats, e);
           if (dev_.outbox != nullptr && dev_.publish_tracker) dev_.outbox->Pose("optotrak", e);
           if (e.utime_sample > last_tracker_sample) {

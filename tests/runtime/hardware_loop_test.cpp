@@ -3,9 +3,12 @@
 //   magloc levitate --sensors serial:PATH --coils lcm --tracker lcm --lcm URL --duration 5
 // The frames go through the firmware core, the 107-byte frames, the pty and the decoder; the
 // currents and the Optotrak over udpm on loopback. Stability is checked against the plant's
-// MAGLOC_TRUTH (levitate scores against it). Real time on a shared machine: when the run
-// missed many deadlines the test is skipped with the figures, so a slow machine alone cannot
-// fail it.
+// MAGLOC_TRUTH (levitate scores against it). Real time on a shared machine: the loop asks for
+// the 6th allocation row (1 mT along the magnet axis), as `demo` does, so the tilt is passively
+// stable and a control cycle lost to the hypervisor costs micrometres rather than the magnet
+// (with 5 rows the tilt e-folds in 4-5 ms); and when the run still missed many deadlines, or
+// the plant bridge stalled, the test is skipped with the figures, so a slow machine alone
+// cannot fail it.
 #include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
@@ -125,7 +128,8 @@ TEST(HardwareLoopTest, LevitatesThroughTheVirtualBoardAndTheBusForFiveSeconds) {
   const std::string out =
       Shell(std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
                 " --coils lcm --tracker lcm --lcm '" + kUrl +
-                "' --localizer optotrak --alongside maglev --path circle --duration 5 --json "
+                "' --localizer optotrak --alongside maglev --path circle --duration 5 "
+                "--allocation-rows 6 --json "
                 "2>/dev/null",
             &status);
   const int board_status = board.Stop();

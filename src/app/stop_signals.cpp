@@ -1,0 +1,27 @@
+#include "magloc/app/stop_signals.h"
+
+namespace magloc::app {
+
+namespace {
+std::atomic<bool> g_stop{false};
+void OnStopSignal(int) { g_stop.store(true); }
+}  // namespace
+
+std::atomic<bool>& StopSignals::Flag() { return g_stop; }
+
+StopSignals::StopSignals() {
+  g_stop.store(false);
+  struct sigaction sa {};
+  sa.sa_handler = OnStopSignal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;
+  sigaction(SIGINT, &sa, &old_int_);
+  sigaction(SIGTERM, &sa, &old_term_);
+}
+
+StopSignals::~StopSignals() {
+  sigaction(SIGINT, &old_int_, nullptr);
+  sigaction(SIGTERM, &old_term_, nullptr);
+}
+
+}  // namespace magloc::app

@@ -4,9 +4,12 @@
 // The frames go through the firmware core, the 107-byte frames, the pty and the decoder; the
 // currents and the Optotrak over udpm on loopback. Stability is checked against the plant's
 // MAGLOC_TRUTH (levitate scores against it). Real time on a shared machine: the loop asks for
-// the 6th allocation row (1 mT along the magnet axis), as `demo` does, so the tilt is passively
-// stable and a control cycle lost to the hypervisor costs micrometres rather than the magnet
-// (with 5 rows the tilt e-folds in 4-5 ms); and when the run still missed many deadlines, or
+// the 6th allocation row, as `demo` does, so the tilt is passively stable and a control cycle
+// lost to the hypervisor costs micrometres rather than the magnet (with 5 rows the tilt mode is
+// +193 /s, e-folding in 5 ms). 0.3 mT along the axis, not the default 1 mT: at this height 1 mT
+// needs the full 4 A at hover (11 % of cycles infeasible, current steps of 8 A), 0.3 mT 3.4 A
+// with the fastest open-loop mode at +39 /s (30 s runs, 2026-12-18). When the run still missed
+// many deadlines, or
 // the plant bridge stalled, the test is skipped with the figures, so a slow machine alone
 // cannot fail it.
 #include <fcntl.h>
@@ -129,7 +132,7 @@ TEST(HardwareLoopTest, LevitatesThroughTheVirtualBoardAndTheBusForFiveSeconds) {
       Shell(std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
                 " --coils lcm --tracker lcm --lcm '" + kUrl +
                 "' --localizer optotrak --alongside maglev --path circle --duration 5 "
-                "--allocation-rows 6 --json "
+                "--allocation-rows 6 --field-along-axis-mT 0.3 --json "
                 "2>/dev/null",
             &status);
   const int board_status = board.Stop();

@@ -11,18 +11,14 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "../support/magloc_cli.h"
+
 namespace {
 
 nlohmann::json RunMagloc(const std::string& args) {
-  const std::string cmd = std::string(MAGLOC_BIN) + " " + args + " 2>/dev/null";
-  FILE* p = popen(cmd.c_str(), "r");
-  EXPECT_NE(p, nullptr);
-  std::string out;
-  char buf[4096];
-  while (p != nullptr && std::fgets(buf, sizeof(buf), p) != nullptr) out += buf;
-  if (p != nullptr) pclose(p);
-  const auto j = nlohmann::json::parse(out, nullptr, /*allow_exceptions=*/false);
-  EXPECT_FALSE(j.is_discarded()) << cmd << "\n" << out;
+  const magloc::test::CliResult r = magloc::test::RunMagloc(args);
+  const auto j = nlohmann::json::parse(r.out, nullptr, /*allow_exceptions=*/false);
+  EXPECT_FALSE(j.is_discarded()) << args << "\n" << r.out << r.err;
   return j;
 }
 

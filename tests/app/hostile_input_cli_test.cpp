@@ -24,6 +24,7 @@
 #include "magloc/lcmt_coil_currents.hpp"
 #include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/lcmt_sensor_frame.hpp"
+#include "../support/magloc_cli.h"
 
 namespace {
 
@@ -31,10 +32,8 @@ using magloc::bus::LogWriter;
 
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 
-struct Result {
-  int status = -1;  ///< Exit status; 124 = killed by the time limit; -1 = signal.
-  std::string out, err;
-};
+// Exit status; 124 = killed by the time limit; -1 = signal.
+using Result = magloc::test::CliResult;
 
 std::string Dir() {
   static const std::string dir = [] {
@@ -57,15 +56,8 @@ class RemoveDir : public ::testing::Environment {
 };
 ::testing::Environment* const kRemoveDir = ::testing::AddGlobalTestEnvironment(new RemoveDir);
 
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-
-void WriteText(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
+using magloc::test::ReadFile;
+using magloc::test::WriteFile;
 
 bool Exists(const std::string& path) { return ::access(path.c_str(), F_OK) == 0; }
 
@@ -73,24 +65,12 @@ bool Exists(const std::string& path) { return ::access(path.c_str(), F_OK) == 0;
 // runaway allocation fails instead of taking the machine). Sanitizer builds reserve terabytes
 // of shadow address space, so under ASan/TSan the time limit alone stands guard.
 Result Magloc(const std::string& args, int seconds = 20) {
-  static int counter = 0;
   static const bool sanitized =
       std::getenv("ASAN_OPTIONS") != nullptr || std::getenv("TSAN_OPTIONS") != nullptr;
-  const std::string err_path = Dir() + "stderr_" + std::to_string(counter++);
-  const std::string cmd = std::string("cd " MAGLOC_SOURCE " && ") +
-                          (sanitized ? "" : "ulimit -v 4000000 && ") + "timeout -k 2 " +
-                          std::to_string(sanitized ? 3 * seconds : seconds) +
-                          " " MAGLOC_BIN " " + args + " 2>" + err_path;
-  Result r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (p == nullptr) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = ::pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.err = ReadAll(err_path);
-  return r;
+  return magloc::test::RunShell(std::string("cd " MAGLOC_SOURCE " && ") +
+                                (sanitized ? "" : "ulimit -v 4000000 && ") + "timeout -k 2 " +
+                                std::to_string(sanitized ? 3 * seconds : seconds) +
+                                " " MAGLOC_BIN " " + args);
 }
 
 #define EXPECT_EXIT_WITH(r, code, text)                                             \
@@ -256,20 +236,20 @@ TEST(HostileCli, CalibrateOnUnusableFramesFailsAndKeepsTheOutput) {
        {std::tuple<const char*, double, bool>{"nan.lcmlog", kNan, true},
         {"inf.lcmlog", std::numeric_limits<double>::infinity(), true},
         {"invalid.lcmlog", 1e-5, false}}) {
-    WriteText(out, "precious\n");
+    WriteFile(out, "precious\n");
     LogSpec s;
     s.field_T = field;
     s.valid = valid;
     const Result r = Magloc("calibrate --in " + WriteLog(name, s) + " --out " + out);
     EXPECT_EXIT_WITH(r, 1, "0 of 100 frames with truth have a valid reading");
-    EXPECT_EQ(ReadAll(out), "precious\n") << name;
+    EXPECT_EQ(ReadFile(out), "precious\n") << name;
   }
-  WriteText(out, "precious\n");
+  WriteFile(out, "precious\n");
   LogSpec zero;
   zero.field_T = 0.0;
   const Result r = Magloc("calibrate --in " + WriteLog("zero.lcmlog", zero) + " --out " + out, 60);
   EXPECT_EXIT_WITH(r, 1, "held-out frames localized");
-  EXPECT_EQ(ReadAll(out), "precious\n");
+  EXPECT_EQ(ReadFile(out), "precious\n");
 }
 
 TEST(HostileCli, ErrorWithNothingLocalizedFailsWithoutOutput) {
@@ -314,20 +294,20 @@ TEST(HostileCli, LocalizeWithEveryRowFailingKeepsTheOutput) {
   std::string csv = CsvHeader(16);
   for (int k = 0; k < 5; ++k) csv += std::to_string(k) + std::string(48, ',') + "\n";
   for (int k = 0; k < 5; ++k) csv += std::to_string(k) + ",abc\n";
-  WriteText(in, csv);
-  WriteText(out, "precious\n");
+  WriteFile(in, csv);
+  WriteFile(out, "precious\n");
   const Result r = Magloc("localize --algo dipole --in " + in + " --out " + out);
   EXPECT_EXIT_WITH(r, 1, "0 of 10 rows converged");
-  EXPECT_EQ(ReadAll(out), "precious\n");
+  EXPECT_EQ(ReadFile(out), "precious\n");
 }
 
 TEST(HostileCli, LocalizeOntoItsOwnInputIsRefused) {
   const std::string in = Dir() + "self.csv";
-  WriteText(in, CsvHeader(16) + "0" + std::string(48, ',') + "\n");
-  const std::string before = ReadAll(in);
+  WriteFile(in, CsvHeader(16) + "0" + std::string(48, ',') + "\n");
+  const std::string before = ReadFile(in);
   const Result r = Magloc("localize --algo dipole --in " + in + " --out " + in);
   EXPECT_EXIT_WITH(r, 2, "is also an input");
-  EXPECT_EQ(ReadAll(in), before);
+  EXPECT_EQ(ReadFile(in), before);
 }
 
 // ---- 4. Size checks --------------------------------------------------------------------------
@@ -351,7 +331,7 @@ TEST(HostileCli, CalibrationOfTheWrongSizeIsRefused) {
     y += "  - {rotation_deg: [0, 0, 0], position_offset_mm: [0, 0, 0], offset_gauss: [0, 0, 0], "
          "gain: [1, 1, 1], quadratic_per_gauss: [0, 0, 0], cubic_per_gauss2: [0, 0, 0]}\n";
   }
-  WriteText(cal, y);
+  WriteFile(cal, y);
   const Result r = Magloc("replay --fast " + SimLog() + " --calibration " + cal);
   EXPECT_EXIT_WITH(r, 2, "the calibration has 3 sensors");
 }
@@ -364,7 +344,7 @@ std::string CoilModel(const std::string& name, const std::string& value) {
     for (int c = 0; c < 27; ++c) y += std::string(c ? ", " : "") + (i == 5 && c == 3 ? value : "1.5");
     y += "]\n";
   }
-  WriteText(Dir() + name, y);
+  WriteFile(Dir() + name, y);
   return Dir() + name;
 }
 
@@ -375,17 +355,17 @@ TEST(HostileCli, CoilModelsWithNonFiniteGainsAreRefused) {
   }
   std::string zero = "format: magloc-coil-model-1\nrows: 48\ncoils: 1\ngain_gauss_per_A:\n";
   for (int i = 0; i < 48; ++i) zero += "  - [0]\n";
-  WriteText(Dir() + "zero_model.yaml", zero);
+  WriteFile(Dir() + "zero_model.yaml", zero);
   const Result r = Magloc("coil-test --analyze " + SimLog() + " --coil-model " + Dir() + "zero_model.yaml");
   EXPECT_EXIT_WITH(r, 2, "zero gain on every axis");
 }
 
 std::string RigWith(const std::string& name, const std::string& from, const std::string& to) {
-  std::string y = ReadAll(std::string(MAGLOC_SOURCE) + "/models/default_rig.yaml");
+  std::string y = ReadFile(std::string(MAGLOC_SOURCE) + "/models/default_rig.yaml");
   const auto at = y.find(from);
   if (at == std::string::npos) ADD_FAILURE() << "no '" << from << "' in the default rig";
   y.replace(at, from.size(), to);
-  WriteText(Dir() + name, y);
+  WriteFile(Dir() + name, y);
   return Dir() + name;
 }
 
@@ -439,11 +419,11 @@ TEST(HostileCli, FullDiskIsNoticed) {
   const std::string exported = Dir() + "exported.csv", in = Dir() + "readings.csv";
   const Result e = Magloc("export " + SimLog() + " --csv " + exported);
   ASSERT_EQ(e.status, 0) << e.err;
-  std::string csv = ReadAll(exported);
+  std::string csv = ReadFile(exported);
   std::string header = csv.substr(0, csv.find('\n'));
   header.replace(0, 3, "t");
   for (std::size_t at; (at = header.find("_gauss")) != std::string::npos;) header.erase(at, 6);
-  WriteText(in, header + csv.substr(csv.find('\n')));
+  WriteFile(in, header + csv.substr(csv.find('\n')));
   const std::string ok = Dir() + "poses_ok.csv";
   ASSERT_EQ(Magloc("localize --algo dipole --in " + in + " --out " + ok).status, 0);
   Result r = Magloc("localize --algo dipole --in " + in + " --out /dev/full");
@@ -465,21 +445,21 @@ TEST(HostileCli, CoilTestSaveModelOnAFullDiskFails) {
 // ---- 7. Outputs destroyed ------------------------------------------------------------------
 TEST(HostileCli, CalibrateWithABadInjectedFileLeavesTheOutput) {
   const std::string out = Dir() + "keep.yaml", garbage = Dir() + "garbage.yaml";
-  WriteText(out, "precious\n");
-  WriteText(garbage, "format: [\n");
+  WriteFile(out, "precious\n");
+  WriteFile(garbage, "format: [\n");
   const Result r = Magloc("calibrate --in " + SimLog() + " --out " + out + " --injected " + garbage);
   EXPECT_EXIT_WITH(r, 2, garbage);
-  EXPECT_EQ(ReadAll(out), "precious\n");
+  EXPECT_EQ(ReadFile(out), "precious\n");
 }
 
 TEST(HostileCli, OutputsOntoTheirOwnInputAreRefused) {
   const std::string log = Dir() + "own.lcmlog";
-  WriteText(log, ReadAll(SimLog()));
-  const std::string before = ReadAll(log);
+  WriteFile(log, ReadFile(SimLog()));
+  const std::string before = ReadFile(log);
   EXPECT_EXIT_WITH(Magloc("export " + log + " --csv " + log), 2, "is also an input");
   EXPECT_EXIT_WITH(Magloc("replay --fast " + log + " --out " + log), 2, "is also an input");
   EXPECT_EXIT_WITH(Magloc("calibrate --in " + log + " --out " + log), 2, "is also an input");
-  EXPECT_EQ(ReadAll(log), before);
+  EXPECT_EQ(ReadFile(log), before);
 }
 
 // ---- 8. Exit codes and messages ------------------------------------------------------------
@@ -487,7 +467,7 @@ TEST(HostileCli, BadLogsExitTwoInMagglocsWords) {
   const std::string junk = Dir() + "junk.lcmlog";
   std::string bytes;
   for (int k = 0; k < 4000; ++k) bytes += static_cast<char>((k * 7919) & 0xff);
-  WriteText(junk, bytes);
+  WriteFile(junk, bytes);
   for (const std::string& cmd : {"replay --fast " + junk, "export " + junk + " --csv " + Dir() + "j.csv",
                                  "calibrate --in " + junk + " --out " + Dir() + "j.yaml",
                                  "error --in " + junk + " --out " + Dir() + "j2.csv",

@@ -11,20 +11,15 @@
 #include <nlohmann/json.hpp>
 
 #include "magloc/calib/calibration.h"
+#include "../support/magloc_cli.h"
 
 namespace {
 
 nlohmann::json Snapshot(const std::string& extra) {
-  const std::string cmd = std::string(MAGLOC_BIN) + " sensors --source sim --once --json " +
-                          extra + " 2>/dev/null";
-  FILE* p = popen(cmd.c_str(), "r");
-  EXPECT_NE(p, nullptr);
-  std::string out;
-  char buf[4096];
-  while (p != nullptr && std::fgets(buf, sizeof(buf), p) != nullptr) out += buf;
-  if (p != nullptr) pclose(p);
-  const auto j = nlohmann::json::parse(out, nullptr, false);
-  EXPECT_FALSE(j.is_discarded()) << out;
+  const magloc::test::CliResult r =
+      magloc::test::RunMagloc("sensors --source sim --once --json " + extra);
+  const auto j = nlohmann::json::parse(r.out, nullptr, false);
+  EXPECT_FALSE(j.is_discarded()) << r.out << r.err;
   return j;
 }
 

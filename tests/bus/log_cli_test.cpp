@@ -13,30 +13,12 @@
 #include "magloc/bus/recording.h"
 #include "magloc/lcmt_sensor_frame.hpp"
 
+#include "../support/magloc_cli.h"
+
 namespace {
 
-struct Result {
-  int status = -1;  ///< Exit status; -1 when the process died of a signal.
-  std::string out, err;
-};
-
-Result Magloc(const std::string& args) {
-  const std::string err_path = "/tmp/magloc_log_cli_test_" + std::to_string(::getpid()) + ".err";
-  const std::string cmd = std::string(MAGLOC_BIN) + " " + args + " 2>" + err_path + " </dev/null";
-  Result r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (p == nullptr) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = ::pclose(p);
-  // popen runs /bin/sh -c: a child killed by a signal shows as 128 + signal.
-  r.status = WIFEXITED(st) && WEXITSTATUS(st) < 128 ? WEXITSTATUS(st) : -1;
-  std::ifstream in(err_path);
-  r.err.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  std::remove(err_path.c_str());
-  return r;
-}
+using Result = magloc::test::CliResult;
+using magloc::test::RunMagloc;
 
 std::string Tmp(const std::string& name) {
   return "/tmp/magloc_log_cli_test_" + std::to_string(::getpid()) + "_" + name;
@@ -59,7 +41,7 @@ TEST(LogCliTest, HugeDataLengthInTheFirstHeaderIsAMessageNotASegfault) {
   const std::string log = Tmp("huge.lcmlog"), csv = Tmp("huge.csv");
   std::ofstream(log, std::ios::binary) << bytes;
   for (const std::string& cmd : {"export " + log + " --csv " + csv, "replay " + log + " --fast"}) {
-    const Result r = Magloc(cmd);
+    const Result r = RunMagloc(cmd);
     EXPECT_TRUE(r.status == 1 || r.status == 2) << cmd << ": status " << r.status << "\n" << r.err;
     EXPECT_NE(r.err.find(log), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("stopped at byte 0 of 48"), std::string::npos) << r.err;
@@ -87,11 +69,11 @@ TEST(LogCliTest, ThrowingDecodeIsACountedCorruptEventAndExportGoesOn) {
       w.WriteRaw(magloc::bus::kChannelFrameRaw, 1000 * k, b.data(), static_cast<int>(b.size()));
     }
   }
-  Result r = Magloc("export " + log + " --csv " + csv + " --json");
+  Result r = RunMagloc("export " + log + " --csv " + csv + " --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("\"rows\": 9"), std::string::npos) << r.out;
   EXPECT_NE(r.err.find("1 event(s) failed to decode"), std::string::npos) << r.err;
-  r = Magloc("replay " + log + " --fast --json");
+  r = RunMagloc("replay " + log + " --fast --json");
   EXPECT_TRUE(r.status == 0 || r.status == 1) << r.status << "\n" << r.err;
   EXPECT_NE(r.err.find("1 event(s) failed to decode"), std::string::npos) << r.err;
   std::remove(log.c_str());

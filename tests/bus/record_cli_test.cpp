@@ -1,18 +1,13 @@
 // `magloc record --source lcm:URL` through the real binary, over udpm on loopback: a clean stop
 // (SIGINT) replaces the existing --out with the complete recording and leaves no temporary; a
 // run that recorded nothing exits 1 and leaves --out untouched.
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
-#include <iterator>
 #include <string>
 #include <thread>
 #include <vector>
@@ -21,8 +16,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "magloc/bus/recording.h"
-
-extern char** environ;
+#include "../support/magloc_cli.h"
 
 namespace {
 
@@ -34,44 +28,20 @@ std::string Tmp(const std::string& name) {
   return "/tmp/magloc_record_cli_test_" + std::to_string(::getpid()) + "_" + name;
 }
 
-std::string Contents(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using magloc::test::ReadFile;
 
-/// Runs `magloc record ...` as a child; SIGINT after `stop_after`, unless it is zero.
-/// Returns the exit status (-1 on a signal or a hang past 60 s).
+/// Runs `magloc record ARGS` as a child, stderr to `err_path`; SIGINT after `stop_after` unless
+/// it is zero. Returns the exit status (-1 on a signal or a hang past 60 s).
 int Record(std::vector<std::string> args, std::chrono::milliseconds stop_after,
            const std::string& err_path) {
   args.insert(args.begin(), {MAGLOC_BIN, "record"});
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  ::posix_spawn_file_actions_init(&fa);
-  ::posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  ::posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-  pid_t pid = 0;
-  const bool ok = ::posix_spawn(&pid, MAGLOC_BIN, &fa, nullptr, argv.data(), environ) == 0;
-  ::posix_spawn_file_actions_destroy(&fa);
-  if (!ok) return -1;
-  const auto t0 = std::chrono::steady_clock::now();
-  bool signalled = false;
-  for (;;) {
-    int st = 0;
-    if (::waitpid(pid, &st, WNOHANG) == pid) return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    const auto waited = std::chrono::steady_clock::now() - t0;
-    if (!signalled && stop_after.count() > 0 && waited >= stop_after) {
-      ::kill(pid, SIGINT);
-      signalled = true;
-    }
-    if (waited > std::chrono::seconds(60)) {
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, &st, 0);
-      return -1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  magloc::test::ChildProcess child(args, err_path);
+  if (!child.ok()) return -1;
+  if (stop_after.count() > 0) {
+    std::this_thread::sleep_for(stop_after);
+    child.Signal(SIGINT);
   }
+  return child.Wait(std::chrono::seconds(60));
 }
 
 /// Files in /tmp whose names start with `prefix` other than `except`.
@@ -106,7 +76,7 @@ TEST(RecordCliTest, SigintEndsALiveRecordingCleanlyAndReplacesTheOldLog) {
                             std::chrono::milliseconds(1500), err);
   stop = true;
   publisher.join();
-  const std::string why = Contents(err);
+  const std::string why = ReadFile(err);
   ASSERT_GT(published.load(), 0) << "the test could not publish on " << kUrl;
   EXPECT_EQ(status, 0) << why;
   // The complete recording replaced the old one: a log of MAGLOC_TEST_RECORD events.
@@ -130,10 +100,10 @@ TEST(RecordCliTest, NothingRecordedExitsOneAndLeavesTheOldLogUntouched) {
   const int status = Record(
       {"--source", "lcm:" + kUrl, "--duration", "0.5", "--out", out},
       std::chrono::milliseconds(0), err);
-  const std::string why = Contents(err);
+  const std::string why = ReadFile(err);
   EXPECT_EQ(status, 1) << why;
   EXPECT_NE(why.find("nothing recorded"), std::string::npos) << why;
-  EXPECT_EQ(Contents(out), "an older recording");
+  EXPECT_EQ(ReadFile(out), "an older recording");
   EXPECT_EQ(Leftovers(out, out), 0);
   std::remove(out.c_str());
   std::remove(err.c_str());

@@ -11,30 +11,16 @@
 
 #include <nlohmann/json.hpp>
 
+#include "../support/magloc_cli.h"
+
 namespace {
 
-struct Result {
-  int status = -1;
-  std::string out;
-};
+using Result = magloc::test::CliResult;
 
-// Runs the magloc binary with `args` (stderr to a file), returns exit status and stdout.
+// `magloc ARGS`: exit status and stdout; its stderr into *err when asked.
 Result Magloc(const std::string& args, std::string* err = nullptr) {
-  const std::string err_path = "/tmp/magloc_cli_test_" + std::to_string(::getpid()) + ".err";
-  const std::string cmd = std::string(MAGLOC_BIN) + " " + args + " 2>" + err_path;
-  Result r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (p == nullptr) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = ::pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  if (err != nullptr) {
-    std::ifstream in(err_path);
-    err->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  }
-  std::remove(err_path.c_str());
+  Result r = magloc::test::RunMagloc(args);
+  if (err != nullptr) *err = r.err;
   return r;
 }
 

@@ -3,72 +3,37 @@
 // faulty chip is reported as failing with its measured response, the absent one by name, the
 // rest pass with the datasheet's nominal response, and the exit status is 1; a healthy board
 // gives exit status 0.
-#include <signal.h>
-#include <spawn.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <chrono>
-#include <cstdio>
+#include <memory>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-extern char** environ;
+#include "../support/magloc_cli.h"
+
 
 namespace magloc {
 namespace {
 
-std::string Shell(const std::string& cmd, int* status) {
-  std::string out;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (!p) return out;
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  *status = ::pclose(p);
-  return out;
-}
+using test::RunShell;
 
 // `magloc virtual-board --link DIR/due EXTRA...`, stopped with SIGTERM when destroyed.
 class Board {
  public:
-  explicit Board(const std::vector<std::string>& extra) {
-    char dir[] = "/tmp/magloc_selftest_XXXXXX";
-    if (::mkdtemp(dir) == nullptr) return;
-    dir_ = dir;
-    link_ = dir_ + "/due";
+  explicit Board(const std::vector<std::string>& extra) : link_(dir_.Path("due")) {
     std::vector<std::string> args = {MAGLOC_BIN, "virtual-board", "--link", link_};
     args.insert(args.end(), extra.begin(), extra.end());
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    if (::posix_spawn(&pid_, MAGLOC_BIN, nullptr, nullptr, argv.data(), environ) != 0) pid_ = 0;
-    struct stat st {};
-    for (int i = 0; i < 100 && ::lstat(link_.c_str(), &st) != 0; ++i) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    ready_ = ::lstat(link_.c_str(), &st) == 0;
-  }
-  ~Board() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGTERM);
-      int status = 0;
-      ::waitpid(pid_, &status, 0);
-    }
-    if (!dir_.empty()) ::rmdir(dir_.c_str());
+    process_ = std::make_unique<test::ChildProcess>(args);
+    ready_ = dir_.ok() && process_->ok() && test::WaitForPath(link_);
   }
   bool ready() const { return ready_; }
   const std::string& link() const { return link_; }
 
  private:
-  pid_t pid_ = 0;
-  std::string dir_;
+  test::TempDir dir_{"magloc_selftest_"};
   std::string link_;
+  std::unique_ptr<test::ChildProcess> process_;
   bool ready_ = false;
 };
 
@@ -76,11 +41,11 @@ TEST(CliSelfTest, FaultyAndAbsentChipsOnTheVirtualBoard) {
   // The magnet far away: the self-test wants no saturating field (datasheet).
   Board board({"--magnet", "0,0,400,0,0,1", "--absent", "7", "--faulty-bias", "5"});
   ASSERT_TRUE(board.ready()) << "the board never made its link";
-  int status = 0;
   const std::string cmd = std::string(MAGLOC_BIN) + " sensors --source serial:" + board.link() +
                           " --self-test";
-  const std::string out = Shell(cmd + " 2>&1", &status);
-  EXPECT_EQ(WEXITSTATUS(status), 1) << out;
+  const test::CliResult r = RunShell(cmd + " 2>&1");
+  const std::string& out = r.out;
+  EXPECT_EQ(r.status, 1) << out;
   EXPECT_NE(out.find("bias-strap self-test at gain 5 (390 LSB/Ga): pass = every axis in "
                      "243..575 LSB"),
             std::string::npos)
@@ -93,9 +58,9 @@ TEST(CliSelfTest, FaultyAndAbsentChipsOnTheVirtualBoard) {
       << out;
 
   // The same as JSON: every sensor listed once, the faulty one's response out of the window.
-  const std::string js = Shell(cmd + " --json 2>/dev/null", &status);
-  EXPECT_EQ(WEXITSTATUS(status), 1);
-  const nlohmann::json j = nlohmann::json::parse(js);
+  const test::CliResult rj = RunShell(cmd + " --json");
+  EXPECT_EQ(rj.status, 1) << rj.err;
+  const nlohmann::json j = nlohmann::json::parse(rj.out);
   EXPECT_EQ(j["limits_lsb"], nlohmann::json::array({243, 575}));
   ASSERT_EQ(j["sensors"].size(), 16u);
   for (int s = 0; s < 16; ++s) {
@@ -117,26 +82,21 @@ TEST(CliSelfTest, FaultyAndAbsentChipsOnTheVirtualBoard) {
 TEST(CliSelfTest, HealthyBoardPasses) {
   Board board({"--magnet", "0,0,400,0,0,1", "--no-self-test"});
   ASSERT_TRUE(board.ready());
-  int status = 0;
-  const std::string out = Shell(std::string(MAGLOC_BIN) + " sensors --source serial:" +
-                                    board.link() + " --self-test 2>&1",
-                                &status);
-  EXPECT_EQ(WEXITSTATUS(status), 0) << out;
-  EXPECT_NE(out.find("self-test: 16 pass, 0 fail, 0 absent\n"), std::string::npos) << out;
+  const test::CliResult r =
+      RunShell(std::string(MAGLOC_BIN) + " sensors --source serial:" + board.link() + " --self-test");
+  EXPECT_EQ(r.status, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("self-test: 16 pass, 0 fail, 0 absent\n"), std::string::npos) << r.out;
 }
 
 TEST(CliSelfTest, BadFlagIsAUsageError) {
-  int status = 0;
-  const std::string out = Shell(std::string(MAGLOC_BIN) +
-                                    " virtual-board --link /tmp/unused --faulty-bias 16 2>&1",
-                                &status);
-  EXPECT_EQ(WEXITSTATUS(status), 2) << out;
-  EXPECT_NE(out.find("--faulty-bias: '16' is not a sensor index 0..15"), std::string::npos) << out;
-  const std::string both = Shell(std::string(MAGLOC_BIN) +
-                                     " sensors --source serial:/nonexistent --self-test --once "
-                                     "2>&1",
-                                 &status);
-  EXPECT_EQ(WEXITSTATUS(status), 2) << both;
+  const test::CliResult r =
+      test::RunMagloc("virtual-board --link /tmp/unused --faulty-bias 16");
+  EXPECT_EQ(r.status, 2) << r.err;
+  EXPECT_NE(r.err.find("--faulty-bias: '16' is not a sensor index 0..15"), std::string::npos)
+      << r.err;
+  const test::CliResult both =
+      test::RunMagloc("sensors --source serial:/nonexistent --self-test --once");
+  EXPECT_EQ(both.status, 2) << both.err;
 }
 
 }  // namespace

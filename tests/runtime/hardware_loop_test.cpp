@@ -12,26 +12,15 @@
 // many deadlines, or
 // the plant bridge stalled, the test is skipped with the figures, so a slow machine alone
 // cannot fail it.
-#include <fcntl.h>
-#include <signal.h>
-#include <spawn.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <cctype>
-#include <chrono>
 #include <fstream>
 #include <sstream>
-#include <cstdio>
 #include <string>
-#include <thread>
-#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-extern char** environ;
+#include "../support/magloc_cli.h"
 
 namespace {
 
@@ -41,55 +30,10 @@ namespace {
 const std::string kUrl =
     "udpm://239.255.76.69:" + std::to_string(20000 + ::getpid() % 20000) + "?ttl=0";
 
-std::string Shell(const std::string& cmd, int* status) {
-  std::string out;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (!p) return out;
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  *status = ::pclose(p);
-  return out;
-}
-
-class Board {
- public:
-  /// `log`: where the board's stderr goes ("" = inherited).
-  explicit Board(std::vector<std::string> args, const std::string& log = "") {
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    ::posix_spawn_file_actions_init(&fa);
-    if (!log.empty()) {
-      ::posix_spawn_file_actions_addopen(&fa, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    }
-    ok_ = ::posix_spawn(&pid_, MAGLOC_BIN, &fa, nullptr, argv.data(), environ) == 0;
-    ::posix_spawn_file_actions_destroy(&fa);
-  }
-  ~Board() { Stop(); }
-  bool ok() const { return ok_; }
-  int Stop() {
-    if (pid_ <= 0) return status_;
-    ::kill(pid_, SIGTERM);
-    ::waitpid(pid_, &status_, 0);
-    pid_ = 0;
-    return status_;
-  }
-
- private:
-  pid_t pid_ = 0;
-  bool ok_ = false;
-  int status_ = 0;
-};
-
-bool WaitForLink(const std::string& link) {
-  struct stat st {};
-  for (int i = 0; i < 200 && ::lstat(link.c_str(), &st) != 0; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return ::lstat(link.c_str(), &st) == 0;
-}
+using magloc::test::ChildProcess;
+using magloc::test::RunShell;
+using magloc::test::TempDir;
+using magloc::test::WaitForPath;
 
 /// More than 10 control deadlines missed (12.5 ms of control lost against a tilt that e-folds
 /// in 4-5 ms; healthy runs here miss 0-5): the machine decided.
@@ -118,28 +62,23 @@ long PlantResyncs(const std::string& log_path) {
 }
 
 TEST(HardwareLoopTest, LevitatesThroughTheVirtualBoardAndTheBusForFiveSeconds) {
-  char dir[] = "/tmp/magloc_loop_XXXXXX";
-  ASSERT_NE(::mkdtemp(dir), nullptr);
-  const std::string link = std::string(dir) + "/due";
-  const std::string board_log = std::string(dir) + "/board.log";
-  Board board({MAGLOC_BIN, "virtual-board", "--link", link, "--plant", "--lcm", kUrl, "--path",
-               "circle", "--coil-model-error", "realistic", "--no-self-test"},
-              board_log);
+  TempDir dir("magloc_loop_");
+  ASSERT_TRUE(dir.ok());
+  const std::string link = dir.Path("due"), board_log = dir.Path("board.log");
+  ChildProcess board({MAGLOC_BIN, "virtual-board", "--link", link, "--plant", "--lcm", kUrl,
+                      "--path", "circle", "--coil-model-error", "realistic", "--no-self-test"},
+                     board_log);
   ASSERT_TRUE(board.ok());
-  ASSERT_TRUE(WaitForLink(link)) << "the board never made its link";
-  int status = 0;
-  const std::string out =
-      Shell(std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
-                " --coils lcm --tracker lcm --lcm '" + kUrl +
-                "' --localizer optotrak --alongside maglev --path circle --duration 5 "
-                "--allocation-rows 6 --field-along-axis-mT 0.3 --json "
-                "2>/dev/null",
-            &status);
+  ASSERT_TRUE(WaitForPath(link)) << "the board never made its link";
+  const magloc::test::CliResult run = RunShell(
+      std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
+      " --coils lcm --tracker lcm --lcm '" + kUrl +
+      "' --localizer optotrak --alongside maglev --path circle --duration 5 "
+      "--allocation-rows 6 --field-along-axis-mT 0.3 --json");
   const int board_status = board.Stop();
   const long plant_resyncs = PlantResyncs(board_log);
-  ::unlink(board_log.c_str());
-  ::unlink(link.c_str());
-  ::rmdir(dir);
+  const std::string& out = run.out;
+  const int status = run.status;
   ASSERT_FALSE(out.empty()) << "levitate printed nothing (status " << status << ")";
   const nlohmann::json j = nlohmann::json::parse(out);
   if (!j["stable"].get<bool>()) {
@@ -151,8 +90,8 @@ TEST(HardwareLoopTest, LevitatesThroughTheVirtualBoardAndTheBusForFiveSeconds) {
     if (!slow.empty()) GTEST_SKIP() << slow << "; " << j["failure"].get<std::string>();
   }
   EXPECT_TRUE(j["stable"].get<bool>()) << j["failure"].get<std::string>();
-  EXPECT_EQ(WEXITSTATUS(status), 0);
-  EXPECT_TRUE(WIFEXITED(board_status) && WEXITSTATUS(board_status) == 0) << board_status;
+  EXPECT_EQ(status, 0) << run.err;
+  EXPECT_EQ(board_status, 0);
   // Scored against the plant's truth, not the controller's own estimate.
   EXPECT_TRUE(j["truth_scored"].get<bool>());
   EXPECT_GE(j["sim_time_s"].get<double>(), 4.9);
@@ -166,36 +105,29 @@ TEST(HardwareLoopTest, LevitatesThroughTheVirtualBoardAndTheBusForFiveSeconds) {
 
 TEST(HardwareLoopTest, WithoutTheAmplifierBridgeItSaysSo) {
   // A board without --plant streams but nobody applies currents or measures them.
-  char dir[] = "/tmp/magloc_loop_XXXXXX";
-  ASSERT_NE(::mkdtemp(dir), nullptr);
-  const std::string link = std::string(dir) + "/due";
-  Board board({MAGLOC_BIN, "virtual-board", "--link", link, "--no-self-test"});
+  TempDir dir("magloc_loop_");
+  ASSERT_TRUE(dir.ok());
+  const std::string link = dir.Path("due");
+  ChildProcess board({MAGLOC_BIN, "virtual-board", "--link", link, "--no-self-test"});
   ASSERT_TRUE(board.ok());
-  ASSERT_TRUE(WaitForLink(link));
-  int status = 0;
-  const std::string out = Shell(std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
-                                    " --coils lcm --tracker none --localizer maglev --lcm '" +
-                                    kUrl + "' --duration 1 2>&1",
-                                &status);
+  ASSERT_TRUE(WaitForPath(link));
+  const magloc::test::CliResult r =
+      RunShell(std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
+               " --coils lcm --tracker none --localizer maglev --lcm '" + kUrl +
+               "' --duration 1");
   board.Stop();
-  ::unlink(link.c_str());
-  ::rmdir(dir);
-  EXPECT_EQ(WEXITSTATUS(status), 1) << out;
-  EXPECT_NE(out.find("no MAGLOC_CURRENTS_MEASURED arrived"), std::string::npos) << out;
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find("no MAGLOC_CURRENTS_MEASURED arrived"), std::string::npos) << r.err;
 }
 
 TEST(HardwareLoopTest, BadDeviceCombinationsAreUsageErrors) {
-  int status = 0;
-  std::string out = Shell(std::string(MAGLOC_BIN) +
-                              " levitate --sensors sim --coils lcm --duration 1 2>&1",
-                          &status);
-  EXPECT_EQ(WEXITSTATUS(status), 2) << out;
-  EXPECT_NE(out.find("--sensors sim goes with --coils sim"), std::string::npos) << out;
-  out = Shell(std::string(MAGLOC_BIN) +
-                  " levitate --sensors serial:/nonexistent --coils lcm --tracker sim 2>&1",
-              &status);
-  EXPECT_EQ(WEXITSTATUS(status), 2) << out;
-  EXPECT_NE(out.find("--tracker sim"), std::string::npos) << out;
+  magloc::test::CliResult r = magloc::test::RunMagloc(
+      "levitate --sensors sim --coils lcm --duration 1");
+  EXPECT_EQ(r.status, 2) << r.err;
+  EXPECT_NE(r.err.find("--sensors sim goes with --coils sim"), std::string::npos) << r.err;
+  r = magloc::test::RunMagloc("levitate --sensors serial:/nonexistent --coils lcm --tracker sim");
+  EXPECT_EQ(r.status, 2) << r.err;
+  EXPECT_NE(r.err.find("--tracker sim"), std::string::npos) << r.err;
 }
 
 }  // namespace

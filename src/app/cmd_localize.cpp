@@ -19,6 +19,7 @@
 #include "magloc/core/units.h"
 #include "magloc/localize/experiment.h"
 #include "magloc/localize/lm_localizer.h"
+#include "magloc/localize/readings_csv.h"
 #include "magloc/physics/coil_field.h"
 #include "magloc/sensors/sim_paths.h"
 #include "magloc/sensors/simulated_array.h"
@@ -209,31 +210,6 @@ void RegisterSimLocalize(CLI::App& sim) {
 // ---------------------------------------------------------------------------------------------
 // magloc localize --in FILE.csv --out FILE.csv
 
-namespace {
-
-std::vector<std::string> SplitCsv(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cell;
-  std::istringstream ss(line);
-  while (std::getline(ss, cell, ',')) out.push_back(cell);
-  if (!line.empty() && line.back() == ',') out.emplace_back();
-  for (std::string& c : out) {
-    const auto b = c.find_first_not_of(" \t\r");
-    const auto e = c.find_last_not_of(" \t\r");
-    c = b == std::string::npos ? std::string() : c.substr(b, e - b + 1);
-  }
-  return out;
-}
-
-bool ParseDouble(const std::string& s, double* v) {
-  if (s.empty()) return false;
-  char* end = nullptr;
-  *v = std::strtod(s.c_str(), &end);
-  return end == s.c_str() + s.size() && std::isfinite(*v);
-}
-
-}  // namespace
-
 void RegisterLocalize(CLI::App& root) {
   struct Flags {
     std::string in, out, algo = "maglev", weighting = "noise", sensor = "hmc5983", rig;
@@ -276,60 +252,15 @@ void RegisterLocalize(CLI::App& root) {
     io::CheckOutputPath(f.out, {f.in, f.rig}, "--out");
     std::ifstream in(f.in);
     if (!in) throw UsageError("--in: cannot open " + f.in);
-    const int ns = rig.num_sensors(), nc = rig.num_coils();
-    // Column layout from the header (or the documented order when there is none).
-    std::string line;
-    long line_no = 0;
-    std::map<std::string, int> col;
-    std::vector<std::string> first;
-    bool have_first_data = false;
-    while (std::getline(in, line)) {
-      ++line_no;
-      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-      first = SplitCsv(line);
-      break;
+    const int nc = rig.num_coils();
+    std::unique_ptr<localize::ReadingsCsvReader> reader;
+    try {
+      reader = std::make_unique<localize::ReadingsCsvReader>(in, f.in, rig.num_sensors(), nc);
+    } catch (const localize::CsvError& e) {
+      throw UsageError(std::string("--in: ") + e.what());
     }
-    if (first.empty()) throw UsageError("--in: " + f.in + " is empty");
-    double probe;
-    if (ParseDouble(first[0], &probe)) {
-      // No header: t, b..., [i...], [gx gy gz].
-      have_first_data = true;
-      int k = 0;
-      col["t"] = k++;
-      for (int s = 0; s < ns; ++s) {
-        for (const char* a : {"x", "y", "z"}) col[fmt::format("b{}{}", s, a)] = k++;
-      }
-      const int rest = static_cast<int>(first.size()) - k;
-      if (rest == nc || rest == nc + 3) {
-        for (int i = 0; i < nc; ++i) col[fmt::format("i{}", i)] = k++;
-      }
-      if (static_cast<int>(first.size()) - k == 3) {
-        for (const char* g : {"gx", "gy", "gz"}) col[g] = k++;
-      }
-    } else {
-      for (std::size_t k = 0; k < first.size(); ++k) col[first[k]] = static_cast<int>(k);
-    }
-    for (const char* need : {"t"}) {
-      if (!col.count(need)) throw UsageError(fmt::format("--in: {}: no column '{}'", f.in, need));
-    }
-    for (int s = 0; s < ns; ++s) {
-      for (const char* a : {"x", "y", "z"}) {
-        const std::string name = fmt::format("b{}{}", s, a);
-        if (!col.count(name)) {
-          throw UsageError(fmt::format("--in: {}: no column '{}' (rig has {} sensors)", f.in,
-                                       name, ns));
-        }
-      }
-    }
-    const bool have_currents = col.count("i0") > 0;
-    if (have_currents) {
-      for (int i = 0; i < nc; ++i) {
-        if (!col.count(fmt::format("i{}", i))) {
-          throw UsageError(fmt::format("--in: {}: no column 'i{}' (rig has {} coils)", f.in, i, nc));
-        }
-      }
-    }
-    const bool have_given = col.count("gx") && col.count("gy") && col.count("gz");
+    const bool have_currents = reader->has_currents();
+    const bool have_given = reader->has_given_direction();
     if (opt.kind == LocalizerKind::kMaglev && !have_currents) {
       throw UsageError("--algo maglev needs current columns i0..i" + std::to_string(nc - 1));
     }
@@ -345,91 +276,22 @@ void RegisterLocalize(CLI::App& root) {
     // localized nothing) leaves an existing --out untouched.
     io::AtomicOutput out_file(f.out, {f.in, f.rig}, "--out");
     std::string out = "t,x_mm,y_mm,z_mm,ux,uy,uz,status,iterations,cost\n";
-    long converged = 0;
-    sensors::SensorFrame frame;
-    Eigen::VectorXd currents = Eigen::VectorXd::Zero(nc);
-    Eigen::Vector3d given;
-    long rows = 0, skipped = 0;
-    std::vector<std::string> cells;
-    bool use_first = have_first_data;
-    const std::size_t needed = [&] {
-      int m = 0;
-      for (const auto& kv : col) m = std::max(m, kv.second);
-      return static_cast<std::size_t>(m + 1);
-    }();
-    long cur_line = line_no;
-    while (true) {
-      if (use_first) {
-        cells = first;
-        use_first = false;
-      } else {
-        if (!std::getline(in, line)) break;
-        ++line_no;
-        cur_line = line_no;
-        if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-        cells = SplitCsv(line);
-      }
-      const auto bad = [&](const std::string& why) {
-        std::cerr << fmt::format("magloc localize: {}:{}: {}; row skipped\n", f.in, cur_line, why);
-        ++skipped;
-      };
-      if (cells.size() < needed) {
-        bad(fmt::format("{} columns, need {}", cells.size(), needed));
-        continue;
-      }
-      double t;
-      if (!ParseDouble(cells[static_cast<std::size_t>(col["t"])], &t) || std::abs(t) > 1e12) {
-        bad("bad t (a finite time in seconds, |t| <= 1e12)");
-        continue;
-      }
-      frame.Reset(ns, static_cast<std::int64_t>(std::llround(t * 1e6)));
-      bool row_ok = true;
-      for (int s = 0; s < ns && row_ok; ++s) {
-        int a = 0;
-        for (const char* ax : {"x", "y", "z"}) {
-          const std::string name = fmt::format("b{}{}", s, ax);
-          const std::string& c = cells[static_cast<std::size_t>(col[name])];
-          const int i = 3 * s + a++;
-          double v;
-          if (c.empty()) {
-            frame.valid[static_cast<std::size_t>(i)] = false;
-          } else if (ParseDouble(c, &v)) {
-            frame.field_T[i] = v * kTeslaPerGauss;
-          } else {
-            bad(fmt::format("column {}: '{}' is not a number", name, c));
-            row_ok = false;
-            break;
-          }
-        }
-      }
-      for (int i = 0; row_ok && have_currents && i < nc; ++i) {
-        const std::string name = fmt::format("i{}", i);
-        if (!ParseDouble(cells[static_cast<std::size_t>(col[name])], &currents[i])) {
-          bad(fmt::format("column {}: not a number", name));
-          row_ok = false;
-        }
-      }
-      if (row_ok && have_given) {
-        int k = 0;
-        for (const char* g : {"gx", "gy", "gz"}) {
-          if (!ParseDouble(cells[static_cast<std::size_t>(col[g])], &given[k++])) {
-            bad(fmt::format("column {}: not a number", g));
-            row_ok = false;
-            break;
-          }
-        }
-      }
-      if (!row_ok) continue;
+    long converged = 0, rows = 0;
+    const auto on_skip = [&f](long line, const std::string& why) {
+      std::cerr << fmt::format("magloc localize: {}:{}: {}; row skipped\n", f.in, line, why);
+    };
+    localize::ReadingsRow row;
+    while (reader->Next(&row, on_skip)) {
       localize::LocalizerInput input;
-      input.frame = &frame;
-      input.currents_A = have_currents ? &currents : nullptr;
-      input.given_direction = have_given ? &given : nullptr;
+      input.frame = &row.frame;
+      input.currents_A = have_currents ? &row.currents_A : nullptr;
+      input.given_direction = have_given ? &row.given_direction : nullptr;
       const localize::PoseEstimate e = localizer.Solve(input);
       const Eigen::Vector3d p = e.pose.position_m * kMmPerM;
       const Eigen::Vector3d& u = e.pose.direction;
       out += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.8f},{:.8f},{:.8f},{},{},{:.6g}\n",
-                         cells[static_cast<std::size_t>(col["t"])], p.x(), p.y(), p.z(), u.x(),
-                         u.y(), u.z(), localize::ToString(e.status), e.iterations, e.cost);
+                         row.t_text, p.x(), p.y(), p.z(), u.x(), u.y(), u.z(),
+                         localize::ToString(e.status), e.iterations, e.cost);
       ++rows;
       const bool ok = e.status == localize::EstimateStatus::kOk ||
                       e.status == localize::EstimateStatus::kColdStart;
@@ -439,6 +301,7 @@ void RegisterLocalize(CLI::App& root) {
         out.clear();
       }
     }
+    const long skipped = reader->skipped();
     if (converged == 0) {
       throw RunError(fmt::format("{}: 0 of {} rows converged ({} could not be read); {} not "
                                  "written", f.in, rows + skipped, skipped, f.out));

@@ -39,8 +39,4 @@ magloc_fuzzer(calibration_fuzzer SOURCES calibration_fuzzer.cpp DEPS magloc_cali
 magloc_fuzzer(coil_model_fuzzer SOURCES coil_model_fuzzer.cpp DEPS magloc_calib MAX_LEN 8192
   DICT yaml.dict)
 magloc_fuzzer(lcm_log_fuzzer SOURCES lcm_log_fuzzer.cpp DEPS magloc_bus MAX_LEN 8192)
-# The CSV reader lives in the localize command: the target runs that command in process.
-magloc_fuzzer(csv_fuzzer SOURCES csv_fuzzer.cpp ${MAGLOC_SOURCE_DIR}/src/app/cmd_localize.cpp
-  ${MAGLOC_SOURCE_DIR}/src/app/cli.cpp
-  DEPS magloc_core magloc_physics magloc_sensors magloc_localize magloc_calib CLI11::CLI11
-  nlohmann_json::nlohmann_json fmt::fmt MAX_LEN 8192)
+magloc_fuzzer(csv_fuzzer SOURCES csv_fuzzer.cpp DEPS magloc_localize MAX_LEN 8192)

@@ -1,55 +1,46 @@
-// libFuzzer target: the readings CSV reader of `magloc localize --in` (src/app/cmd_localize.cpp),
-// run in process through the real command line: `localize --in FILE --out /dev/null` with the
-// dipole or the given-orientation localizer (the first input byte chooses). The command must
-// finish or reject the file with a UsageError / RunError; any other exception is a finding.
-#include <unistd.h>
-
+// libFuzzer target: the readings CSV reader of `magloc localize --in`
+// (localize::ReadingsCsvReader). The first input byte picks the rig's size (16 sensors and 27
+// coils, the default rig, or a small 2-sensor, 3-coil one); the rest is the file. The reader
+// must accept the file or throw a CsvError naming it; every row it returns must be complete
+// and finite (invalid axes aside), and every row it skips counted.
+#include <cmath>
 #include <cstdint>
-#include <cstdio>
-#include <iostream>
 #include <sstream>
 #include <string>
-#include <vector>
 
-#include <CLI/CLI.hpp>
-
-#include "fuzz_file.h"
 #include "loader_contract.h"
-#include "magloc/app/cli.h"
-#include "magloc/app/commands.h"
-#include "magloc/core/rig.h"
-
-namespace {
-std::ostringstream g_discard;  // the command's per-row messages on std::cerr
-}
-
-extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  // The command prints a summary on stdout and one line per skipped row on std::cerr; libFuzzer
-  // and the sanitizers report on fd 2 directly, so they stay visible.
-  if (std::freopen("/dev/null", "w", stdout) == nullptr) return 0;
-  std::cerr.rdbuf(g_discard.rdbuf());
-  return 0;
-}
+#include "magloc/localize/readings_csv.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
-  static const std::string path = magloc::fuzz::TempInputPath("_readings.csv");
-  const char* algo = (data[0] & 1) != 0 ? "given-orientation" : "dipole";
-  if (!magloc::fuzz::WriteInput(path, data + 1, size - 1)) return 0;
-  CLI::App app("csv_fuzzer", "magloc");
-  magloc::app::RegisterLocalize(app);
-  std::vector<std::string> args = {"localize", "--in", path, "--out", "/dev/null", "--algo", algo};
-  std::vector<const char*> argv = {"magloc"};
-  for (const std::string& a : args) argv.push_back(a.c_str());
-  try {
-    app.parse(static_cast<int>(argv.size()), argv.data());
-  } catch (const magloc::app::UsageError&) {
-  } catch (const magloc::app::RunError&) {
-  } catch (const magloc::RigError& e) {
-    magloc::fuzz::Finding("csv_fuzzer", std::string("the default rig did not load: ") + e.what());
-  } catch (const std::exception& e) {
-    magloc::fuzz::Finding("csv_fuzzer", std::string("exception escaped: ") + e.what());
-  }
-  g_discard.str("");
+  const bool small = (data[0] & 1) != 0;
+  const int ns = small ? 2 : 16, nc = small ? 3 : 27;
+  std::istringstream in(std::string(reinterpret_cast<const char*>(data + 1), size - 1));
+  magloc::fuzz::ExpectLoadOrCleanError("csv_fuzzer", "readings.csv", [&] {
+    magloc::localize::ReadingsCsvReader reader(in, "readings.csv", ns, nc);
+    magloc::localize::ReadingsRow row;
+    long rows = 0, skips = 0;
+    const auto on_skip = [&skips](long, const std::string&) { ++skips; };
+    while (reader.Next(&row, on_skip)) {
+      ++rows;
+      if (row.frame.num_sensors != ns) magloc::fuzz::Finding("csv_fuzzer", "row of wrong size");
+      for (int i = 0; i < 3 * ns; ++i) {
+        if (row.frame.valid[static_cast<std::size_t>(i)] && !std::isfinite(row.frame.field_T[i])) {
+          magloc::fuzz::Finding("csv_fuzzer", "non-finite field returned as valid");
+        }
+      }
+      if (reader.has_currents() &&
+          (row.currents_A.size() != nc || !row.currents_A.allFinite())) {
+        magloc::fuzz::Finding("csv_fuzzer", "currents missing or not finite");
+      }
+      if (reader.has_given_direction() && !row.given_direction.allFinite()) {
+        magloc::fuzz::Finding("csv_fuzzer", "given direction not finite");
+      }
+      if (std::abs(static_cast<double>(row.frame.utime_sample)) > 1e18) {
+        magloc::fuzz::Finding("csv_fuzzer", "time out of range");
+      }
+    }
+    if (skips != reader.skipped()) magloc::fuzz::Finding("csv_fuzzer", "a skip went uncounted");
+  });
   return 0;
 }

@@ -51,11 +51,15 @@ def csv_seeds(rng):
         vals = ["%.3f" % (0.01 * k)] + ["%.4f" % rng.uniform(-0.5, 0.5) for _ in range(48)]
         rows.append(",".join(vals))
     rows[1] = rows[1].replace(",", ",,", 1)  # one empty axis (missing)
-    # First byte of a csv_fuzzer input: bit 0 chooses the localizer (0 dipole, 1 given-orientation).
+    # First byte of a csv_fuzzer input: bit 0 chooses the rig (0: 16 sensors and 27 coils, the
+    # default rig; 1: 2 sensors and 3 coils).
     write("csv_fuzzer", "header_three_rows", b"\x00" + (",".join(cols) + "\n" + "\n".join(rows) + "\n").encode())
     given = ["t"] + cols[1:] + ["gx", "gy", "gz"]
     grow = rows[0] + ",0,0,1"
-    write("csv_fuzzer", "given_orientation", b"\x01" + (",".join(given) + "\n" + grow + "\n").encode())
+    write("csv_fuzzer", "given_orientation", b"\x00" + (",".join(given) + "\n" + grow + "\n").encode())
+    small = ["t"] + ["b%d%s" % (s, a) for s in range(2) for a in "xyz"] + ["i0", "i1", "i2", "gx", "gy", "gz"]
+    srows = ["0.5,0.1,,0.3,-0.2,0.05,1e-3,0.5,-1.5,2,0,0,1", "0.6,x,0,0,0,0,0,1,2", "nan,0,0,0,0,0,0,0,0,0,0,0,1"]
+    write("csv_fuzzer", "small_rig_currents", b"\x01" + (",".join(small) + "\n" + "\n".join(srows) + "\n").encode())
     write("csv_fuzzer", "no_header", b"\x00" + (rows[0] + "\n" + rows[2] + "\r\n").encode())
 
 

@@ -18,3 +18,7 @@ if(MAGLOC_BUILD_BENCHMARKS)
     benchmark::benchmark magloc_warnings)
   set_target_properties(localize_benchmark PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 endif()
+
+# The readings CSV of `magloc localize --in`.
+magloc_test(readings_csv_test SOURCES readings_csv_test.cpp DEPS magloc_localize TIMEOUT 30
+  LABELS "localize;quick")

@@ -5,7 +5,7 @@ set -euo pipefail
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config git ccache
-  clang-14 libclang-rt-14-dev
+  clang-14 libclang-rt-14-dev clang-format-14 clang-tidy-14
   libeigen3-dev libceres-dev libgoogle-glog-dev libgflags-dev
   libglfw3-dev libglm-dev libgl-dev libgl1-mesa-dev libegl-dev
   libusb-1.0-0-dev

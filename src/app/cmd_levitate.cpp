@@ -17,9 +17,9 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "levitation_app.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
-#include "levitation_app.h"
 #include "magloc/bus/lcm_bus.h"
 #include "magloc/bus/live_log.h"
 #include "magloc/bus/recording.h"
@@ -27,9 +27,9 @@
 #include "magloc/calib/coil_test.h"
 #include "magloc/core/coil_model_error.h"
 #include "magloc/core/units.h"
+#include "magloc/localize/lm_localizer.h"
 #include "magloc/physics/coil_field.h"
 #include "magloc/sensors/sensor_spec.h"
-#include "magloc/localize/lm_localizer.h"
 
 namespace magloc::app {
 

@@ -289,9 +289,9 @@ void RegisterLocalize(CLI::App& root) {
       const localize::PoseEstimate e = localizer.Solve(input);
       const Eigen::Vector3d p = e.pose.position_m * kMmPerM;
       const Eigen::Vector3d& u = e.pose.direction;
-      out += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.8f},{:.8f},{:.8f},{},{},{:.6g}\n",
-                         row.t_text, p.x(), p.y(), p.z(), u.x(), u.y(), u.z(),
-                         localize::ToString(e.status), e.iterations, e.cost);
+      out += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.8f},{:.8f},{:.8f},{},{},{:.6g}\n", row.t_text,
+                         p.x(), p.y(), p.z(), u.x(), u.y(), u.z(), localize::ToString(e.status),
+                         e.iterations, e.cost);
       ++rows;
       const bool ok = e.status == localize::EstimateStatus::kOk ||
                       e.status == localize::EstimateStatus::kColdStart;

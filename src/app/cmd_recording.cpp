@@ -16,21 +16,20 @@
 #include <lcm/lcm-cpp.hpp>
 #include <nlohmann/json.hpp>
 
+#include "levitation_app.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
 #include "magloc/app/stop_signals.h"
 #include "magloc/bus/live_log.h"
-#include "levitation_app.h"
 #include "magloc/bus/log_checks.h"
 #include "magloc/bus/recording.h"
 #include "magloc/calib/array_fit.h"
 #include "magloc/calib/calibration.h"
 #include "magloc/calib/coil_identification.h"
 #include "magloc/calib/coil_test.h"
-#include "magloc/core/coil_model_error.h"
 #include "magloc/calib/pose_fit.h"
 #include "magloc/calib/sim_session.h"
-#include "magloc/localize/lm_localizer.h"
+#include "magloc/core/coil_model_error.h"
 #include "magloc/core/io.h"
 #include "magloc/core/units.h"
 #include "magloc/hw/hardware_sensor_array.h"
@@ -38,6 +37,7 @@
 #include "magloc/lcmt_coil_currents.hpp"
 #include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/lcmt_sensor_frame.hpp"
+#include "magloc/localize/lm_localizer.h"
 #include "magloc/physics/coil_field.h"
 #include "magloc/sensors/sensor_spec.h"
 
@@ -396,7 +396,8 @@ void RunRecordLcm(const RecordFlags& f) {
     if (elapsed >= f.duration_s || StopSignals::Flag().load()) break;
     progress.Update(static_cast<long>(elapsed * 10));
     // A signal interrupts the wait (EINTR): that is the clean stop, not a receive failure.
-    if (lc.handleTimeout(100) < 0 && !StopSignals::Flag().load()) throw RunError("--source " + f.source + ": LCM receive failed");
+    if (lc.handleTimeout(100) < 0 && !StopSignals::Flag().load())
+      throw RunError("--source " + f.source + ": LCM receive failed");
     writer.Flush();  // at most ~0.1 s lost on a crash
   }
   progress.Finish();
@@ -1278,8 +1279,10 @@ void RegisterRecord(CLI::App& root) {
   AddSeedOption(cmd, &f->seed);
   AddJsonOption(cmd, &f->json);
   cmd->footer(
-      "Example:\n  magloc record --source sim --path optotrak --sensor-errors 5 --duration 20 --out run.lcmlog\n"
-      "Channels: MAGLOC_FRAME_RAW, MAGLOC_POSE_OPTOTRAK|VELMEX (truth), MAGLOC_CURRENTS, MAGLOC_POSE_<LOCALIZER>.\n"
+      "Example:\n  magloc record --source sim --path optotrak --sensor-errors 5 --duration 20 "
+      "--out run.lcmlog\n"
+      "Channels: MAGLOC_FRAME_RAW, MAGLOC_POSE_OPTOTRAK|VELMEX (truth), MAGLOC_CURRENTS, "
+      "MAGLOC_POSE_<LOCALIZER>.\n"
       "A live recording (serial, usb, lcm) goes to a temporary file beside --out, flushed every\n"
       "second, and replaces --out only when it ends cleanly (its duration, or Ctrl-C/SIGTERM);\n"
       "a run that fails keeps what it recorded as OUT.partial; one that recorded nothing exits 1\n"

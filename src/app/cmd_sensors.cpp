@@ -13,12 +13,12 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "magloc/calib/calibration.h"
+#include "levitation_app.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
 #include "magloc/app/stop_signals.h"
-#include "levitation_app.h"
 #include "magloc/bus/lcm_bus.h"
+#include "magloc/calib/calibration.h"
 #include "magloc/core/units.h"
 #include "magloc/hw/hardware_sensor_array.h"
 #include "magloc/hw/virtual_board.h"

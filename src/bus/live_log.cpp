@@ -8,8 +8,7 @@
 
 namespace magloc::bus {
 
-LiveLog::LiveLog(const std::string& path, const std::vector<std::string>& inputs,
-                 std::string what)
+LiveLog::LiveLog(const std::string& path, const std::vector<std::string>& inputs, std::string what)
     : out_(path, inputs, what), writer_(out_.temp_path()), what_(std::move(what)) {}
 
 void LiveLog::Finish() {

@@ -13,9 +13,7 @@
 namespace magloc::localize {
 
 namespace {
-bool Blank(const std::string& line) {
-  return line.find_first_not_of(" \t\r") == std::string::npos;
-}
+bool Blank(const std::string& line) { return line.find_first_not_of(" \t\r") == std::string::npos; }
 }  // namespace
 
 std::vector<std::string> ReadingsCsvReader::SplitLine(const std::string& line) {
@@ -98,7 +96,7 @@ ReadingsCsvReader::ReadingsCsvReader(std::istream& in, std::string name, int num
   if (have_given_) given_cols_ = {col_["gx"], col_["gy"], col_["gz"]};
   int m = 0;
   for (const auto& kv : col_) m = std::max(m, kv.second);
-  needed_ = static_cast<std::size_t>(m + 1);
+  needed_ = static_cast<std::size_t>(m) + 1;
 }
 
 bool ReadingsCsvReader::Parse(const std::vector<std::string>& cells, long line, ReadingsRow* row,

@@ -20,11 +20,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "../support/magloc_cli.h"
 #include "magloc/bus/recording.h"
 #include "magloc/lcmt_coil_currents.hpp"
 #include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/lcmt_sensor_frame.hpp"
-#include "../support/magloc_cli.h"
 
 namespace {
 

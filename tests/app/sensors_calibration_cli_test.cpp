@@ -10,8 +10,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "magloc/calib/calibration.h"
 #include "../support/magloc_cli.h"
+#include "magloc/calib/calibration.h"
 
 namespace {
 

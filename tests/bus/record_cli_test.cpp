@@ -15,8 +15,8 @@
 #include <gtest/gtest.h>
 #include <lcm/lcm-cpp.hpp>
 
-#include "magloc/bus/recording.h"
 #include "../support/magloc_cli.h"
+#include "magloc/bus/recording.h"
 
 namespace {
 
@@ -46,8 +46,8 @@ int Record(std::vector<std::string> args, std::chrono::milliseconds stop_after,
 
 /// Files in /tmp whose names start with `prefix` other than `except`.
 int Leftovers(const std::string& prefix, const std::string& except) {
-  const std::string cmd = "ls -d '" + prefix + "'* 2>/dev/null | grep -v -x -F '" + except +
-                          "' | wc -l";
+  const std::string cmd =
+      "ls -d '" + prefix + "'* 2>/dev/null | grep -v -x -F '" + except + "' | wc -l";
   FILE* p = ::popen(cmd.c_str(), "r");
   int n = -1;
   if (p != nullptr) {
@@ -97,9 +97,8 @@ TEST(RecordCliTest, SigintEndsALiveRecordingCleanlyAndReplacesTheOldLog) {
 TEST(RecordCliTest, NothingRecordedExitsOneAndLeavesTheOldLogUntouched) {
   const std::string out = Tmp("quiet.lcmlog"), err = Tmp("quiet.err");
   std::ofstream(out) << "an older recording";
-  const int status = Record(
-      {"--source", "lcm:" + kUrl, "--duration", "0.5", "--out", out},
-      std::chrono::milliseconds(0), err);
+  const int status = Record({"--source", "lcm:" + kUrl, "--duration", "0.5", "--out", out},
+                            std::chrono::milliseconds(0), err);
   const std::string why = ReadFile(err);
   EXPECT_EQ(status, 1) << why;
   EXPECT_NE(why.find("nothing recorded"), std::string::npos) << why;

@@ -29,8 +29,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           magloc::fuzz::Finding("csv_fuzzer", "non-finite field returned as valid");
         }
       }
-      if (reader.has_currents() &&
-          (row.currents_A.size() != nc || !row.currents_A.allFinite())) {
+      if (reader.has_currents() && (row.currents_A.size() != nc || !row.currents_A.allFinite())) {
         magloc::fuzz::Finding("csv_fuzzer", "currents missing or not finite");
       }
       if (reader.has_given_direction() && !row.given_direction.allFinite()) {

@@ -12,7 +12,6 @@
 
 #include "../support/magloc_cli.h"
 
-
 namespace magloc {
 namespace {
 
@@ -82,15 +81,14 @@ TEST(CliSelfTest, FaultyAndAbsentChipsOnTheVirtualBoard) {
 TEST(CliSelfTest, HealthyBoardPasses) {
   Board board({"--magnet", "0,0,400,0,0,1", "--no-self-test"});
   ASSERT_TRUE(board.ready());
-  const test::CliResult r =
-      RunShell(std::string(MAGLOC_BIN) + " sensors --source serial:" + board.link() + " --self-test");
+  const test::CliResult r = RunShell(std::string(MAGLOC_BIN) +
+                                     " sensors --source serial:" + board.link() + " --self-test");
   EXPECT_EQ(r.status, 0) << r.out << r.err;
   EXPECT_NE(r.out.find("self-test: 16 pass, 0 fail, 0 absent\n"), std::string::npos) << r.out;
 }
 
 TEST(CliSelfTest, BadFlagIsAUsageError) {
-  const test::CliResult r =
-      test::RunMagloc("virtual-board --link /tmp/unused --faulty-bias 16");
+  const test::CliResult r = test::RunMagloc("virtual-board --link /tmp/unused --faulty-bias 16");
   EXPECT_EQ(r.status, 2) << r.err;
   EXPECT_NE(r.err.find("--faulty-bias: '16' is not a sensor index 0..15"), std::string::npos)
       << r.err;

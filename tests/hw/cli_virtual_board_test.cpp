@@ -9,10 +9,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "../support/magloc_cli.h"
 #include "magloc/core/rig.h"
 #include "magloc/core/units.h"
 #include "magloc/physics/dipole.h"
-#include "../support/magloc_cli.h"
 
 namespace magloc {
 namespace {
@@ -21,15 +21,15 @@ TEST(CliVirtualBoard, StreamJsonMatchesTheSimulation) {
   test::TempDir dir("magloc_cli_");
   ASSERT_TRUE(dir.ok());
   const std::string link = dir.Path("due");
-  test::ChildProcess board(
-      {MAGLOC_BIN, "virtual-board", "--link", link, "--magnet", "5,10,75,0,0.5,1",
-       "--no-self-test"});
+  test::ChildProcess board({MAGLOC_BIN, "virtual-board", "--link", link, "--magnet",
+                            "5,10,75,0,0.5,1", "--no-self-test"});
   ASSERT_TRUE(board.ok());
   ASSERT_TRUE(test::WaitForPath(link)) << "the board never made its link";
 
   const auto t0 = std::chrono::steady_clock::now();
-  const test::CliResult run = test::RunShell(std::string(MAGLOC_BIN) + " sensors --source serial:" +
-                                             link + " --stream --json --frames 160");
+  const test::CliResult run =
+      test::RunShell(std::string(MAGLOC_BIN) + " sensors --source serial:" + link +
+                     " --stream --json --frames 160");
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(run.status, 0) << run.err;

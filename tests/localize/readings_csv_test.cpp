@@ -27,9 +27,8 @@ Read ReadAll(const std::string& text, int ns, int nc) {
   r.currents = reader.has_currents();
   r.given = reader.has_given_direction();
   ReadingsRow row;
-  while (reader.Next(&row, [&](long line, const std::string& why) {
-    r.skips.emplace_back(line, why);
-  })) {
+  while (reader.Next(&row,
+                     [&](long line, const std::string& why) { r.skips.emplace_back(line, why); })) {
     r.rows.push_back(row);
   }
   EXPECT_EQ(reader.skipped(), static_cast<long>(r.skips.size()));
@@ -77,13 +76,13 @@ TEST(ReadingsCsvTest, WithoutAHeaderTheOptionalGroupsAreKnownByTheRowWidth) {
 TEST(ReadingsCsvTest, RowsThatDoNotParseAreSkippedWithTheirLineNumbers) {
   const std::string text =
       "t,b0x,b0y,b0z\n"
-      "0.0,1,2,3\n"        // 2: good
-      "0.1,1,2\n"          // 3: too few cells
-      "0.2,1,x,3\n"        // 4: not a number
-      "0.3,1,inf,3\n"      // 5: not finite
-      "nan,1,2,3\n"        // 6: bad t
-      "2e12,1,2,3\n"       // 7: |t| > 1e12 s
-      "0.4, 1 ,2 , 3\r\n"; // 8: good (blanks and CR trimmed)
+      "0.0,1,2,3\n"         // 2: good
+      "0.1,1,2\n"           // 3: too few cells
+      "0.2,1,x,3\n"         // 4: not a number
+      "0.3,1,inf,3\n"       // 5: not finite
+      "nan,1,2,3\n"         // 6: bad t
+      "2e12,1,2,3\n"        // 7: |t| > 1e12 s
+      "0.4, 1 ,2 , 3\r\n";  // 8: good (blanks and CR trimmed)
   const Read r = ReadAll(text, 1, 0);
   ASSERT_EQ(r.rows.size(), 2u);
   EXPECT_EQ(r.rows[0].line, 2);

@@ -70,11 +70,11 @@ TEST(HardwareLoopTest, LevitatesThroughTheVirtualBoardAndTheBusForFiveSeconds) {
                      board_log);
   ASSERT_TRUE(board.ok());
   ASSERT_TRUE(WaitForPath(link)) << "the board never made its link";
-  const magloc::test::CliResult run = RunShell(
-      std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
-      " --coils lcm --tracker lcm --lcm '" + kUrl +
-      "' --localizer optotrak --alongside maglev --path circle --duration 5 "
-      "--allocation-rows 6 --field-along-axis-mT 0.3 --json");
+  const magloc::test::CliResult run =
+      RunShell(std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
+               " --coils lcm --tracker lcm --lcm '" + kUrl +
+               "' --localizer optotrak --alongside maglev --path circle --duration 5 "
+               "--allocation-rows 6 --field-along-axis-mT 0.3 --json");
   const int board_status = board.Stop();
   const long plant_resyncs = PlantResyncs(board_log);
   const std::string& out = run.out;
@@ -113,16 +113,15 @@ TEST(HardwareLoopTest, WithoutTheAmplifierBridgeItSaysSo) {
   ASSERT_TRUE(WaitForPath(link));
   const magloc::test::CliResult r =
       RunShell(std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
-               " --coils lcm --tracker none --localizer maglev --lcm '" + kUrl +
-               "' --duration 1");
+               " --coils lcm --tracker none --localizer maglev --lcm '" + kUrl + "' --duration 1");
   board.Stop();
   EXPECT_EQ(r.status, 1) << r.err;
   EXPECT_NE(r.err.find("no MAGLOC_CURRENTS_MEASURED arrived"), std::string::npos) << r.err;
 }
 
 TEST(HardwareLoopTest, BadDeviceCombinationsAreUsageErrors) {
-  magloc::test::CliResult r = magloc::test::RunMagloc(
-      "levitate --sensors sim --coils lcm --duration 1");
+  magloc::test::CliResult r =
+      magloc::test::RunMagloc("levitate --sensors sim --coils lcm --duration 1");
   EXPECT_EQ(r.status, 2) << r.err;
   EXPECT_NE(r.err.find("--sensors sim goes with --coils sim"), std::string::npos) << r.err;
   r = magloc::test::RunMagloc("levitate --sensors serial:/nonexistent --coils lcm --tracker sim");

@@ -71,8 +71,8 @@ class TempDir {
 /// too unless the command redirects it itself.
 inline CliResult RunShell(const std::string& command) {
   static int counter = 0;
-  const std::string err_path = "/tmp/magloc_test_stderr_" + std::to_string(::getpid()) + "_" +
-                               std::to_string(counter++);
+  const std::string err_path =
+      "/tmp/magloc_test_stderr_" + std::to_string(::getpid()) + "_" + std::to_string(counter++);
   const std::string cmd = "{ " + command + " ; } 2>" + err_path + " </dev/null";
   CliResult r;
   FILE* p = ::popen(cmd.c_str(), "r");
@@ -119,8 +119,8 @@ class ChildProcess {
     ::posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
     ::posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
     if (!stderr_path.empty()) {
-      ::posix_spawn_file_actions_addopen(&fa, 2, stderr_path.c_str(),
-                                         O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::posix_spawn_file_actions_addopen(&fa, 2, stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
+                                         0644);
     }
     if (::posix_spawn(&pid_, args[0], &fa, nullptr, args.data(), environ) != 0) pid_ = 0;
     ::posix_spawn_file_actions_destroy(&fa);

@@ -31,8 +31,8 @@ class CsvError : public std::runtime_error {
 
 /// One row of readings.
 struct ReadingsRow {
-  long line = 0;          ///< 1-based line number in the file.
-  std::string t_text;     ///< The time cell as written (echoed to outputs unchanged).
+  long line = 0;               ///< 1-based line number in the file.
+  std::string t_text;          ///< The time cell as written (echoed to outputs unchanged).
   sensors::SensorFrame frame;  ///< utime_sample = round(t * 1e6); invalid = empty cells.
   Eigen::VectorXd currents_A;  ///< Coil currents, when the file has them (else empty).
   Eigen::Vector3d given_direction = Eigen::Vector3d::Zero();  ///< When the file has gx, gy, gz.

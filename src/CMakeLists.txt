@@ -4,7 +4,7 @@ add_subdirectory(physics)   # dipole, loop, thick coil, cylinder, coil table, G,
 add_subdirectory(sensors)   # SensorArray interface, sensor specs, simulated array
 add_subdirectory(localize)  # Localizer interface, LM localizers, cold start
 add_subdirectory(estimate)  # rigid-body Kalman filter with bias states and history
-add_subdirectory(calib)     # array calibration, coil test, simulated sessions (issue 5)
+add_subdirectory(calib)     # array calibration, coil test, simulated sessions
 add_subdirectory(control)   # PD controller, allocation, plant, coil dynamics, watchdog
 add_subdirectory(devices)   # device interfaces: clock, current monitor, IMU, truth, environment
 add_subdirectory(world)     # the simulated rig behind the device interfaces

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Plots of magloc results for people who would rather look (issue 5, item 7).
+"""Plots of magloc results for people who would rather look.
 
 Reads the CSV/JSON that the magloc subcommands write and saves PNGs (matplotlib, Agg backend;
 on Debian the system python3 with python3-matplotlib from tools/install-deps.sh).

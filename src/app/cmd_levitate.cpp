@@ -1,4 +1,4 @@
-// magloc sim levitate / sim study / bench control / demo: the levitation loop (issue 4).
+// magloc sim levitate / sim study / bench control / demo: the levitation loop.
 #include <algorithm>
 #include <chrono>
 #include <cmath>

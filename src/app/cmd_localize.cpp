@@ -1,4 +1,4 @@
-// magloc sim localize | magloc localize | magloc bench localize (issue 3).
+// magloc sim localize | magloc localize | magloc bench localize.
 #include <time.h>
 
 #include <chrono>

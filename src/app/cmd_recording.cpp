@@ -1,4 +1,4 @@
-// magloc record | replay | export | calibrate | error | coil-test (issue 5: sections 3.8.2,
+// magloc record | replay | export | calibrate | error | coil-test (thesis sections 3.8.2,
 // 4.2.1, 4.2.2 and Table 3-5 items 0-17).
 #include <sys/wait.h>
 #include <unistd.h>

@@ -6,7 +6,7 @@ magloc_test(app_wizard_pty_test SOURCES wizard_pty_test.cpp DEPS magloc_core uti
   RUN_SERIAL)
 target_compile_definitions(app_wizard_pty_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(app_wizard_pty_test magloc)
-# The coil model in the loop: physical vs in-place calibrated (issue 4 x issue 5).
+# The coil model in the loop: physical vs in-place calibrated.
 magloc_test(app_coil_model_cli_test SOURCES coil_model_cli_test.cpp
   DEPS nlohmann_json::nlohmann_json TIMEOUT 120 LABELS "app;cli")
 target_compile_definitions(app_coil_model_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
@@ -16,7 +16,7 @@ magloc_test(app_sensors_calibration_cli_test SOURCES sensors_calibration_cli_tes
   RUN_SERIAL)
 target_compile_definitions(app_sensors_calibration_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(app_sensors_calibration_cli_test magloc)
-# Hostile input on the real binary (issue 13): every case ends within seconds with exit 1 or 2.
+# Hostile input on the real binary: every case ends within seconds with exit 1 or 2.
 magloc_test(app_hostile_input_cli_test SOURCES hostile_input_cli_test.cpp
   DEPS magloc_bus magloc_lcmtypes nlohmann_json::nlohmann_json TIMEOUT 300 LABELS "cli;input")
 target_compile_definitions(app_hostile_input_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>"

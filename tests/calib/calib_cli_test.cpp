@@ -1,5 +1,5 @@
 // End to end from the CLI: record -> calibrate -> error -> replay -> export, the coil test, and
-// the exit status of bad input (issue 5 "Done when").
+// the exit status of bad input.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>

@@ -1,4 +1,4 @@
-// Localizer solves per second, one thread (issue 3, item 5). Warm: frames along the hand
+// Localizer solves per second, one thread. Warm: frames along the hand
 // trajectory 2 ms apart, each solve warm-started from the previous. Cold: random workspace
 // poses with Reset() before each solve. Future sensor noise, cylinder truth, exact coil model.
 #include <random>

@@ -1,4 +1,4 @@
-// Regression of the LM localizers on simulated arrays (issue 3, item 6). Seeded; each bound is
+// Regression of the LM localizers on simulated arrays. Seeded; each bound is
 // stated with where it comes from. Truths are independent of the localizer: the simulated
 // array computes the field with the physics module, the localizer only ever sees frames.
 #include <cmath>
@@ -91,7 +91,7 @@ TEST(DipoleResidual, JacobianMatchesFiniteDifferences) {
 }
 
 // Noise-free dipole truth: the fit model is exact, so LM must land on the truth to the
-// solver's tolerance (1e-10 relative steps -> ~1e-8 mm); bound 1e-6 mm (issue).
+// solver's tolerance (1e-10 relative steps -> ~1e-8 mm); bound 1e-6 mm.
 TEST(Localizer, ZeroNoiseRecoversPoseColdAndWarm) {
   for (const PathKind path : {PathKind::kRandom, PathKind::kTrajectory}) {
     ExperimentConfig c = Config(LocalizerKind::kDipole, 0.0, sensors::TruthModel::kDipole, 200);
@@ -185,7 +185,7 @@ TEST(Localizer, SixteenAndSixtyFourSensorsBothRun) {
 }
 
 // The realistic HMC5983 (noise floor, 4.35 mG quantization, cylinder truth), cold start from
-// nothing at every frame over the whole workspace: no frame may be lost (issue: 0 of 10,000 in
+// nothing at every frame over the whole workspace: no frame may be lost (0 of 10,000 in
 // the CLI run; 1,500 here for test time).
 TEST(Localizer, ColdStartLosesNoFrame) {
   ExperimentConfig c = Config(LocalizerKind::kDipole, 0.0, sensors::TruthModel::kCylinder, 1500);

@@ -207,11 +207,17 @@ bool FileNonEmpty(const std::string& path) {
   return n > 0;
 }
 
+/// A udpm port of this test process's own (from `base`): another run of the suite on the
+/// machine cannot mix in.
+std::string OwnLcmUrl(int base) {
+  return "udpm://239.255.76.67:" + std::to_string(base + ::getpid() % 10000) + "?ttl=0";
+}
+
 TEST(WizardPtyRun, RecordCalibrateErrorAndSimulatedReplayReallyRun) {
   const std::string dir = TempDir("cal");
   ASSERT_FALSE(dir.empty());
-  PtySession s({"wizard", "--quick", "--source", "sim", "--runs-dir", dir, "--lcm",
-                "udpm://239.255.76.67:7699?ttl=0"});
+  PtySession s(
+      {"wizard", "--quick", "--source", "sim", "--runs-dir", dir, "--lcm", OwnLcmUrl(20000)});
   ASSERT_TRUE(s.ok());
   ASSERT_TRUE(s.Expect(kQ0));
   s.Type("n");
@@ -241,8 +247,8 @@ TEST(WizardPtyRun, AllNoLevitatesTheCircleAndRecordsIt) {
   ASSERT_FALSE(dir.empty());
   // The claim is the decision tree and the recording, not real time: the demo runs on the
   // simulated clock (--in-process), still published and recorded over udpm.
-  PtySession s({"wizard", "--quick", "--in-process", "--source", "sim", "--runs-dir", dir,
-                "--lcm", "udpm://239.255.76.67:7697?ttl=0"});
+  PtySession s({"wizard", "--quick", "--in-process", "--source", "sim", "--runs-dir", dir, "--lcm",
+                OwnLcmUrl(30000)});
   ASSERT_TRUE(s.ok());
   for (const char* q : {kQ0, kQ2, kQ4, kQ9, kQ14, kQ18}) {
     ASSERT_TRUE(s.Expect(q)) << s.output();

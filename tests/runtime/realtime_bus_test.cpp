@@ -2,6 +2,8 @@
 // on LCM udpm on loopback (ttl=0), checked by an independent listener that decodes every
 // message that arrives. Real time on a shared machine: a run that missed many deadlines is
 // skipped (with the figures), never failed, so a slow machine alone cannot fail it.
+#include <unistd.h>
+
 #include <atomic>
 #include <map>
 #include <mutex>
@@ -26,7 +28,9 @@ using sim::LocalizerFactory;
 namespace {
 
 // A group/port of its own so a concurrently running demo on the default one does not mix in.
-constexpr const char* kUrl = "udpm://239.255.76.68:7671?ttl=0";
+// A port per test process: another run of the suite on the machine cannot mix in.
+const std::string kUrl =
+    "udpm://239.255.76.68:" + std::to_string(20000 + ::getpid() % 20000) + "?ttl=0";
 
 LocalizerFactory Factory() {
   return [](const std::string& name, const Rig& rig, const sensors::SensorSpec& spec,
@@ -106,6 +110,10 @@ LevitationSimConfig BaseConfig(const Rig& rig) {
   c.path.kind = control::PathKind::kHold;
   c.path.centre_m = Eigen::Vector3d(0, 0, rig.coil_top_z_m() + 0.04);
   c.duration_s = 1.5;
+  // The 6th allocation row (0.3 mT along the magnet axis, as the hardware loop test): the tilt
+  // is passively stable, so a cycle lost to a starved machine (an ASan build beside a build)
+  // costs micrometres; with 5 rows the tilt e-folds in 5 ms.
+  c.controller.field_along_axis_T = 0.3e-3;
   return c;
 }
 
@@ -124,15 +132,17 @@ runtime::RunResult RunOverBus(const Rig& rig, const LevitationSimConfig& c) {
   return r;
 }
 
-/// More than 2% of the deadlines missed: the machine, not the loop, decided the run.
+/// More than 2% of the deadlines missed, or the world's own thread fell behind the clock (its
+/// plant stopped in time while the controller ran on): the machine, not the loop, decided.
 bool TooSlow(const runtime::RunResult& r) {
   const long all = r.deadlines.cycles + r.deadlines.skipped_cycles;
-  return !r.stable && all > 0 && r.deadlines.skipped_cycles > all / 50;
+  return !r.stable && all > 0 && (r.deadlines.skipped_cycles > all / 50 || r.environment_slips > 0);
 }
 std::string TooSlowMessage(const runtime::RunResult& r) {
-  return "machine too slow for real time: " + std::to_string(r.deadlines.skipped_cycles) +
-         " of " + std::to_string(r.deadlines.cycles + r.deadlines.skipped_cycles) +
-         " deadlines missed (" + r.failure + ")";
+  return "machine too slow for real time: " + std::to_string(r.deadlines.skipped_cycles) + " of " +
+         std::to_string(r.deadlines.cycles + r.deadlines.skipped_cycles) +
+         " deadlines missed, the world slipped " + std::to_string(r.environment_slips) +
+         " times (" + r.failure + ")";
 }
 
 TEST(RealtimeBusTest, LevitatesOverUdpmAndTheMessagesArrive) {

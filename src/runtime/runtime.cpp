@@ -10,7 +10,7 @@
 #include <thread>
 
 #include "magloc/core/units.h"
-#include "magloc/sensors/current_history.h"
+#include "magloc/runtime/lagged_currents.h"
 
 namespace magloc::runtime {
 
@@ -57,6 +57,8 @@ struct Runtime::LocalizerStage {
   bool in_loop = false;
   LocalizerStats stats;
   Eigen::VectorXd currents;
+  /// The lab's eddy-lag model of this stage's frames (null without one).
+  std::unique_ptr<LaggedCurrents> lagged;
 };
 
 Runtime::Runtime(const Rig& model_rig, std::shared_ptr<const physics::CoilArrayField> model_coils,
@@ -89,6 +91,10 @@ Runtime::Runtime(const Rig& model_rig, std::shared_ptr<const physics::CoilArrayF
     st->in_loop = l.name == config_.control_source;
     found = found || st->in_loop;
     st->currents = Eigen::VectorXd::Zero(model_rig.num_coils());
+    if (config_.eddy_model_tau_s > 0.0 && model_rig.num_coils() > 0) {
+      st->lagged =
+          std::make_unique<LaggedCurrents>(model_rig.num_coils(), config_.eddy_model_tau_s);
+    }
     if (l.name == "maglev" && dev_.currents == nullptr) {
       throw std::invalid_argument("runtime: the maglev localizer needs a current monitor");
     }
@@ -124,7 +130,8 @@ void Runtime::CalibrateFrame(sensors::SensorFrame* frame) const {
   if (dev_.frame_calibration) dev_.frame_calibration(frame);
 }
 
-void Runtime::FrameCurrents(const sensors::SensorFrame& frame, Eigen::VectorXd* out) {
+void Runtime::FrameCurrents(LocalizerStage* stage, const sensors::SensorFrame& frame,
+                            Eigen::VectorXd* out) {
   const Eigen::Index nc = model_rig_.num_coils();
   const std::int64_t w = std::max<std::int64_t>(0, frame.window_us);
   const std::int64_t t0 = frame.utime_sample - w / 2, t1 = t0 + w;
@@ -132,36 +139,11 @@ void Runtime::FrameCurrents(const sensors::SensorFrame& frame, Eigen::VectorXd* 
   if (config_.localizer_latest_currents) {
     const std::int64_t now = dev_.clock->NowMicros();
     ok = dev_.currents->Currents(now, now, out);
-  } else if (config_.eddy_model_tau_s <= 0.0) {
-    ok = dev_.currents->Currents(t0, t1, out);
+  } else if (stage->lagged) {
+    // Through the lab's eddy-lag model (runtime::LaggedCurrents: the exact window mean).
+    ok = stage->lagged->WindowMean(*dev_.currents, t0, t1, out);
   } else {
-    // The measured currents through the first-order lag: integrated exactly for currents
-    // linear between grid points (sensors::FirstOrderLag), from six time constants before the
-    // window (the lag's memory, e^-6) to its end; the window mean of the output by the
-    // trapezoid rule on the same grid.
-    const double tau = config_.eddy_model_tau_s;
-    const std::int64_t step = std::clamp<std::int64_t>(
-        std::min<std::int64_t>(w > 0 ? w / 8 : 125, std::llround(tau * 1e6 / 4.0)), 25, 250);
-    const std::int64_t start = t0 - static_cast<std::int64_t>(std::llround(6.0 * tau * 1e6));
-    sensors::FirstOrderLag lag(static_cast<int>(nc), tau);
-    Eigen::VectorXd sum = Eigen::VectorXd::Zero(nc), prev, sample;
-    std::int64_t t = start, t_prev = start;
-    ok = true;
-    while (true) {
-      if (!dev_.currents->Currents(t, t, &sample) || sample.size() != nc) {
-        ok = false;
-        break;
-      }
-      const Eigen::VectorXd& y = lag.Push(t, sample);
-      if (t > t0) sum += 0.5 * static_cast<double>(t - t_prev) * (prev + y);
-      prev = y;
-      t_prev = t;
-      if (t >= t1) break;
-      std::int64_t next = t + step;
-      if (t < t0 && next > t0) next = t0;
-      t = std::min(next, t1);
-    }
-    if (ok) *out = w > 0 ? Eigen::VectorXd(sum / static_cast<double>(w)) : prev;
+    ok = dev_.currents->Currents(t0, t1, out);
   }
   if (!ok || out->size() != nc || !out->allFinite()) *out = Eigen::VectorXd::Zero(nc);
 }
@@ -169,7 +151,7 @@ void Runtime::FrameCurrents(const sensors::SensorFrame& frame, Eigen::VectorXd* 
 localize::PoseEstimate Runtime::Solve(LocalizerStage* stage, const sensors::SensorFrame& frame,
                                       Eigen::VectorXd* currents) {
   Eigen::VectorXd& c = stage->currents;
-  if (dev_.currents != nullptr) FrameCurrents(frame, &c);
+  if (dev_.currents != nullptr) FrameCurrents(stage, frame, &c);
   Eigen::Vector3d given;
   if (dev_.imu == nullptr || !dev_.imu->DirectionAt(frame.utime_sample, &given)) {
     given = path_.At(1e-6 * static_cast<double>(frame.utime_sample - epoch_us_)).direction;

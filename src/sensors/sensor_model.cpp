@@ -83,6 +83,7 @@ SensorModel::SensorModel(const Rig& plant_rig, const Eigen::MatrixXd& plant_G,
       magnet_(plant_rig.magnet),
       G_(plant_G),
       options_(std::move(options)),
+      raw_(CoilsOf(plant_G), std::max(8, options_.history_capacity)),
       lagged_(CoilsOf(plant_G), std::max(8, options_.history_capacity)),
       lag_(CoilsOf(plant_G), std::max(0.0, options_.eddy_tau_s)),
       rng_(options_.seed) {
@@ -119,6 +120,7 @@ void SensorModel::PushCurrents(std::int64_t utime,
                                const Eigen::Ref<const Eigen::VectorXd>& currents_A) {
   if (G_.size() == 0) return;
   if (!lagged_.empty() && utime < lagged_.newest_utime()) return;
+  raw_.Push(utime, currents_A);
   lagged_.Push(utime, lag_.Push(utime, currents_A));
 }
 
@@ -174,8 +176,14 @@ void SensorModel::Read(std::int64_t t_start_us, const PoseAt& pose_at, SensorFra
   if (G_.size() != 0 && !lagged_.empty()) {
     if (w_us == 0) {
       lagged_.At(t_start_us, &mean_I_);
+    } else if (options_.eddy_tau_s <= 0.0) {
+      raw_.Average(t_start_us, t1_us, &mean_I_);
     } else {
-      lagged_.Average(t_start_us, t1_us, &mean_I_);
+      raw_.Average(t_start_us, t1_us, &mean_I_);
+      lagged_.At(t1_us, &err_I_);
+      mean_I_ -= options_.eddy_tau_s * 1e6 / static_cast<double>(w_us) * err_I_;
+      lagged_.At(t_start_us, &err_I_);
+      mean_I_ += options_.eddy_tau_s * 1e6 / static_cast<double>(w_us) * err_I_;
     }
     amp_.Mean(1e-6 * static_cast<double>(t_start_us), 1e-6 * static_cast<double>(t1_us),
               options_.eddy_tau_s, &err_I_);

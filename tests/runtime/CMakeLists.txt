@@ -3,6 +3,9 @@
 # world (closed_loop_test, single-threaded).
 magloc_test(runtime_test SOURCES runtime_test.cpp DEPS magloc_runtime magloc_world
   LABELS threads TIMEOUT 60)
+# The localizer stage's eddy-lag model against closed forms and the sensors' own lag (fast).
+magloc_test(lagged_currents_test SOURCES lagged_currents_test.cpp DEPS magloc_runtime
+  magloc_physics TIMEOUT 30)
 magloc_test(closed_loop_test SOURCES closed_loop_test.cpp DEPS magloc_sim TIMEOUT 120
   LABELS control)
 # The real-time scheduler end to end over udpm on loopback (wall clock: realtime, RUN_SERIAL).

@@ -88,6 +88,28 @@ TEST(ClosedLoopTest, MaglevLocalizerOnTheFutureSensorClosesTheLoopWithAnExactCoi
   EXPECT_GT(r.localizers.at("maglev").good, 1400);
 }
 
+// An eddy lag of 1 ms in the plant: unmodelled, the coil field the localizer subtracts is off
+// by tau dI/dt (tens of gauss) and the loop falls; the same lag in the localizer stage's model
+// (runtime::LaggedCurrents) subtracts what the sensors saw and the loop holds as without a lag.
+TEST(ClosedLoopTest, AnEddyLagModelledInTheLocalizerStageKeepsTheFutureSensorLoop) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  LevitationSimConfig cfg;
+  cfg.control_source = "maglev";
+  cfg.sensor = "future";
+  cfg.coil_error = ParseCoilModelError("none");
+  cfg.duration_s = 1.5;
+  const RunResult none = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep);
+  ASSERT_TRUE(none.stable) << none.failure;
+  cfg.eddy_tau_s = 1e-3;
+  const RunResult unmodelled = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep);
+  EXPECT_FALSE(unmodelled.stable);
+  cfg.eddy_model_tau_s = 1e-3;
+  const RunResult modelled = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep);
+  EXPECT_TRUE(modelled.stable) << modelled.failure;
+  EXPECT_NEAR(modelled.tracking_m.rms, none.tracking_m.rms, 0.1 * none.tracking_m.rms);
+  EXPECT_EQ(modelled.localizers.at("maglev").good, none.localizers.at("maglev").good);
+}
+
 TEST(ClosedLoopTest, Hmc5983SaturatesWhenTheCoilsWork) {
   const Rig rig = LoadRig(DefaultRigPath());
   LevitationSimConfig cfg;

@@ -274,7 +274,8 @@ class Runtime {
   localize::PoseEstimate Solve(LocalizerStage* stage, const sensors::SensorFrame& frame,
                                Eigen::VectorXd* currents);
   /// The currents the localizers subtract for `frame` (see stage 3) into `out`.
-  void FrameCurrents(const sensors::SensorFrame& frame, Eigen::VectorXd* out);
+  void FrameCurrents(LocalizerStage* stage, const sensors::SensorFrame& frame,
+                     Eigen::VectorXd* out);
   void Score(LocalizerStats* stats, const localize::PoseEstimate& e);
   localize::PoseEstimate Rebased(const localize::PoseEstimate& e) const;
   /// OnPose of the controller (the one place estimates enter it).

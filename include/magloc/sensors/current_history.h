@@ -76,6 +76,8 @@ class FirstOrderLag {
   /// Advances to `utime` with input `u` there; returns the lagged output (size num).
   const Eigen::VectorXd& Push(std::int64_t utime, const Eigen::Ref<const Eigen::VectorXd>& u);
   const Eigen::VectorXd& output() const { return y_; }
+  /// Forgets the state: the next push starts settled again (y = u).
+  void Reset() { started_ = false; }
 
  private:
   double tau_s_;

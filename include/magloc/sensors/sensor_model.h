@@ -14,7 +14,13 @@
 // masking; ApplyReadingErrors). w = spec.conversion_window_s. Pieces:
 //   - I_eddy: the currents through a first-order lag, tau = eddy_tau_s (eddy currents in the
 //     copper spools and the plate under the sensors delay the coil field there); 0 = none.
-//     The coil integral is exact for currents linear between pushes (CurrentHistory).
+//     The coil integral is exact for currents linear between pushes: integrating
+//     tau dI_eddy/dt = I - I_eddy over the window, (1/w) int I_eddy = (1/w) int I
+//     - tau (I_eddy(t0 + w) - I_eddy(t0)) / w, with int I from the pushed currents and I_eddy
+//     at the window's ends from the lag (exact at the pushes; the window's ends are on them
+//     in the world, which pushes every plant step). (Averaging I_eddy linearly between
+//     pushes, as before, is off by up to ~1e-2 A when the currents swing amps per cycle: the
+//     lag's curvature over a 125 us step.)
 //   - the magnet term by Simpson's rule on the window (3 poses: start, middle, end);
 //   - amplifier errors per coil (seeded): a zero offset I0 ~ N(0, zero_offset_sigma_A) (current
 //     that flows at a 0 A command and that the amplifier's current feedback does not report),
@@ -124,7 +130,8 @@ class SensorModel {
   Eigen::MatrixXd G_;
   SensorModelOptions options_;
   AmplifierErrors amp_;
-  CurrentHistory lagged_;  // currents after the eddy lag
+  CurrentHistory raw_;     // the currents as pushed
+  CurrentHistory lagged_;  // currents after the eddy lag (exact at the pushes)
   FirstOrderLag lag_;
   std::mt19937_64 rng_;
   Eigen::VectorXd truth_, coil_, magnet_part_, background_, mean_I_, err_I_, scratch_;

@@ -442,9 +442,20 @@ void RunRecord(const RecordFlags& f_in) {
   std::function<Eigen::VectorXd(double)> currents_fn;
   std::shared_ptr<physics::CoilArrayField> coils;
   if (f.currents == "wander") {
-    coils = std::make_shared<physics::CoilArrayField>(MakeCoils(rig));
-    coil_fn = [coils](const Eigen::VectorXd& I, const Eigen::Vector3d& at) { return coils->Field(I, at); };
+    // The field comes from the real coils, which differ from the rig's nominal ones by
+    // --coil-error (the same seeded draw as sim levitate and coil-test --coil-model-error).
+    Rig plant_rig = rig;
+    try {
+      plant_rig.coils = PerturbCoils(rig.coils, control::ParseCoilModelError(f.coil_error), f.seed);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--coil-error: ") + e.what());
+    }
+    auto plant_coils = std::make_shared<physics::CoilArrayField>(MakeCoils(plant_rig));
+    coil_fn = [plant_coils](const Eigen::VectorXd& I, const Eigen::Vector3d& at) {
+      return plant_coils->Field(I, at);
+    };
     currents_fn = WanderingCurrents(rig.num_coils(), f.current_amp_A, f.seed);
+    coils = std::make_shared<physics::CoilArrayField>(MakeCoils(rig));  // the lab's model
   } else if (f.currents != "off") {
     throw UsageError("--currents: expected off or wander, got '" + f.currents + "'");
   }
@@ -1271,7 +1282,8 @@ void RegisterRecord(CLI::App& root) {
       ->check(CLI::IsMember({"hmc5983", "future", "ideal"}))
       ->capture_default_str();
   cmd->add_option("--coil-error", f->coil_error,
-                  "sim --path levitate: plant coils vs model: none | realistic | 0.001 | 0.1%")
+                  "sim with the coils on (--path levitate, --path maglev or --currents wander): the "
+                  "real coils vs the rig's: none | realistic | 0.001 | 0.1% (seeded by --seed)")
       ->capture_default_str();
   cmd->add_option("--calibration", f->calibration, "Also record calibrated frames (MAGLOC_FRAME) with CAL.yaml");
   AddRigOption(cmd, &f->rig);

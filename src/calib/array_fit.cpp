@@ -26,14 +26,20 @@ DataKind DataKindByName(const std::string& name) {
 
 namespace {
 
+// Fits of the coil term's linearization point (see FitArrayCalibration) at most.
+constexpr int kCoilRelinearizations = 5;
+
 // One frame's residual for one sensor. Parameters: w (3), dp (3), offset (3), g1 (3),
 // g2 (3), g3 (3).
 struct FrameResidual {
+  // `coil`, `coil_grad`: the coil field and its gradient at site + dp0 (the linearization
+  // point of the coil term: b_coil(site + dp) ~ coil + coil_grad (dp - dp0)).
   FrameResidual(const Eigen::Matrix3d& axes, const Eigen::Vector3d& site, const MagnetPose& truth,
                 double moment, const Eigen::Vector3d& coil, const Eigen::Matrix3d& coil_grad,
-                const Eigen::Vector3d& meas, const std::array<bool, 3>& valid, double sigma)
+                const Eigen::Vector3d& dp0, const Eigen::Vector3d& meas,
+                const std::array<bool, 3>& valid, double sigma)
       : axes_(axes), site_(site), truth_(truth), moment_(moment), coil_(coil),
-        coil_grad_(coil_grad), meas_(meas), valid_(valid), sigma_(sigma) {}
+        coil_grad_(coil_grad), dp0_(dp0), meas_(meas), valid_(valid), sigma_(sigma) {}
 
   template <typename T>
   bool operator()(const T* w, const T* dp, const T* off, const T* g1, const T* g2, const T* g3,
@@ -43,7 +49,7 @@ struct FrameResidual {
     const V3 at = site_.cast<T>() + dpv;
     V3 b = physics::DipoleFieldT<T>((moment_ * truth_.direction).cast<T>(),
                                     truth_.position_m.cast<T>(), at);
-    b += coil_.cast<T>() + coil_grad_.cast<T>() * dpv;
+    b += coil_.cast<T>() + coil_grad_.cast<T>() * (dpv - dp0_.cast<T>());
     const V3 x = AngleAxisMatrix<T>(V3(w[0], w[1], w[2])) * (axes_.cast<T>() * b);
     for (int a = 0; a < 3; ++a) {
       if (!valid_[static_cast<std::size_t>(a)]) {
@@ -62,6 +68,7 @@ struct FrameResidual {
   double moment_;
   Eigen::Vector3d coil_;
   Eigen::Matrix3d coil_grad_;
+  Eigen::Vector3d dp0_;
   Eigen::Vector3d meas_;
   std::array<bool, 3> valid_;
   double sigma_;
@@ -113,60 +120,75 @@ ArrayCalibration FitArrayCalibration(const Rig& rig, const std::vector<bus::Reco
     const SensorSite& site = rig.sensors[static_cast<std::size_t>(s)];
     double w[3] = {0, 0, 0}, dp[3] = {0, 0, 0}, off[3] = {0, 0, 0};
     double g1[3] = {1, 1, 1}, g2[3] = {0, 0, 0}, g3[3] = {0, 0, 0};
-    ceres::Problem problem;
+    // The coil field at the sensor is ~100x the magnet's and curves over a millimetre of dp:
+    // linearized about the nominal site its second-order term (~1e-3 of the coil field per mm)
+    // biases dp and, through the moved site's G, every held-out frame. So the coil term is
+    // re-linearized at the fitted dp and the fit repeated until dp moves less than 1 um.
+    const bool with_coils = options.coils != nullptr;
+    const int passes = with_coils && options.fit_position ? kCoilRelinearizations : 1;
     int frames = 0;
-    for (const bus::RecordedSample& smp : train) {
-      if (!smp.has_truth || s >= smp.frame.num_sensors) continue;
-      std::array<bool, 3> valid{};
-      int nv = 0;
-      for (int a = 0; a < 3; ++a) {
-        valid[static_cast<std::size_t>(a)] = smp.frame.valid[static_cast<std::size_t>(3 * s + a)];
-        nv += valid[static_cast<std::size_t>(a)] ? 1 : 0;
+    ceres::Solver::Summary summary;
+    double initial_cost = -1.0;
+    for (int pass = 0; pass < passes; ++pass) {
+      const Eigen::Vector3d dp0(dp[0], dp[1], dp[2]);
+      const Eigen::Vector3d at = site.position_m + dp0;
+      ceres::Problem problem;
+      frames = 0;
+      for (const bus::RecordedSample& smp : train) {
+        if (!smp.has_truth || s >= smp.frame.num_sensors) continue;
+        std::array<bool, 3> valid{};
+        int nv = 0;
+        for (int a = 0; a < 3; ++a) {
+          valid[static_cast<std::size_t>(a)] = smp.frame.valid[static_cast<std::size_t>(3 * s + a)];
+          nv += valid[static_cast<std::size_t>(a)] ? 1 : 0;
+        }
+        if (nv == 0) continue;
+        Eigen::Vector3d coil = Eigen::Vector3d::Zero();
+        Eigen::Matrix3d coil_grad = Eigen::Matrix3d::Zero();
+        if (with_coils && smp.currents_A.size() > 0) {
+          CoilAtSite(*options.coils, smp.currents_A, at, &coil, &coil_grad);
+        }
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<FrameResidual, 3, 3, 3, 3, 3, 3, 3>(new FrameResidual(
+                site.axes, site.position_m, smp.truth, moment, coil, coil_grad, dp0,
+                smp.frame.field_T.segment<3>(3 * s), valid, options.noise_T)),
+            nullptr, w, dp, off, g1, g2, g3);
+        ++frames;
       }
-      if (nv == 0) continue;
-      Eigen::Vector3d coil = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d coil_grad = Eigen::Matrix3d::Zero();
-      if (options.coils != nullptr && smp.currents_A.size() > 0) {
-        CoilAtSite(*options.coils, smp.currents_A, site.position_m, &coil, &coil_grad);
+      if (frames == 0) break;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
+                                   new Prior3(Eigen::Vector3d::Zero(), 0.05)),
+                               nullptr, g2);
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
+                                   new Prior3(Eigen::Vector3d::Zero(), 0.05)),
+                               nullptr, g3);
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
+                                   new Prior3(Eigen::Vector3d::Zero(), 0.2)),
+                               nullptr, w);
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
+                                   new Prior3(Eigen::Vector3d::Zero(), 5e-3)),
+                               nullptr, dp);
+      if (!options.fit_rotation) problem.SetParameterBlockConstant(w);
+      if (!options.fit_position) problem.SetParameterBlockConstant(dp);
+      if (!options.fit_polynomial) {
+        problem.SetParameterBlockConstant(g2);
+        problem.SetParameterBlockConstant(g3);
       }
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<FrameResidual, 3, 3, 3, 3, 3, 3, 3>(new FrameResidual(
-              site.axes, site.position_m, smp.truth, moment, coil, coil_grad,
-              smp.frame.field_T.segment<3>(3 * s), valid, options.noise_T)),
-          nullptr, w, dp, off, g1, g2, g3);
-      ++frames;
+      ceres::Solver::Options opt;
+      opt.linear_solver_type = ceres::DENSE_QR;
+      opt.max_num_iterations = options.max_iterations;
+      opt.function_tolerance = 1e-10;
+      opt.parameter_tolerance = 1e-12;
+      opt.num_threads = 1;
+      opt.logging_type = ceres::SILENT;
+      ceres::Solve(opt, &problem, &summary);
+      if (initial_cost < 0.0) initial_cost = summary.initial_cost;
+      if ((Eigen::Vector3d(dp[0], dp[1], dp[2]) - dp0).norm() < 1e-6) break;
     }
     if (frames == 0) {
       if (progress) progress(s + 1, ns);
       continue;
     }
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
-                                 new Prior3(Eigen::Vector3d::Zero(), 0.05)),
-                             nullptr, g2);
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
-                                 new Prior3(Eigen::Vector3d::Zero(), 0.05)),
-                             nullptr, g3);
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
-                                 new Prior3(Eigen::Vector3d::Zero(), 0.2)),
-                             nullptr, w);
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
-                                 new Prior3(Eigen::Vector3d::Zero(), 5e-3)),
-                             nullptr, dp);
-    if (!options.fit_rotation) problem.SetParameterBlockConstant(w);
-    if (!options.fit_position) problem.SetParameterBlockConstant(dp);
-    if (!options.fit_polynomial) {
-      problem.SetParameterBlockConstant(g2);
-      problem.SetParameterBlockConstant(g3);
-    }
-    ceres::Solver::Options opt;
-    opt.linear_solver_type = ceres::DENSE_QR;
-    opt.max_num_iterations = options.max_iterations;
-    opt.function_tolerance = 1e-10;
-    opt.parameter_tolerance = 1e-12;
-    opt.num_threads = 1;
-    opt.logging_type = ceres::SILENT;
-    ceres::Solver::Summary summary;
-    ceres::Solve(opt, &problem, &summary);
 
     SensorCalibration& sc = cal.sensors[static_cast<std::size_t>(s)];
     sc.rotation = Eigen::Vector3d(w[0], w[1], w[2]);
@@ -177,7 +199,7 @@ ArrayCalibration FitArrayCalibration(const Rig& rig, const std::vector<bus::Reco
       r.frames = frames;
       r.iterations = static_cast<int>(summary.iterations.size());
       const double m = 3.0 * frames;
-      r.rms_before_T = options.noise_T * std::sqrt(2.0 * summary.initial_cost / m);
+      r.rms_before_T = options.noise_T * std::sqrt(2.0 * initial_cost / m);
       r.rms_after_T = options.noise_T * std::sqrt(2.0 * summary.final_cost / m);
       r.converged = summary.termination_type == ceres::CONVERGENCE;
     }

@@ -7,7 +7,10 @@
 #include <cmath>
 
 #include "magloc/calib/sim_session.h"
+#include "magloc/core/coil_model_error.h"
 #include "magloc/core/rig.h"
+#include "magloc/core/units.h"
+#include "magloc/physics/coil_field.h"
 
 namespace magloc::calib {
 namespace {
@@ -62,6 +65,68 @@ TEST(ArrayFitTest, RecoversInjectedErrorsAndCutsHeldOutErrorFourfold) {
   EXPECT_GT(before.mean_position_error_m, 4.0 * after.mean_position_error_m);
   EXPECT_GT(before.mean_orientation_error_rad, 2.0 * after.mean_orientation_error_rad);
   EXPECT_EQ(after.failed, 0);
+}
+
+// Table 3-5's third calibration source: the magnet moving with the coils on (maglev data). The
+// coil field at the sensors is ~100x the magnet's, so the fit subtracts the coil model's field
+// at the fitted sensor position; with the real coils as the model it reaches the Optotrak
+// calibration's held-out error (coils off), with the nominal coils under realistic coil error
+// it does not. (Linearized about the nominal site, the coil term biased the fitted positions:
+// 2.1 mm held out against 0.3 mm even with the real coils.)
+TEST(ArrayFitTest, MaglevDataWithTheRealCoilsReachTheOptotrakCalibration) {
+  const Rig rig = TestRig();
+  const ArrayCalibration injected = DrawSensorErrors(rig.num_sensors(), 5);
+  Rig plant = rig;
+  plant.coils = PerturbCoils(rig.coils, ParseCoilModelError("realistic"), 1);
+  const physics::CoilArrayField nominal = physics::MakeCoilArray(rig);
+  const physics::CoilArrayField real = physics::MakeCoilArray(plant);
+  const int nc = rig.num_coils();
+  // Slowly wandering currents, 0.2 A (what `record --path maglev` drives).
+  auto currents_at = [nc](double t) {
+    Eigen::VectorXd I(nc);
+    for (int i = 0; i < nc; ++i) {
+      I(i) = 0.12 * std::sin(2.0 * kPi * (0.1 + 0.017 * i) * t + 0.7 * i) +
+             0.08 * std::sin(2.0 * kPi * (0.6 - 0.013 * i) * t + 1.3 * i);
+    }
+    return I;
+  };
+  auto coil_field = [&real](const Eigen::VectorXd& I, const Eigen::Vector3d& at) {
+    return real.Field(I, at);
+  };
+  SessionOptions o;
+  o.duration_s = 10.0;
+  o.rate_hz = 30.0;
+  o.seed = 1;
+  auto held_out_after = [&](const std::vector<bus::RecordedSample>& samples,
+                            const physics::CoilArrayField* model) {
+    std::vector<bus::RecordedSample> train, held;
+    SplitHeldOut(samples, 10, 5, &train, &held);
+    FitOptions fo;
+    fo.coils = model;
+    const ArrayCalibration fit = FitArrayCalibration(rig, train, fo);
+    Eigen::MatrixXd G;
+    if (model != nullptr) {
+      Rig moved = rig;
+      ApplyCalibration(fit, &moved);
+      G = physics::GainMatrix(moved, *model);
+    }
+    const ErrorSummary e =
+        Summarize(LocalizeAndCompare(rig, held, &fit, model != nullptr ? &G : nullptr));
+    EXPECT_EQ(e.failed, 0);
+    return e.mean_position_error_m;
+  };
+  o.path = SessionPath::kOptotrak;
+  const double optotrak = held_out_after(SimulateSession(rig, o, injected), nullptr);
+  o.path = SessionPath::kCircle;
+  const auto maglev = SimulateSession(rig, o, injected, coil_field, currents_at);
+  const double with_real = held_out_after(maglev, &real);
+  const double with_nominal = held_out_after(maglev, &nominal);
+  std::printf("held-out position error after: optotrak %.3f mm, maglev with the real coils %.3f mm, "
+              "with the nominal coils %.3f mm\n",
+              1e3 * optotrak, 1e3 * with_real, 1e3 * with_nominal);
+  EXPECT_LT(optotrak, 0.5e-3);
+  EXPECT_LT(with_real, 1.3 * optotrak);
+  EXPECT_GT(with_nominal, 5.0 * optotrak);
 }
 
 TEST(ArrayFitTest, TooFewFramesIsAClearError) {

@@ -329,6 +329,9 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
   sensors::SensorFrame frame;
   Eigen::VectorXd frame_currents, latest_currents;
   bool have_frame = false, have_frame_truth = false;
+  // A frame arrived since the last cycle's snapshot (frames complete on plant steps, not only
+  // on control cycles: the HMC5983's 6 ms window never ends on one).
+  bool new_frame = false;
   MagnetPose frame_truth;
   long saturated = 0, axes = 0;
   double localize_compute_s = 0.0;
@@ -341,7 +344,6 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
     const std::int64_t utime = epoch_us_ + static_cast<std::int64_t>(n) * dt_us;
     clock->Set(utime);
     env->Sample();
-    bool new_frame = false;
     if (dev_.tracker != nullptr) {
       while (dev_.tracker->Read(&e, 0.0)) {
         Score(&res.localizers["optotrak"], e);
@@ -409,6 +411,7 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
         snap.frame_currents_A = have_frame ? &frame_currents : nullptr;
         snap.frame_truth = have_frame && have_frame_truth ? &frame_truth : nullptr;
         snap.new_frame = new_frame;
+        new_frame = false;
         snap.deadlines = &res.deadlines;
         if (!hook(snap)) {
           res.sim_time_s = t;

@@ -117,11 +117,19 @@ TEST(ClosedLoopTest, Hmc5983SaturatesWhenTheCoilsWork) {
   cfg.sensor = "hmc5983";
   cfg.coil_error = ParseCoilModelError("none");
   cfg.duration_s = 1.0;
-  const RunResult r = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep);
+  // Every frame reaches a cycle's snapshot as new (a 6 ms conversion never completes on a
+  // control cycle's plant step; `record --path levitate` records the frames it is shown).
+  long shown = 0;
+  const RunResult r = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep,
+                                   [&](const runtime::CycleSnapshot& c) {
+                                     shown += c.new_frame ? 1 : 0;
+                                     return true;
+                                   });
   EXPECT_TRUE(r.stable) << r.failure;  // The Optotrak flies it.
   // Coils at ~1-4 A make tens of gauss at the sensors; the HMC5983 reads +-8.1 G.
   EXPECT_GT(r.saturated_axis_fraction, 0.1);
   EXPECT_GT(r.frames, 150);
+  EXPECT_EQ(shown, r.frames) << "frames 6.25 ms apart, cycles 1.25 ms: each one shown once";
 }
 
 TEST(ClosedLoopTest, AlternationWithTheOptotrakHoldsAndCostsTracking) {

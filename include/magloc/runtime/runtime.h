@@ -196,6 +196,7 @@ struct CycleSnapshot {
   const Eigen::VectorXd* frame_currents_A = nullptr;
   /// The truth at that frame's sample time (null without a truth source).
   const MagnetPose* frame_truth = nullptr;
+  /// A frame arrived since the previous snapshot (lockstep; only the latest is in `frame`).
   bool new_frame = false;
   const DeadlineStats* deadlines = nullptr;
 };

@@ -88,6 +88,28 @@ TEST(ClosedLoopTest, MaglevLocalizerOnTheFutureSensorClosesTheLoopWithAnExactCoi
   EXPECT_GT(r.localizers.at("maglev").good, 1400);
 }
 
+// An eddy lag of 1 ms in the plant: unmodelled, the coil field the localizer subtracts is off
+// by tau dI/dt (tens of gauss) and the loop falls; the same lag in the localizer stage's model
+// (runtime::LaggedCurrents) subtracts what the sensors saw and the loop holds as without a lag.
+TEST(ClosedLoopTest, AnEddyLagModelledInTheLocalizerStageKeepsTheFutureSensorLoop) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  LevitationSimConfig cfg;
+  cfg.control_source = "maglev";
+  cfg.sensor = "future";
+  cfg.coil_error = ParseCoilModelError("none");
+  cfg.duration_s = 1.5;
+  const RunResult none = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep);
+  ASSERT_TRUE(none.stable) << none.failure;
+  cfg.eddy_tau_s = 1e-3;
+  const RunResult unmodelled = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep);
+  EXPECT_FALSE(unmodelled.stable);
+  cfg.eddy_model_tau_s = 1e-3;
+  const RunResult modelled = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep);
+  EXPECT_TRUE(modelled.stable) << modelled.failure;
+  EXPECT_NEAR(modelled.tracking_m.rms, none.tracking_m.rms, 0.1 * none.tracking_m.rms);
+  EXPECT_EQ(modelled.localizers.at("maglev").good, none.localizers.at("maglev").good);
+}
+
 TEST(ClosedLoopTest, Hmc5983SaturatesWhenTheCoilsWork) {
   const Rig rig = LoadRig(DefaultRigPath());
   LevitationSimConfig cfg;
@@ -95,11 +117,19 @@ TEST(ClosedLoopTest, Hmc5983SaturatesWhenTheCoilsWork) {
   cfg.sensor = "hmc5983";
   cfg.coil_error = ParseCoilModelError("none");
   cfg.duration_s = 1.0;
-  const RunResult r = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep);
+  // Every frame reaches a cycle's snapshot as new (a 6 ms conversion never completes on a
+  // control cycle's plant step; `record --path levitate` records the frames it is shown).
+  long shown = 0;
+  const RunResult r = RunSimulated(rig, cfg, LmFactory(), Scheduler::kLockstep,
+                                   [&](const runtime::CycleSnapshot& c) {
+                                     shown += c.new_frame ? 1 : 0;
+                                     return true;
+                                   });
   EXPECT_TRUE(r.stable) << r.failure;  // The Optotrak flies it.
   // Coils at ~1-4 A make tens of gauss at the sensors; the HMC5983 reads +-8.1 G.
   EXPECT_GT(r.saturated_axis_fraction, 0.1);
   EXPECT_GT(r.frames, 150);
+  EXPECT_EQ(shown, r.frames) << "frames 6.25 ms apart, cycles 1.25 ms: each one shown once";
 }
 
 TEST(ClosedLoopTest, AlternationWithTheOptotrakHoldsAndCostsTracking) {

@@ -196,6 +196,7 @@ struct CycleSnapshot {
   const Eigen::VectorXd* frame_currents_A = nullptr;
   /// The truth at that frame's sample time (null without a truth source).
   const MagnetPose* frame_truth = nullptr;
+  /// A frame arrived since the previous snapshot (lockstep; only the latest is in `frame`).
   bool new_frame = false;
   const DeadlineStats* deadlines = nullptr;
 };
@@ -274,7 +275,8 @@ class Runtime {
   localize::PoseEstimate Solve(LocalizerStage* stage, const sensors::SensorFrame& frame,
                                Eigen::VectorXd* currents);
   /// The currents the localizers subtract for `frame` (see stage 3) into `out`.
-  void FrameCurrents(const sensors::SensorFrame& frame, Eigen::VectorXd* out);
+  void FrameCurrents(LocalizerStage* stage, const sensors::SensorFrame& frame,
+                     Eigen::VectorXd* out);
   void Score(LocalizerStats* stats, const localize::PoseEstimate& e);
   localize::PoseEstimate Rebased(const localize::PoseEstimate& e) const;
   /// OnPose of the controller (the one place estimates enter it).

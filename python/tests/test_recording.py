@@ -15,7 +15,8 @@ def recorded(tmp_path_factory, magloc_bin):
     d = tmp_path_factory.mktemp("rec")
     log, table = d / "run.lcmlog", d / "run.csv"
     subprocess.run([magloc_bin, "record", "--source", "sim", "--path", "optotrak",
-                    "--duration", "1", "--currents", "wander", "--localizer", "maglev",
+                    "--duration", "1", "--currents", "wander", "--coil-error", "none",
+                    "--localizer", "maglev",
                     "--seed", "3", "--out", str(log)], check=True, capture_output=True,
                    timeout=120)
     subprocess.run([magloc_bin, "export", str(log), "--csv", str(table)], check=True,

@@ -1282,9 +1282,10 @@ void RegisterRecord(CLI::App& root) {
   cmd->add_option("--sensor", f->sensor, "sim --path levitate: hmc5983 | future | ideal")
       ->check(CLI::IsMember({"hmc5983", "future", "ideal"}))
       ->capture_default_str();
-  cmd->add_option("--coil-error", f->coil_error,
-                  "sim with the coils on (--path levitate, --path maglev or --currents wander): the "
-                  "real coils vs the rig's: none | realistic | 0.001 | 0.1% (seeded by --seed)")
+  cmd->add_option(
+         "--coil-error", f->coil_error,
+         "sim with the coils on (--path levitate, --path maglev or --currents wander): the "
+         "real coils vs the rig's: none | realistic | 0.001 | 0.1% (seeded by --seed)")
       ->capture_default_str();
   cmd->add_option("--calibration", f->calibration, "Also record calibrated frames (MAGLOC_FRAME) with CAL.yaml");
   AddRigOption(cmd, &f->rig);

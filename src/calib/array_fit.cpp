@@ -38,8 +38,16 @@ struct FrameResidual {
                 double moment, const Eigen::Vector3d& coil, const Eigen::Matrix3d& coil_grad,
                 const Eigen::Vector3d& dp0, const Eigen::Vector3d& meas,
                 const std::array<bool, 3>& valid, double sigma)
-      : axes_(axes), site_(site), truth_(truth), moment_(moment), coil_(coil),
-        coil_grad_(coil_grad), dp0_(dp0), meas_(meas), valid_(valid), sigma_(sigma) {}
+      : axes_(axes),
+        site_(site),
+        truth_(truth),
+        moment_(moment),
+        coil_(coil),
+        coil_grad_(coil_grad),
+        dp0_(dp0),
+        meas_(meas),
+        valid_(valid),
+        sigma_(sigma) {}
 
   template <typename T>
   bool operator()(const T* w, const T* dp, const T* off, const T* g1, const T* g2, const T* g3,
@@ -156,18 +164,18 @@ ArrayCalibration FitArrayCalibration(const Rig& rig, const std::vector<bus::Reco
         ++frames;
       }
       if (frames == 0) break;
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
-                                   new Prior3(Eigen::Vector3d::Zero(), 0.05)),
-                               nullptr, g2);
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
-                                   new Prior3(Eigen::Vector3d::Zero(), 0.05)),
-                               nullptr, g3);
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
-                                   new Prior3(Eigen::Vector3d::Zero(), 0.2)),
-                               nullptr, w);
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Prior3, 3, 3>(
-                                   new Prior3(Eigen::Vector3d::Zero(), 5e-3)),
-                               nullptr, dp);
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<Prior3, 3, 3>(new Prior3(Eigen::Vector3d::Zero(), 0.05)),
+          nullptr, g2);
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<Prior3, 3, 3>(new Prior3(Eigen::Vector3d::Zero(), 0.05)),
+          nullptr, g3);
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<Prior3, 3, 3>(new Prior3(Eigen::Vector3d::Zero(), 0.2)),
+          nullptr, w);
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<Prior3, 3, 3>(new Prior3(Eigen::Vector3d::Zero(), 5e-3)),
+          nullptr, dp);
       if (!options.fit_rotation) problem.SetParameterBlockConstant(w);
       if (!options.fit_position) problem.SetParameterBlockConstant(dp);
       if (!options.fit_polynomial) {

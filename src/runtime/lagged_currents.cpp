@@ -17,8 +17,8 @@ LaggedCurrents::LaggedCurrents(int num_coils, double tau_s)
   const double tau_us = tau_s * 1e6;
   step_us_ = tau_us >= 500.0 ? 125 : 25;
   // The fresh start lies on the grid of t0 (a whole number of steps before it).
-  const auto steps = static_cast<std::int64_t>(std::ceil(kMemoryTaus * tau_us /
-                                                         static_cast<double>(step_us_)));
+  const auto steps =
+      static_cast<std::int64_t>(std::ceil(kMemoryTaus * tau_us / static_cast<double>(step_us_)));
   memory_us_ = steps * step_us_;
   sample_ = Eigen::VectorXd::Zero(num_coils);
   y0_ = Eigen::VectorXd::Zero(num_coils);

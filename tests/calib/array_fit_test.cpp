@@ -121,9 +121,10 @@ TEST(ArrayFitTest, MaglevDataWithTheRealCoilsReachTheOptotrakCalibration) {
   const auto maglev = SimulateSession(rig, o, injected, coil_field, currents_at);
   const double with_real = held_out_after(maglev, &real);
   const double with_nominal = held_out_after(maglev, &nominal);
-  std::printf("held-out position error after: optotrak %.3f mm, maglev with the real coils %.3f mm, "
-              "with the nominal coils %.3f mm\n",
-              1e3 * optotrak, 1e3 * with_real, 1e3 * with_nominal);
+  std::printf(
+      "held-out position error after: optotrak %.3f mm, maglev with the real coils %.3f mm, "
+      "with the nominal coils %.3f mm\n",
+      1e3 * optotrak, 1e3 * with_real, 1e3 * with_nominal);
   EXPECT_LT(optotrak, 0.5e-3);
   EXPECT_LT(with_real, 1.3 * optotrak);
   EXPECT_GT(with_nominal, 5.0 * optotrak);

@@ -101,7 +101,8 @@ TEST(LaggedCurrents, AStepThroughTheLagIsTheClosedForm) {
     // settled at 1 A while it still lags by e^-7 of the step).
     for (const double taus : {3.0, 7.0, 12.0}) {
       LaggedCurrents fresh(2, tau);
-      const auto t0 = static_cast<std::int64_t>(100000 + std::llround(taus * tau * 1e6 / 125.0) * 125);
+      const auto t0 =
+          static_cast<std::int64_t>(100000 + std::llround(taus * tau * 1e6 / 125.0) * 125);
       ASSERT_TRUE(fresh.WindowMean(m, t0, t0 + 6000, &got));
       EXPECT_NEAR(got(0), step.Mean(1e-6 * t0, 1e-6 * (t0 + 6000)), 1e-9)
           << "tau " << tau << ", " << taus << " tau after the step";

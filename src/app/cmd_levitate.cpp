@@ -20,6 +20,7 @@
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
 #include "levitation_app.h"
+#include "magloc/bus/channels.h"
 #include "magloc/bus/lcm_bus.h"
 #include "magloc/bus/live_log.h"
 #include "magloc/bus/recording.h"
@@ -27,6 +28,9 @@
 #include "magloc/calib/coil_test.h"
 #include "magloc/core/coil_model_error.h"
 #include "magloc/core/units.h"
+#include "magloc/lcmt_coil_currents.hpp"
+#include "magloc/lcmt_magnet_pose.hpp"
+#include "magloc/lcmt_sensor_frame.hpp"
 #include "magloc/physics/coil_field.h"
 #include "magloc/sensors/sensor_spec.h"
 #include "magloc/localize/lm_localizer.h"
@@ -643,9 +647,11 @@ class BusRecorder {
     lcm_.subscribe("MAGLOC_.*", &BusRecorder::On, this);
     thread_ = std::thread([this] {
       try {
+        // The writer flushes itself every second while events come; an idle bus flushes here.
+        // (A flush per event costs a write(2) each: at the 8 kHz of the measured currents the
+        // socket overflowed and a quarter of the events were lost.)
         while (!stop_) {
-          lcm_.handleTimeout(100);
-          log_.writer().Flush();
+          if (lcm_.handleTimeout(100) == 0) log_.writer().Flush();
         }
         while (lcm_.handleTimeout(0) > 0) {
         }
@@ -700,10 +706,72 @@ pid_t StartViewer(const std::string& url) {
   return pid;
 }
 
+/// `demo --in-process --record`: the run's messages written to the log as the stages produce
+/// them (on the simulated clock's one thread, which waits for the disk: lockstep only, not
+/// thread-safe), and passed on to the bus (when there is one) for a viewer. Lossless where a
+/// recorder on the bus is not: on a loaded machine a udpm receiver starved of CPU lost a fifth
+/// of the frames and the 8 kHz measured currents, and `magloc replay` then cannot reproduce
+/// the live estimates. Event times are the messages' (simulated) times.
+class InProcessRecorder final : public runtime::Outbox {
+ public:
+  InProcessRecorder(runtime::LcmOutbox* bus, const std::string& path)
+      : bus_(bus), log_(path, {}, "--record") {}
+  void Frame(const sensors::SensorFrame& f, const std::string& source) override {
+    if (bus_ != nullptr) bus_->Frame(f, source);
+    bus::FrameToLcm(f, f.utime_sample, source, 0, &fmsg_);
+    log_.writer().Write(bus::channels::kFrame, f.utime_sample, fmsg_);
+  }
+  void Pose(const std::string& source, const localize::PoseEstimate& e) override {
+    if (bus_ != nullptr) bus_->Pose(source, e);
+    bus::EstimateToLcm(e, e.utime_sample, source, 0.0, &pmsg_);
+    log_.writer().Write(bus::channels::PoseChannel(source), e.utime_sample, pmsg_);
+  }
+  void Commanded(const control::CoilVector& currents_A, std::int64_t utime,
+                 bool feasible) override {
+    if (bus_ != nullptr) bus_->Commanded(currents_A, utime, feasible);
+    bus::CurrentsToLcm(Eigen::VectorXd(currents_A), utime, feasible, &cmsg_);
+    log_.writer().Write(bus::channels::kCurrents, utime, cmsg_);
+  }
+  /// Not recorded (the lockstep scheduler publishes no status).
+  void PublishStatus(const Status& s) override {
+    if (bus_ != nullptr) bus_->PublishStatus(s);
+  }
+  void Truth(const MagnetPose& pose, std::int64_t utime) {
+    if (bus_ != nullptr) bus_->Truth(pose, utime);
+    bus::PoseToLcm(pose, utime, utime, "truth", &pmsg_);
+    log_.writer().Write(bus::channels::kTruth, utime, pmsg_);
+  }
+  void Measured(const control::CoilVector& currents_A, std::int64_t utime) {
+    if (bus_ != nullptr) bus_->Measured(currents_A, utime);
+    bus::CurrentsToLcm(Eigen::VectorXd(currents_A), utime, true, &cmsg_);
+    log_.writer().Write(bus::channels::kCurrentsMeasured, utime, cmsg_);
+  }
+  /// Ends the recording and commits the log. @throws RunError on a write error.
+  void Stop() {
+    try {
+      log_.Finish();
+    } catch (const std::exception& e) {
+      throw RunError(std::string("--record: ") + e.what());
+    }
+  }
+  std::int64_t events() { return log_.writer().events_written(); }
+
+ private:
+  runtime::LcmOutbox* bus_;
+  bus::LiveLog log_;
+  magloc::lcmt_sensor_frame fmsg_;
+  magloc::lcmt_magnet_pose pmsg_;
+  magloc::lcmt_coil_currents cmsg_;
+};
+
 /// The simulated world's truth and measured currents on the bus (what the plant bridge
-/// publishes), for the viewer and recorders.
-world::World::Taps WorldTaps(runtime::LcmOutbox* outbox) {
+/// publishes), for the viewer and recorders. `recording`: the measured currents of every plant
+/// step (the history the localizers' window means come from, so `magloc replay` of the
+/// recording subtracts the same currents), not one sample per frame.
+template <typename Sink>
+world::World::Taps WorldTaps(Sink* outbox, bool recording) {
   world::World::Taps taps;
+  taps.currents_every_step = recording;
   taps.on_truth = [outbox](std::int64_t u, const control::PlantState& s) {
     outbox->Truth(s.pose, u);
   };
@@ -802,26 +870,31 @@ void RegisterDemo(CLI::App& root) {
       }
     }
     if (!use_pipeline) {
-      // One thread on the simulated clock; with --record the run still goes out on the bus
-      // (paced to the wall clock, so the recorder keeps up).
+      // One thread on the simulated clock; with --record its messages are written to the log
+      // as they are made (lossless, see InProcessRecorder) and still go out on the bus, paced
+      // to the wall clock, for a viewer.
       std::unique_ptr<runtime::LcmOutbox> outbox;
-      std::unique_ptr<BusRecorder> recorder;
+      std::unique_ptr<InProcessRecorder> recorder;
       if (!record_path->empty()) {
         if (o->lockstep) {
           throw UsageError("--record: not with --lockstep (unpaced); use --in-process, or "
                            "`magloc record --source sim --path levitate`");
         }
-        outbox = std::make_unique<runtime::LcmOutbox>(*lcm_url, 0);
-        recorder = std::make_unique<BusRecorder>(*lcm_url, *record_path);
+        try {
+          outbox = std::make_unique<runtime::LcmOutbox>(*lcm_url, 0);
+        } catch (const bus::BusError& e) {
+          if (!*json_out) fmt::print("  recording without the bus ({})\n", e.what());
+        }
+        recorder = std::make_unique<InProcessRecorder>(outbox.get(), *record_path);
       }
       const LevitationResult r =
-          RunWithPacing(rig, cfg, *o, !*json_out, outbox.get(),
-                        outbox ? WorldTaps(outbox.get()) : world::World::Taps{});
+          RunWithPacing(rig, cfg, *o, !*json_out, recorder.get(),
+                        recorder ? WorldTaps(recorder.get(), true) : world::World::Taps{});
       if (outbox) outbox->Close();
       if (recorder) {
         recorder->Stop();
         if (!*json_out) {
-          fmt::print("  recorded {} bus events to {}\n", recorder->events(), *record_path);
+          fmt::print("  recorded {} events to {}\n", recorder->events(), *record_path);
         }
       }
       if (*json_out) {
@@ -851,7 +924,7 @@ void RegisterDemo(CLI::App& root) {
     const LevitationResult r =
         RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
                      Scheduler::kRealtime, RealtimeStatusHook(!*json_out), outbox.get(),
-                     false, nullptr, WorldTaps(outbox.get()));
+                     false, nullptr, WorldTaps(outbox.get(), !record_path->empty()));
     outbox->Close();
     if (tty && !*json_out) std::fprintf(stdout, "\n");
     if (recorder) {

@@ -8,6 +8,8 @@
 #include <cstdlib>
 #include <cstdio>
 #include <iostream>
+#include <limits>
+#include <map>
 #include <memory>
 #include <random>
 #include <thread>
@@ -19,6 +21,7 @@
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
 #include "magloc/app/stop_signals.h"
+#include "magloc/bus/channels.h"
 #include "magloc/bus/live_log.h"
 #include "levitation_app.h"
 #include "magloc/bus/log_checks.h"
@@ -39,6 +42,8 @@
 #include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/lcmt_sensor_frame.hpp"
 #include "magloc/physics/coil_field.h"
+#include "magloc/runtime/replay_devices.h"
+#include "magloc/runtime/runtime.h"
 #include "magloc/sensors/sensor_spec.h"
 
 namespace magloc::app {
@@ -515,7 +520,11 @@ void RunRecord(const RecordFlags& f_in) {
 // ---------------------------------------------------------------------------------------------
 struct ReplayFlags {
   std::string log, algo = "auto", rig, calibration, coil_model, lcm_url, out, impl = "lm";
+  std::string sensor = "auto";
   double speed = 1.0, noise_gauss = 0.0;
+  double coil_model_error = 1e-4;
+  double window_ms = std::numeric_limits<double>::quiet_NaN();
+  double eddy_model_ms = std::numeric_limits<double>::quiet_NaN();
   bool fast = false, simulated = false, json = false, viewer = false;
   std::uint64_t seed = 1;
 };
@@ -548,6 +557,125 @@ void RunReplay(const ReplayFlags& f) {
   }
 }
 
+// --impl calib: the calibration tools' dipole fit (calib::ChainedPoseFit) behind the localizer
+// interface, so that it replays through the runtime like the project's localizers.
+class ChainedFitLocalizer final : public localize::Localizer {
+ public:
+  ChainedFitLocalizer(const Rig& rig, std::string algo, Eigen::MatrixXd gain)
+      : fit_(rig), algo_(std::move(algo)), G_(std::move(gain)) {}
+  std::string name() const override { return algo_; }
+  localize::PoseEstimate Solve(const localize::LocalizerInput& in) override {
+    const Eigen::VectorXd* cp = nullptr;
+    if (algo_ == "maglev" && in.currents_A != nullptr && in.currents_A->size() == G_.cols()) {
+      coil_ = G_ * *in.currents_A;
+      cp = &coil_;
+    }
+    const Eigen::Vector3d* given = algo_ == "given-orientation" ? in.given_direction : nullptr;
+    const calib::PoseFitResult r = fit_.Solve(*in.frame, cp, given);
+    localize::PoseEstimate e;
+    e.pose = r.pose;
+    e.status = r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
+    e.iterations = r.iterations;
+    return e;
+  }
+  void Reset() override {}
+  int cold_starts() const { return fit_.cold_starts(); }
+
+ private:
+  calib::ChainedPoseFit fit_;
+  std::string algo_;
+  Eigen::MatrixXd G_;
+  Eigen::VectorXd coil_;
+};
+
+// What the replay's runtime produces, kept for the report, and on the bus (--lcm) or in a log
+// (--out): each calibrated frame with the reference pose at its time, and each estimate.
+class ReplayOutbox final : public runtime::Outbox {
+ public:
+  ReplayOutbox(std::string algo, std::string frame_source, lcm::LCM* lcm, bus::LogWriter* out,
+               runtime::ReplayPoses* reference, std::string reference_channel)
+      : algo_(std::move(algo)), frame_source_(std::move(frame_source)), lcm_(lcm), out_(out),
+        reference_(reference), reference_channel_(std::move(reference_channel)) {}
+  void Frame(const sensors::SensorFrame& f, const std::string&) override {
+    if (lcm_ == nullptr && out_ == nullptr) return;
+    bus::FrameToLcm(f, f.utime_sample, frame_source_, 0, &fmsg_);
+    Send(bus::kChannelFrame, f.utime_sample, fmsg_);
+    MagnetPose truth;
+    if (reference_ != nullptr && reference_->TruthAt(f.utime_sample, &truth)) {
+      // The recorded reference pose goes out again on its own channel (viewer, re-recording).
+      bus::PoseToLcm(truth, f.utime_sample, f.utime_sample,
+                     reference_channel_ == bus::kChannelTruth ? "truth" : "optotrak", &pmsg_);
+      Send(reference_channel_, f.utime_sample, pmsg_);
+    }
+  }
+  void Pose(const std::string& source, const localize::PoseEstimate& e) override {
+    if (source != algo_) return;
+    estimates.push_back(e);
+    if (e.status == localize::EstimateStatus::kColdStart) ++cold_starts;
+    if (lcm_ == nullptr && out_ == nullptr) return;
+    bus::EstimateToLcm(e, e.utime_sample, algo_, 0.0, &pmsg_);
+    Send(bus::PoseChannel(algo_), e.utime_sample, pmsg_);
+  }
+  void Commanded(const control::CoilVector&, std::int64_t, bool) override {}
+  void PublishStatus(const Status&) override {}
+
+  std::vector<localize::PoseEstimate> estimates;  ///< The replayed estimates of `algo`.
+  long cold_starts = 0;
+
+ private:
+  template <typename T>
+  void Send(const std::string& channel, std::int64_t utime, const T& msg) {
+    if (lcm_ != nullptr) lcm_->publish(channel, &msg);
+    if (out_ != nullptr) out_->Write(channel, utime, msg);
+  }
+  std::string algo_, frame_source_;
+  lcm::LCM* lcm_;
+  bus::LogWriter* out_;
+  runtime::ReplayPoses* reference_;
+  std::string reference_channel_;
+  lcmt_sensor_frame fmsg_;
+  lcmt_magnet_pose pmsg_;
+};
+
+// The replayed estimates against the ones the log recorded live on the same channel, matched
+// by sample time: the replay's reproduction of the live run (same inputs, same localizer).
+json LiveComparisonJson(const std::vector<localize::PoseEstimate>& live,
+                        const std::vector<localize::PoseEstimate>& replayed,
+                        const std::string& channel) {
+  std::map<std::int64_t, const localize::PoseEstimate*> by_time;
+  for (const auto& e : replayed) by_time[e.utime_sample] = &e;
+  long matched = 0, status_differs = 0;
+  double max_pos = 0.0, max_dir = 0.0;
+  for (const auto& l : live) {
+    auto it = by_time.find(l.utime_sample);
+    if (it == by_time.end()) continue;
+    ++matched;
+    const localize::PoseEstimate& r = *it->second;
+    if (r.status != l.status) ++status_differs;
+    max_pos = std::max(max_pos, (r.pose.position_m - l.pose.position_m).norm());
+    max_dir = std::max(max_dir, AngleBetween(r.pose.direction, l.pose.direction));
+  }
+  return {{"channel", channel},
+          {"live_estimates", live.size()},
+          {"replayed_estimates", replayed.size()},
+          {"matched", matched},
+          {"status_differs", status_differs},
+          {"max_position_difference_m", max_pos},
+          {"max_direction_difference_rad", max_dir}};
+}
+
+// The sensor named by a frame source "sim NAME" (the runtime's simulated world), or "".
+std::string SimSensorOf(const std::string& source) {
+  if (source.rfind("sim ", 0) != 0) return "";
+  const std::string name = source.substr(4);
+  try {
+    sensors::SensorSpecByName(name);
+  } catch (const std::exception&) {
+    return "";
+  }
+  return name;
+}
+
 void RunReplayImpl(const ReplayFlags& f) {
   if (!f.fast && !(f.speed > 0.0)) throw UsageError("--speed: expected a positive factor");
   if (!f.out.empty()) {
@@ -575,10 +703,98 @@ void RunReplayImpl(const ReplayFlags& f) {
   if (algo == "given-orientation" && !rec.has_truth()) {
     throw UsageError("--algo given-orientation needs recorded orientations (a tracker channel)");
   }
+  if (f.impl != "lm" && f.impl != "calib") {
+    throw UsageError("--impl: expected lm or calib, got '" + f.impl + "'");
+  }
+  // The sensor the log's frames came from: the localizer's noise model and, for the runtime's
+  // simulated world ("sim NAME"), the conversion window its frames average (the frame message
+  // carries none).
+  const std::string sim_sensor = SimSensorOf(rec.source);
+  const std::string sensor_name =
+      f.sensor != "auto" ? f.sensor : (sim_sensor.empty() ? "hmc5983" : sim_sensor);
+  sensors::SensorSpec spec;
+  try {
+    spec = sensors::SensorSpecByName(sensor_name);
+  } catch (const std::exception& e) {
+    throw UsageError(std::string("--sensor: ") + e.what());
+  }
+  std::int64_t window_us = 0;
+  if (!std::isnan(f.window_ms)) {
+    window_us = std::llround(f.window_ms * 1e3);
+  } else if (!sim_sensor.empty()) {
+    window_us = std::llround(sensors::SensorSpecByName(sim_sensor).conversion_window_s * 1e6);
+  }
+
+  // The log's other streams: currents (measured, else commanded), the tracker, the reference.
+  runtime::ReplayStreams streams;
+  {
+    const io::QuietStderr quiet_library(io::Verbose());
+    bus::LogReader reader(f.log);
+    streams = runtime::ReadReplayStreams(&reader);
+  }
+  std::string reference_channel;
+  runtime::ReplayPoses reference(streams.Reference(&reference_channel));
+
   Rig lrig = rig;
   if (cal && !f.simulated) calib::ApplyCalibration(*cal, &lrig);
+  const bool has_currents = !streams.measured.empty() || !streams.commanded.empty();
   Eigen::MatrixXd G;
-  if (algo == "maglev" || (f.simulated && rec.has_currents())) G = ModelGainMatrix(lrig, f.coil_model);
+  if (algo == "maglev" || algo == "given-orientation" || (f.simulated && has_currents)) {
+    G = ModelGainMatrix(lrig, f.coil_model);
+  }
+  std::unique_ptr<runtime::ReplayCurrentMonitor> monitor;
+  std::string currents_channel = "none";
+  if (!streams.measured.empty()) {
+    monitor = std::make_unique<runtime::ReplayCurrentMonitor>(
+        streams.measured, runtime::ReplayCurrentMonitor::Model::kLinear);
+    currents_channel = bus::channels::kCurrentsMeasured;
+  } else if (!streams.commanded.empty()) {
+    monitor = std::make_unique<runtime::ReplayCurrentMonitor>(
+        streams.commanded, runtime::ReplayCurrentMonitor::Model::kHold);
+    currents_channel = bus::channels::kCurrents;
+    if (algo != "dipole") {
+      std::cerr << "warning: " << f.log << " has no MAGLOC_CURRENTS_MEASURED: the " << algo
+                << " localizer subtracts the commanded MAGLOC_CURRENTS (each held until the "
+                   "next), not the currents that flowed\n";
+    }
+  } else {
+    monitor = std::make_unique<runtime::ReplayCurrentMonitor>(
+        std::vector<runtime::StampedCurrents>{{0, Eigen::VectorXd::Zero(rig.num_coils())}},
+        runtime::ReplayCurrentMonitor::Model::kHold);
+  }
+
+  // The frames: as recorded, or (--simulated-sensors, Table 3-5 #16) regenerated from the
+  // recorded reference pose and currents at each frame's time.
+  std::vector<sensors::SensorFrame> frames;
+  frames.reserve(rec.samples.size());
+  if (f.simulated) {
+    std::mt19937_64 rng(f.seed);
+    sensors::SensorFrame frame;
+    Eigen::VectorXd c;
+    for (const bus::RecordedSample& s : rec.samples) {
+      if (!s.has_truth) continue;
+      MagnetPose truth = s.truth;
+      reference.TruthAt(s.frame.utime_sample, &truth);
+      frame.utime_sample = s.frame.utime_sample;
+      calib::SimulateFrame(rig, calib::ArrayCalibration::Identity(rig.num_sensors()), &truth,
+                           Eigen::VectorXd(), nullptr, f.noise_gauss * kTeslaPerGauss, 0.0, 0,
+                           &rng, &frame);
+      frame.utime_sample = s.frame.utime_sample;
+      frame.window_us = 0;
+      if (G.size() > 0 && monitor->Currents(frame.utime_sample, frame.utime_sample, &c) &&
+          c.size() == G.cols()) {
+        frame.field_T.head(G.rows()) += G * c;
+      }
+      frames.push_back(frame);
+    }
+    window_us = 0;
+  } else {
+    for (const bus::RecordedSample& s : rec.samples) frames.push_back(s.frame);
+  }
+  if (frames.empty()) {
+    throw RunError(f.log + ": no frame has a reference pose to simulate readings from");
+  }
+
   std::unique_ptr<lcm::LCM> lcm;
   if (!f.lcm_url.empty()) {
     lcm = std::make_unique<lcm::LCM>(f.lcm_url);
@@ -591,126 +807,82 @@ void RunReplayImpl(const ReplayFlags& f) {
     out = std::make_unique<bus::LogWriter>(out_file->temp_path());
   }
 
-  calib::ChainedPoseFit fit(lrig);
-  // --impl lm: the project's LM localizers (localize/lm_localizer.h), HMC5983 noise model;
-  // --impl calib: the calibration tools' own dipole fit (calib/pose_fit.h), the yardstick that
-  // `magloc calibrate` and `magloc error` use.
-  std::unique_ptr<localize::Localizer> project;
-  Eigen::VectorXd currents;
+  // The localizer: the project's (the one factory the levitation runs use) or the calibration
+  // tools' fit, named after the algorithm it runs.
+  std::unique_ptr<localize::Localizer> localizer;
+  ChainedFitLocalizer* chained = nullptr;
   if (f.impl == "lm") {
-    localize::LocalizerOptions o;
-    o.kind = localize::LocalizerKindByName(algo);
-    o.sensor = sensors::Hmc5983Gain7();
     try {
-      project = o.kind == localize::LocalizerKind::kDipole ? localize::MakeLocalizer(lrig, o)
-                                                           : localize::MakeLocalizer(lrig, o, G);
+      localizer = MakeLocalizerFactory(f.coil_model_error)(algo, lrig, spec, G);
     } catch (const std::invalid_argument& e) {
       throw UsageError(std::string("--impl lm: ") + e.what());
     }
-  } else if (f.impl != "calib") {
-    throw UsageError("--impl: expected lm or calib, got '" + f.impl + "'");
+  } else {
+    auto c = std::make_unique<ChainedFitLocalizer>(lrig, algo, G);
+    chained = c.get();
+    localizer = std::move(c);
   }
-  std::mt19937_64 rng(f.seed);
-  sensors::SensorFrame frame;
-  Eigen::VectorXd coil;
-  lcmt_sensor_frame fmsg;
-  lcmt_magnet_pose pmsg;
-  std::vector<calib::FrameError> errors;
+  std::vector<runtime::NamedLocalizer> localizers;
+  localizers.push_back({algo, std::move(localizer)});
+
+  // The replay devices on the replay clock, the runtime in monitor mode over them.
+  devices::SimClock clock;
+  runtime::ReplaySensorArray array(std::move(frames), window_us, &clock, "replay " + f.log);
+  std::unique_ptr<runtime::ReplayTracker> tracker;
+  if (!streams.optotrak.empty()) {
+    tracker = std::make_unique<runtime::ReplayTracker>(streams.optotrak, &clock);
+  }
+  std::vector<std::int64_t> events;
+  events.reserve(array.size() + streams.optotrak.size());
+  for (std::size_t k = 0; k < array.size(); ++k) events.push_back(array.ReadyUtime(k));
+  for (const auto& e : streams.optotrak) events.push_back(e.utime_sample);
+  runtime::ReplayEnvironment env(std::move(events));
+  ReplayOutbox outbox(algo, "replay:" + f.log, lcm.get(), out.get(),
+                      reference.empty() ? nullptr : &reference, reference_channel);
+  runtime::Devices d;
+  d.clock = &clock;
+  d.sensors = &array;
+  d.currents = monitor.get();
+  d.imu = reference.empty() ? nullptr : &reference;
+  d.tracker = tracker.get();
+  d.truth = reference.empty() ? nullptr : &reference;
+  d.outbox = &outbox;
+  d.publish_tracker = false;
+  d.frame_source = "replay:" + f.log;
+  if (cal && !f.simulated) {
+    const calib::ArrayCalibration* c = cal.get();
+    d.frame_calibration = [c](sensors::SensorFrame* fr) { calib::ApplyCalibration(*c, fr); };
+  }
+  runtime::RuntimeConfig rc;
+  rc.monitor_only = true;
+  rc.duration_s = env.span_s() + 0.5;
+  rc.score_after_s = 0.0;
+  rc.subtract_background = false;  // replayed frames are as the log has them (+ --calibration)
+  rc.eddy_model_tau_s = std::isnan(f.eddy_model_ms) ? rig.eddy_tau_s : f.eddy_model_ms * 1e-3;
+  if (const std::string e = rc.Validate(); !e.empty()) throw UsageError("replay: " + e);
+  runtime::Runtime rt(rig, nullptr, rc, d, std::move(localizers));
+
+  Progress progress("replay", static_cast<long>(array.size()));
   const auto wall0 = std::chrono::steady_clock::now();
-  const std::int64_t t0 = rec.samples.front().frame.utime_sample;
-  Progress progress("replay", static_cast<long>(rec.samples.size()));
-  int solved = 0, n = 0;
-  double solve_s = 0.0;
-  for (const bus::RecordedSample& s : rec.samples) {
-    ++n;
-    progress.Update(n);
+  long replayed = 0;
+  const runtime::CycleHook hook = [&](const runtime::CycleSnapshot& s) {
+    progress.Update(++replayed);
     if (!f.fast) {
-      const double due_s = bus::SecondsBetween(t0, s.frame.utime_sample) / f.speed;
-      const double now_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+      const double due_s = s.t_s / f.speed;
+      const double now_s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
       if (due_s > now_s) {
-        const double wait_s = std::min(due_s - now_s, kMaxFrameGap_s);
-        std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
+        std::this_thread::sleep_for(std::chrono::duration<double>(std::min(due_s - now_s, kMaxFrameGap_s)));
       }
     }
-    if (f.simulated) {
-      // Table 3-5 #16: readings regenerated from the recorded pose and currents.
-      if (!s.has_truth) continue;
-      frame.utime_sample = s.frame.utime_sample;
-      calib::SimulateFrame(rig, calib::ArrayCalibration::Identity(rig.num_sensors()), &s.truth,
-                           Eigen::VectorXd(), nullptr, f.noise_gauss * kTeslaPerGauss, 0.0, 0, &rng, &frame);
-      if (G.size() > 0 && s.currents_A.size() == G.cols()) frame.field_T.head(G.rows()) += G * s.currents_A;
-    } else {
-      frame = s.frame;
-      if (cal) calib::ApplyCalibration(*cal, &frame);
-    }
-    const Eigen::VectorXd* cp = nullptr;
-    if (algo == "maglev" && s.currents_A.size() == G.cols()) {
-      coil = G * s.currents_A;
-      cp = &coil;
-    }
-    const Eigen::Vector3d* given = algo == "given-orientation" && s.has_truth ? &s.truth.direction : nullptr;
-    const auto a = std::chrono::steady_clock::now();
-    localize::PoseEstimate e;
-    if (project) {
-      localize::LocalizerInput in;
-      in.frame = &frame;
-      if (s.currents_A.size() > 0) {
-        currents = s.currents_A;
-        in.currents_A = &currents;
-      } else if (G.cols() > 0) {
-        currents = Eigen::VectorXd::Zero(G.cols());
-        in.currents_A = &currents;
-      }
-      in.given_direction = given;
-      e = project->Solve(in);
-      e.utime_sample = s.frame.utime_sample;
-    } else {
-      const calib::PoseFitResult r = fit.Solve(frame, cp, given);
-      e.utime_sample = s.frame.utime_sample;
-      e.pose = r.pose;
-      e.status = r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
-      e.iterations = r.iterations;
-    }
-    solve_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
-    const bool converged = e.status == localize::EstimateStatus::kOk || e.status == localize::EstimateStatus::kColdStart;
-    solved += converged ? 1 : 0;
-    calib::PoseFitResult r;
-    r.pose = e.pose;
-    r.converged = converged;
-    const std::int64_t utime = s.frame.utime_sample;
-    if (lcm || out) {
-      bus::FrameToLcm(frame, utime, "replay:" + f.log, 0, &fmsg);
-      bus::EstimateToLcm(e, utime, algo, 0.0, &pmsg);
-    }
-    if (lcm) {
-      lcm->publish(bus::kChannelFrame, &fmsg);
-      lcm->publish(bus::PoseChannel(algo), &pmsg);
-    }
-    if (out) {
-      out->Write(bus::kChannelFrame, utime, fmsg);
-      out->Write(bus::PoseChannel(algo), utime, pmsg);
-    }
-    if ((lcm || out) && s.has_truth) {
-      // The recorded reference pose goes out again on its own channel (viewer, re-recording).
-      lcmt_magnet_pose tmsg;
-      bus::PoseToLcm(s.truth, utime, utime, rec.truth_channel == bus::kChannelTruth ? "truth" : "optotrak", &tmsg);
-      if (lcm) lcm->publish(rec.truth_channel, &tmsg);
-      if (out) out->Write(rec.truth_channel, utime, tmsg);
-    }
-    if (s.has_truth) {
-      calib::FrameError fe;
-      fe.utime_sample = utime;
-      fe.truth = s.truth;
-      fe.estimate = r.pose;
-      fe.ok = r.converged;
-      fe.position_error_m = (r.pose.position_m - s.truth.position_m).norm();
-      fe.orientation_error_rad = AngleBetween(r.pose.direction, s.truth.direction);
-      errors.push_back(fe);
-    }
-  }
+    return true;
+  };
+  const runtime::RunResult res = rt.RunLockstep(&env, &clock, hook);
   progress.Finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-  const calib::ErrorSummary sum = calib::Summarize(errors);
+  const runtime::LocalizerStats& st = res.localizers.at(algo);
+  const long n = res.frames;
+  const long solved = st.good;
   if (solved == 0) {
     throw RunError(fmt::format("{}: 0 of {} frames converged with {}; nothing to report{}", f.log,
                                n, algo, out ? " (--out not written)" : ""));
@@ -719,26 +891,56 @@ void RunReplayImpl(const ReplayFlags& f) {
     out->Close();
     out_file->Commit();
   }
+  // The runtime's scores of the replayed estimates against the log's reference pose.
+  const bool scored = !reference.empty();
+  calib::ErrorSummary sum;
+  sum.failed = static_cast<int>(st.estimates - st.good);
+  sum.frames = static_cast<int>(st.position_m.count) + sum.failed;
+  sum.mean_position_error_m = st.position_m.mean;
+  sum.median_position_error_m = st.position_m.median;
+  sum.p95_position_error_m = st.position_m.p95;
+  sum.max_position_error_m = st.position_m.max;
+  sum.mean_orientation_error_rad = st.direction_rad.mean;
+  const double solve_rate = st.solve_time_s > 0 ? static_cast<double>(n) / st.solve_time_s : 0.0;
+  const auto live = rec.estimates.find(bus::PoseChannel(algo));
   if (f.json) {
     json j{{"log", f.log}, {"frames", n}, {"converged", solved}, {"algo", algo}, {"impl", f.impl},
            {"simulated_sensors", f.simulated}, {"calibration", f.calibration},
-           {"wall_s", wall}, {"solve_rate_hz", solve_s > 0 ? n / solve_s : 0.0},
-           {"cold_starts", fit.cold_starts()}, {"log_report", ReportJson(rec.report)}};
-    if (!errors.empty()) j["error"] = SummaryJson(sum);
+           {"wall_s", wall}, {"solve_rate_hz", solve_rate},
+           {"cold_starts", chained != nullptr ? chained->cold_starts() : outbox.cold_starts},
+           {"log_report", ReportJson(rec.report)},
+           {"sensor", sensor_name}, {"window_us", window_us}, {"currents", currents_channel},
+           {"truth_channel", reference_channel}, {"scheduler", res.scheduler}};
+    if (tracker) {
+      const runtime::LocalizerStats& o = res.localizers.at("optotrak");
+      j["optotrak"] = {{"poses", o.estimates},
+                       {"position_error_mm", o.position_m.count > 0 ? json(kMmPerM * o.position_m.mean) : json(nullptr)}};
+    }
+    if (scored) j["error"] = SummaryJson(sum);
+    if (live != rec.estimates.end()) {
+      j["live"] = LiveComparisonJson(live->second, outbox.estimates, live->first);
+    }
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << fmt::format("replayed {} frames of {} with {}{} in {:.2f} s ({} converged, {:.0f} solves/s)\n", n,
                              f.log, algo, f.simulated ? " on simulated sensors" : "", wall, solved,
-                             solve_s > 0 ? n / solve_s : 0.0);
-    if (!errors.empty() && sum.failed == sum.frames) {
+                             solve_rate);
+    if (scored && sum.failed == sum.frames) {
       std::cout << fmt::format("error vs {}: no estimate passed the localizer's gates ({} frames rejected)\n",
-                               rec.truth_channel, sum.failed);
-    } else if (!errors.empty()) {
+                               reference_channel, sum.failed);
+    } else if (scored) {
       std::cout << fmt::format("error vs {} ({} of {} frames rejected): position {:.3f} mm mean ({:.3f} median, "
                                "{:.3f} p95), orientation {:.4f} rad\n",
-                               rec.truth_channel, sum.failed, sum.frames, kMmPerM * sum.mean_position_error_m,
+                               reference_channel, sum.failed, sum.frames, kMmPerM * sum.mean_position_error_m,
                                kMmPerM * sum.median_position_error_m, kMmPerM * sum.p95_position_error_m,
                                sum.mean_orientation_error_rad);
+    }
+    if (live != rec.estimates.end()) {
+      const json c = LiveComparisonJson(live->second, outbox.estimates, live->first);
+      std::cout << fmt::format("vs the live {}: {} of {} estimates matched by sample time, max "
+                               "difference {:.3g} um\n",
+                               live->first, c["matched"].get<long>(), live->second.size(),
+                               1e6 * c["max_position_difference_m"].get<double>());
     }
     if (!rec.report.Describe().empty()) std::cout << "note: " << rec.report.Describe() << "\n";
   }
@@ -1289,7 +1491,8 @@ void RegisterRecord(CLI::App& root) {
 
 void RegisterReplay(CLI::App& root) {
   auto f = std::make_shared<ReplayFlags>();
-  CLI::App* cmd = root.add_subcommand("replay", "Replay a recorded LCM log through a localizer");
+  CLI::App* cmd = root.add_subcommand(
+      "replay", "Replay a recorded LCM log through the runtime (replay devices, no controller)");
   cmd->add_option("log", f->log, "LCM log file")->required();
   cmd->add_option("--speed", f->speed, "Replay speed factor (1 = recorded speed)")
       ->capture_default_str()
@@ -1305,6 +1508,23 @@ void RegisterReplay(CLI::App& root) {
   cmd->add_option("--impl", f->impl, "lm (the project's localizers) | calib (the calibration tools' fit)")
       ->capture_default_str();
   cmd->add_option("--coil-model", f->coil_model, "Empirical coil model (from coil-test --save-model)");
+  cmd->add_option("--sensor", f->sensor,
+                  "Noise model the localizer weights with: auto (the log's simulated sensor, else "
+                  "hmc5983) | hmc5983 | future | ideal")
+      ->capture_default_str();
+  cmd->add_option("--coil-model-error", f->coil_model_error,
+                  "Coil-model error fraction the localizer allows for (as `demo "
+                  "--coil-model-error`; at least 1e-4)")
+      ->capture_default_str()
+      ->check(NonNegativeNumber(1.0));
+  cmd->add_option("--window-ms", f->window_ms,
+                  "Conversion window of the log's frames (ms; default: the simulated sensor's "
+                  "window for frames of the runtime's simulated world, else 0 = instant)")
+      ->check(NonNegativeNumber(1000.0));
+  cmd->add_option("--eddy-model-ms", f->eddy_model_ms,
+                  "The localizer's model of the eddy lag (ms; default the rig's "
+                  "sensor_board.eddy_tau_ms)")
+      ->check(NonNegativeNumber(100.0));
   cmd->add_option("--lcm", f->lcm_url, "Publish frames and estimates on this LCM URL (e.g. for the viewer)");
   cmd->add_option("--out", f->out, "Record the replayed frames and estimates to this log");
   cmd->add_flag("--viewer", f->viewer, "Show the replay in `magloc viewer` (publishes on --lcm, default udpm)");

@@ -15,12 +15,38 @@
 namespace magloc::runtime {
 
 void ErrorStats::Add(double e) {
+  sum += e;
   sum_sq += e * e;
   ++count;
   if (e > max) max = e;
+  const int n = static_cast<int>(bins.size());
+  int k = 0;
+  if (e > kLowest) {
+    k = static_cast<int>(std::floor(std::log10(e / kLowest) * kBinsPerDecade));
+    k = std::clamp(k, 0, n - 1);
+  }
+  ++bins[static_cast<std::size_t>(k)];
 }
 void ErrorStats::Finish() {
   rms = count > 0 ? std::sqrt(sum_sq / static_cast<double>(count)) : 0.0;
+  mean = count > 0 ? sum / static_cast<double>(count) : 0.0;
+  median = Quantile(0.5);
+  p95 = Quantile(0.95);
+}
+double ErrorStats::Quantile(double q) const {
+  if (count <= 0) return 0.0;
+  // The bin holding the ceil(q count)-th smallest error; its geometric centre, within [0, max].
+  const long rank = std::max(1L, static_cast<long>(std::ceil(q * static_cast<double>(count))));
+  long seen = 0;
+  for (std::size_t k = 0; k < bins.size(); ++k) {
+    seen += bins[k];
+    if (seen >= rank) {
+      const double centre =
+          kLowest * std::pow(10.0, (static_cast<double>(k) + 0.5) / kBinsPerDecade);
+      return std::min(centre, max);
+    }
+  }
+  return max;
 }
 
 std::string RuntimeConfig::Validate() const {
@@ -67,17 +93,18 @@ Runtime::Runtime(const Rig& model_rig, std::shared_ptr<const physics::CoilArrayF
     throw std::invalid_argument("runtime config: " + e);
   }
   if (dev_.clock == nullptr) throw std::invalid_argument("runtime: no clock");
-  if (dev_.coils == nullptr) throw std::invalid_argument("runtime: no coil driver");
-  if (dev_.coils->num_coils() != model_rig.num_coils()) {
+  const bool monitor = config_.monitor_only;
+  if (!monitor && dev_.coils == nullptr) throw std::invalid_argument("runtime: no coil driver");
+  if (dev_.coils != nullptr && dev_.coils->num_coils() != model_rig.num_coils()) {
     throw std::invalid_argument("runtime: the coil driver has " +
                                 std::to_string(dev_.coils->num_coils()) +
                                 " coils, the rig " + std::to_string(model_rig.num_coils()));
   }
-  control_is_tracker_ = config_.control_source == "optotrak";
+  control_is_tracker_ = !monitor && config_.control_source == "optotrak";
   if (control_is_tracker_ && dev_.tracker == nullptr) {
     throw std::invalid_argument("runtime: the controller follows the tracker, but there is none");
   }
-  bool found = control_is_tracker_;
+  bool found = monitor || control_is_tracker_;
   for (NamedLocalizer& l : localizers) {
     if (!l.localizer) throw std::invalid_argument("runtime: localizer '" + l.name + "' is null");
     for (const auto& s : stages_) {
@@ -86,7 +113,7 @@ Runtime::Runtime(const Rig& model_rig, std::shared_ptr<const physics::CoilArrayF
     auto st = std::make_unique<LocalizerStage>();
     st->name = l.name;
     st->localizer = std::move(l.localizer);
-    st->in_loop = l.name == config_.control_source;
+    st->in_loop = !monitor && l.name == config_.control_source;
     found = found || st->in_loop;
     st->currents = Eigen::VectorXd::Zero(model_rig.num_coils());
     if (l.name == "maglev" && dev_.currents == nullptr) {
@@ -101,10 +128,12 @@ Runtime::Runtime(const Rig& model_rig, std::shared_ptr<const physics::CoilArrayF
   if (!stages_.empty() && dev_.sensors == nullptr) {
     throw std::invalid_argument("runtime: magnetic localizers need a sensor array");
   }
-  controller_ = std::make_unique<control::LevitationController>(model_rig, std::move(model_coils),
-                                                                 config_.controller);
-  // Gains along the path are designed now, not in the loop (milliseconds each).
-  controller_->PrepareDesigns(path_, config_.duration_s);
+  if (!monitor) {
+    controller_ = std::make_unique<control::LevitationController>(
+        model_rig, std::move(model_coils), config_.controller);
+    // Gains along the path are designed now, not in the loop (milliseconds each).
+    controller_->PrepareDesigns(path_, config_.duration_s);
+  }
   floor_z_m_ = model_rig.coil_top_z_m() + 0.5 * model_rig.magnet.length_m;
 }
 
@@ -298,6 +327,7 @@ void Runtime::Finish(RunResult* res) const {
     st.direction_rad.Finish();
   }
   res->truth_scored = res->truth_cycles > 0;
+  if (!controller_) return;  // monitor mode: nothing was controlled
   res->watchdog_trips = controller_->watchdog_trips();
   if (res->watchdog_trips > 0 && res->stable) {
     res->stable = false;
@@ -306,7 +336,7 @@ void Runtime::Finish(RunResult* res) const {
   res->control_rate_hz = res->sim_time_s > 0.0
                              ? static_cast<double>(res->control_cycles) / res->sim_time_s
                              : 0.0;
-  res->driver_faults = dev_.coils->faults();
+  if (dev_.coils != nullptr) res->driver_faults = dev_.coils->faults();
   const control::LqrDesign& d = controller_->design();
   if (d.ok) {
     res->lqr.designed = true;
@@ -354,9 +384,15 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
   control::Setpoint sp;
   const control::ControlOutput* out = nullptr;
   MagnetPose truth;
-  for (long n = 0; n <= total_steps; ++n) {
-    const double t = static_cast<double>(n) * dt;
-    const std::int64_t utime = epoch_us_ + static_cast<std::int64_t>(n) * dt_us;
+  const bool monitor = config_.monitor_only;
+  if (monitor) res.scheduler = "lockstep-monitor";
+  for (long n = 0; monitor || n <= total_steps; ++n) {
+    // Monitor mode: the environment's own time line (a replay jumps from event to event).
+    const std::int64_t utime =
+        monitor ? env->utime() : epoch_us_ + static_cast<std::int64_t>(n) * dt_us;
+    const double t = monitor ? 1e-6 * static_cast<double>(utime - epoch_us_)
+                             : static_cast<double>(n) * dt;
+    if (monitor && t > config_.duration_s) break;
     clock->Set(utime);
     env->Sample();
     bool new_frame = false;
@@ -398,7 +434,22 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
         }
       }
     }
-    if (n % ctrl_steps == 0) {
+    if (monitor) {
+      if (hook && new_frame) {
+        CycleSnapshot snap;
+        snap.t_s = t;
+        snap.latest = &latest;
+        snap.frame = &frame;
+        snap.frame_currents_A = &frame_currents;
+        snap.frame_truth = have_frame_truth ? &frame_truth : nullptr;
+        snap.new_frame = true;
+        snap.deadlines = &res.deadlines;
+        if (!hook(snap)) {
+          res.sim_time_s = t;
+          break;
+        }
+      }
+    } else if (n % ctrl_steps == 0) {
       bool have_truth = false;
       double err = 0.0;
       const std::string failure =
@@ -477,6 +528,9 @@ struct Runtime::Shared {
 
 RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* stop_ext,
                                const CycleHook& hook) {
+  if (config_.monitor_only) {
+    throw std::invalid_argument("realtime: monitor mode (monitor_only) runs in lockstep only");
+  }
   const auto wall0 = std::chrono::steady_clock::now();
   devices::Clock& clock = *dev_.clock;
   RunResult res;

@@ -296,10 +296,14 @@ void World::Sample() {
       converting_ = true;
       conversion_start_us_ = t_us;
       CompleteConversion(t_us);  // An instant sample is complete at its trigger.
-      if (taps_.on_currents) {
+      if (taps_.on_currents && !taps_.currents_every_step) {
         tap_currents = true;
         tap_I = amps_->currents_A();
       }
+    }
+    if (taps_.on_currents && taps_.currents_every_step) {
+      tap_currents = true;
+      tap_I = amps_->currents_A();
     }
     tap_utime = t_us;
   }

@@ -23,6 +23,10 @@
 //                      is given (simulation), else against the controller's own estimate
 // Every estimate is scored against the truth at its sample time when there is one.
 //
+// Monitor mode (RuntimeConfig::monitor_only; lockstep only): stages 1-4 and the scores, no
+// controller and no coil driver: the open loop of a replay (runtime/replay_devices.h), whose
+// environment sets the clock to each recorded event in turn.
+//
 // Time: the clock gives microseconds of the shared time base; the run starts at the clock's
 // time `epoch` and the controller sees seconds since then (estimates' utime_sample are
 // re-based the same way). Devices stamp samples in the shared time base.
@@ -45,6 +49,7 @@
 //                 MAGLOC_STATUS) off the control thread.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -77,6 +82,11 @@ struct RuntimeConfig {
   double score_after_s = 0.5;
   /// Calibration stage: subtract the modelled background field (controller.background_field_T).
   bool subtract_background = true;
+  /// Open loop: sensor source, calibration, localizers, pose sources and their scores only; no
+  /// controller is built or stepped and Devices::coils may be null (control_source is unused).
+  /// Lockstep only; the step times are the environment's (env->utime() after each Integrate(),
+  /// which may jump), and the run ends when the time passes duration_s.
+  bool monitor_only = false;
   control::ControllerConfig controller;
   control::PathConfig path;
   /// The setpoint path's clock starts at the first control cycle with a pose (not at the start
@@ -103,11 +113,19 @@ struct RuntimeConfig {
 };
 
 struct ErrorStats {
-  double rms = 0.0, max = 0.0;
+  double rms = 0.0, max = 0.0, mean = 0.0;
+  /// Quantiles from a log-spaced histogram (kBinsPerDecade bins a decade from kLowest): within
+  /// half a bin (about 2.3%) of the exact ones; errors below kLowest count in the first bin.
+  double median = 0.0, p95 = 0.0;
   long count = 0;
-  double sum_sq = 0.0;
+  double sum = 0.0, sum_sq = 0.0;
+  static constexpr int kBinsPerDecade = 50;
+  static constexpr int kDecades = 12;
+  static constexpr double kLowest = 1e-12;
+  std::array<std::uint32_t, kBinsPerDecade * kDecades> bins{};
   void Add(double e);
   void Finish();
+  double Quantile(double q) const;
 };
 
 struct LocalizerStats {
@@ -200,7 +218,8 @@ struct CycleSnapshot {
   const DeadlineStats* deadlines = nullptr;
 };
 /// Returns false to stop the run. Lockstep: every cycle. Real time: about 10 Hz, from the
-/// controller thread (keep it short; `latest`, `frame` are null there).
+/// controller thread (keep it short; `latest`, `frame` are null there). Monitor mode: after
+/// every step that read a frame, with `setpoint` and `control` null.
 using CycleHook = std::function<bool(const CycleSnapshot&)>;
 
 /// Where the stages' products go besides the loop (the bus). Called from several threads:
@@ -265,6 +284,7 @@ class Runtime {
                         const CycleHook& hook = nullptr);
 
   const RuntimeConfig& config() const { return config_; }
+  /// Precondition: not monitor_only (no controller is built then).
   const control::LevitationController& controller() const { return *controller_; }
 
  private:

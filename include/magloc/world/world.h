@@ -135,6 +135,9 @@ class World final : public devices::Environment {
   struct Taps {
     std::function<void(std::int64_t utime, const control::PlantState& truth)> on_truth;
     std::function<void(std::int64_t utime, const control::CoilVector& currents_A)> on_currents;
+    /// on_currents at every plant step (the whole history the world's current monitor keeps,
+    /// so a recording can reproduce the localizers' window means), not once per frame.
+    bool currents_every_step = false;
   };
   void set_taps(Taps taps) { taps_ = std::move(taps); }
 

@@ -924,7 +924,11 @@ void RegisterDemo(CLI::App& root) {
     const LevitationResult r =
         RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
                      Scheduler::kRealtime, RealtimeStatusHook(!*json_out), outbox.get(),
-                     false, nullptr, WorldTaps(outbox.get(), !record_path->empty()));
+                     false, nullptr,
+                     // One measured-current sample per frame: 8 kHz more on the bus would load
+                     // the real-time run, whose recording cannot be replayed exactly anyway (its
+                     // localizer threads solve the newest frame only, the recorder is on udpm).
+                     WorldTaps(outbox.get(), false));
     outbox->Close();
     if (tty && !*json_out) std::fprintf(stdout, "\n");
     if (recorder) {

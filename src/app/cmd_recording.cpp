@@ -832,11 +832,7 @@ void RunReplayImpl(const ReplayFlags& f) {
   if (!streams.optotrak.empty()) {
     tracker = std::make_unique<runtime::ReplayTracker>(streams.optotrak, &clock);
   }
-  std::vector<std::int64_t> events;
-  events.reserve(array.size() + streams.optotrak.size());
-  for (std::size_t k = 0; k < array.size(); ++k) events.push_back(array.ReadyUtime(k));
-  for (const auto& e : streams.optotrak) events.push_back(e.utime_sample);
-  runtime::ReplayEnvironment env(std::move(events));
+  runtime::ReplayEnvironment env(runtime::ReplayEvents(array, tracker.get()));
   ReplayOutbox outbox(algo, "replay:" + f.log, lcm.get(), out.get(),
                       reference.empty() ? nullptr : &reference, reference_channel);
   runtime::Devices d;

@@ -148,6 +148,23 @@ sensors::ReadStatus ReplaySensorArray::Read(sensors::SensorFrame* frame, double 
   return sensors::ReadStatus::kOk;
 }
 
+std::vector<std::int64_t> ReplayEvents(const ReplaySensorArray& array,
+                                       const ReplayTracker* tracker) {
+  std::vector<std::int64_t> events;
+  events.reserve(array.size() + 1 + (tracker != nullptr ? tracker->poses().size() : 0));
+  for (std::size_t k = 0; k < array.size(); ++k) {
+    const sensors::SensorFrame& f = array.frames()[k];
+    if (k == 0 || f.utime_sample - f.window_us / 2 < events.front()) {
+      events.insert(events.begin(), f.utime_sample - f.window_us / 2);
+    }
+    events.push_back(array.ReadyUtime(k));
+  }
+  if (tracker != nullptr) {
+    for (const auto& e : tracker->poses()) events.push_back(e.utime_sample);
+  }
+  return events;
+}
+
 // ---- ReplayCurrentMonitor ----------------------------------------------------------------------
 
 ReplayCurrentMonitor::ReplayCurrentMonitor(const std::vector<StampedCurrents>& samples,

@@ -19,3 +19,14 @@ target_compile_definitions(hardware_loop_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:
 add_dependencies(hardware_loop_test magloc)
 gtest_discover_tests(hardware_loop_test DISCOVERY_TIMEOUT 60
   PROPERTIES LABELS "realtime;hil;lcm;cli" TIMEOUT 120 RUN_SERIAL TRUE)
+# `magloc replay` of a `magloc demo --in-process --record` log reproduces the live maglev
+# estimates to within 1 um (matched by sample time; both on the simulated clock), and a
+# replay that takes the frames as instants does not (the control).
+magloc_test(replay_cli_test SOURCES replay_cli_test.cpp DEPS magloc_bus magloc_lcmtypes
+  nlohmann_json::nlohmann_json LABELS "lcm;cli" TIMEOUT 120)
+target_compile_definitions(replay_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(replay_cli_test magloc)
+# The replay devices on a simulated clock: event stepping, frame and pose gating, held and
+# linear currents.
+magloc_test(replay_devices_test SOURCES replay_devices_test.cpp DEPS magloc_runtime
+  LABELS quick TIMEOUT 30)

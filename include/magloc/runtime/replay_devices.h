@@ -112,6 +112,12 @@ class ReplaySensorArray final : public sensors::SensorArray {
   std::size_t next_ = 0;
 };
 
+/// The replay clock's events for `array` and `tracker` (may be null): each frame's readable
+/// time, each pose's sample time, and the start of the earliest frame's window (so the run's
+/// epoch, its first event, precedes every sample: nothing is dropped as sampled before it).
+std::vector<std::int64_t> ReplayEvents(const ReplaySensorArray& array,
+                                       const class ReplayTracker* tracker);
+
 class ReplayCurrentMonitor final : public devices::CurrentMonitor {
  public:
   enum class Model {

@@ -101,12 +101,14 @@ Eigen::MatrixXd ModelGainMatrix(const Rig& rig_in, const std::string& coil_model
 // Every log a command reads comes through here: a regular file (not a directory or a stream),
 // read with the libraries' own stderr lines kept out of the terminal (--verbose shows them),
 // and holding frames. A bad log is a bad input file: exit 2.
-bus::Recording LoadLog(const std::string& path, bool quiet) {
+// `tap` (optional) sees every event of the same pass (bus::LoadRecording).
+bus::Recording LoadLog(const std::string& path, bool quiet, const bus::EventTap& tap = nullptr) {
   io::CheckRegularFile(path);
   bus::Recording rec;
   try {
     const io::QuietStderr quiet_library(io::Verbose());
-    rec = bus::LoadRecording(path);
+    bus::LogReader reader(path);
+    rec = bus::LoadRecording(&reader, tap);
   } catch (const std::runtime_error& e) {
     throw UsageError(e.what());
   }
@@ -681,7 +683,10 @@ void RunReplayImpl(const ReplayFlags& f) {
   if (!f.out.empty()) {
     io::CheckOutputPath(f.out, {f.log, f.calibration, f.coil_model, f.rig}, "--out");
   }
-  bus::Recording rec = LoadLog(f.log, f.json);
+  // One pass of one reader: the frames (and the checks on them) and the replay devices' streams.
+  runtime::ReplayStreamsReader streams_reader;
+  bus::Recording rec = LoadLog(f.log, f.json, streams_reader.Tap());
+  runtime::ReplayStreams streams = streams_reader.Finish(rec.report);
   Rig rig = LoadRigOrDefault(f.rig);
   CheckLogForRig(&rec, rig, f.log);
   // Paced replay sleeps until each frame's time: a log whose clock jumps would sleep for
@@ -726,12 +731,6 @@ void RunReplayImpl(const ReplayFlags& f) {
   }
 
   // The log's other streams: currents (measured, else commanded), the tracker, the reference.
-  runtime::ReplayStreams streams;
-  {
-    const io::QuietStderr quiet_library(io::Verbose());
-    bus::LogReader reader(f.log);
-    streams = runtime::ReadReplayStreams(&reader);
-  }
   std::string reference_channel;
   runtime::ReplayPoses reference(streams.Reference(&reference_channel));
 

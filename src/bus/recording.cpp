@@ -421,7 +421,9 @@ Recording LoadRecording(const std::string& path) {
   return LoadRecording(&reader);
 }
 
-Recording LoadRecording(LogReader* reader_ptr) {
+Recording LoadRecording(LogReader* reader_ptr) { return LoadRecording(reader_ptr, nullptr); }
+
+Recording LoadRecording(LogReader* reader_ptr, const EventTap& tap) {
   LogReader& reader = *reader_ptr;
   Recording rec;
   std::vector<RecordedSample> raw, calibrated;
@@ -434,6 +436,7 @@ Recording LoadRecording(LogReader* reader_ptr) {
   lcmt_magnet_pose pmsg;
   lcmt_coil_currents cmsg;
   while (reader.Next(&ev)) {
+    if (tap) tap(ev, &reader);
     if (ev.channel == kChannelFrameRaw || ev.channel == kChannelFrame) {
       RecordedSample s;
       if (!Decode(ev, &fmsg) || !FrameFromLcm(fmsg, &s.frame)) {

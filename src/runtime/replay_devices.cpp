@@ -43,46 +43,41 @@ std::vector<StampedPose> ReplayStreams::Reference(std::string* channel) const {
   return {};
 }
 
-ReplayStreams ReadReplayStreams(bus::LogReader* reader) {
-  ReplayStreams s;
-  bus::LogEventView ev;
-  magloc::lcmt_coil_currents cmsg;
-  magloc::lcmt_magnet_pose pmsg;
-  const std::string optotrak = bus::channels::PoseChannel("optotrak");
-  const std::string velmex = bus::channels::PoseChannel("velmex");
-  while (reader->Next(&ev)) {
-    const bool measured = ev.channel == bus::channels::kCurrentsMeasured;
-    const bool commanded = ev.channel == bus::channels::kCurrents;
-    if (measured || commanded) {
-      if (!bus::DecodeEvent(ev, &cmsg)) {
-        reader->CountDecodeFailure();
-        continue;
-      }
-      StampedCurrents c{cmsg.utime, bus::CurrentsFromLcm(cmsg)};
-      if (!c.currents_A.allFinite()) {
-        ++s.non_finite;
-        continue;
-      }
-      (measured ? s.measured : s.commanded).push_back(std::move(c));
-    } else if (ev.channel == bus::channels::kTruth || ev.channel == optotrak ||
-               ev.channel == velmex) {
-      if (!bus::DecodeEvent(ev, &pmsg)) {
-        reader->CountDecodeFailure();
-        continue;
-      }
-      const localize::PoseEstimate e = bus::EstimateFromLcm(pmsg);
-      if (!Finite(e.pose)) {
-        ++s.non_finite;
-        continue;
-      }
-      if (ev.channel == optotrak) {
-        s.optotrak.push_back(e);
-      } else {
-        (ev.channel == velmex ? s.velmex : s.truth).push_back({e.utime_sample, e.pose});
-      }
+void ReplayStreamsReader::Add(const bus::LogEventView& ev, bus::LogReader* reader) {
+  const bool measured = ev.channel == bus::channels::kCurrentsMeasured;
+  const bool commanded = ev.channel == bus::channels::kCurrents;
+  const bool optotrak = ev.channel == bus::channels::PoseChannel("optotrak");
+  const bool velmex = ev.channel == bus::channels::PoseChannel("velmex");
+  if (measured || commanded) {
+    if (!bus::DecodeEvent(ev, &cmsg_)) {
+      if (measured && reader != nullptr) reader->CountDecodeFailure();
+      return;
+    }
+    StampedCurrents c{cmsg_.utime, bus::CurrentsFromLcm(cmsg_)};
+    if (!c.currents_A.allFinite()) {
+      ++s_.non_finite;
+      return;
+    }
+    (measured ? s_.measured : s_.commanded).push_back(std::move(c));
+  } else if (ev.channel == bus::channels::kTruth || optotrak || velmex) {
+    if (!bus::DecodeEvent(ev, &pmsg_)) return;  // counted by LoadRecording
+    const localize::PoseEstimate e = bus::EstimateFromLcm(pmsg_);
+    if (!Finite(e.pose)) {
+      ++s_.non_finite;
+      return;
+    }
+    if (optotrak) {
+      s_.optotrak.push_back(e);
+    } else {
+      (velmex ? s_.velmex : s_.truth).push_back({e.utime_sample, e.pose});
     }
   }
-  s.report = reader->report();
+}
+
+ReplayStreams ReplayStreamsReader::Finish(const bus::LogReadReport& report) {
+  ReplayStreams s = std::move(s_);
+  s_ = ReplayStreams();
+  s.report = report;
   const auto by_utime = [](const auto& x) { return x.utime; };
   SortByTime(&s.measured, by_utime);
   SortByTime(&s.commanded, by_utime);
@@ -90,6 +85,13 @@ ReplayStreams ReadReplayStreams(bus::LogReader* reader) {
   SortByTime(&s.velmex, by_utime);
   SortByTime(&s.optotrak, [](const localize::PoseEstimate& e) { return e.utime_sample; });
   return s;
+}
+
+ReplayStreams ReadReplayStreams(bus::LogReader* reader) {
+  ReplayStreamsReader r;
+  bus::LogEventView ev;
+  while (reader->Next(&ev)) r.Add(ev, reader);
+  return r.Finish(reader->report());
 }
 
 // ---- ReplayEnvironment -------------------------------------------------------------------------

@@ -17,6 +17,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -196,6 +197,12 @@ struct Recording {
 Recording LoadRecording(const std::string& path);
 /// The same from an open reader (read to its end).
 Recording LoadRecording(LogReader* reader);
+/// Called with every event LoadRecording reads, before it uses it: for a consumer of the
+/// channels a Recording does not keep (the replay devices' measured currents), so that one
+/// pass of one reader serves both. A tap counts decode failures only on channels LoadRecording
+/// does not decode itself.
+using EventTap = std::function<void(const LogEventView& event, LogReader* reader)>;
+Recording LoadRecording(LogReader* reader, const EventTap& tap);
 
 /// Decodes an lcm-gen message from a log event: false when the payload is not a whole message
 /// of this type (wrong fingerprint, short, trailing bytes, or a negative array or string length,

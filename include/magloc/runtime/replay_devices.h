@@ -18,8 +18,9 @@
 //                        time line (MAGLOC_TRUTH, else MAGLOC_POSE_OPTOTRAK, else _VELMEX), the
 //                        newest at or before a time (none before the first)
 //
-// Pure: no threads, no sleeping; everything is in memory (the log is read once per stream
-// set, by ReadReplayStreams). Single-threaded use (the lockstep scheduler).
+// Pure: no threads, no sleeping; everything is in memory, from one pass of one bus::LogReader
+// (bus::LoadRecording for the frames, with ReplayStreamsReader as its tap for the rest; the
+// viewer reads logs with the same LogReader). Single-threaded use (the lockstep scheduler).
 #pragma once
 
 #include <cstdint>
@@ -34,6 +35,8 @@
 #include "magloc/control/tracker.h"
 #include "magloc/core/pose.h"
 #include "magloc/devices/devices.h"
+#include "magloc/lcmt_coil_currents.hpp"
+#include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/localize/localizer.h"
 #include "magloc/sensors/current_history.h"
 #include "magloc/sensors/sensor_array.h"
@@ -63,7 +66,26 @@ struct ReplayStreams {
   std::vector<StampedPose> Reference(std::string* channel) const;
 };
 
-/// Reads the streams of `reader` to its end (decode failures are counted in its report).
+/// Collects the streams from the events of a pass over a log: give it as the tap of
+/// bus::LoadRecording (one pass of one reader for the frames and the rest), then Finish().
+class ReplayStreamsReader {
+ public:
+  /// Decode failures are counted (in `reader`'s report) only on MAGLOC_CURRENTS_MEASURED, the
+  /// one channel here that LoadRecording does not decode itself.
+  void Add(const bus::LogEventView& event, bus::LogReader* reader);
+  bus::EventTap Tap() {
+    return [this](const bus::LogEventView& e, bus::LogReader* r) { Add(e, r); };
+  }
+  /// The streams in time order, with `report`.
+  ReplayStreams Finish(const bus::LogReadReport& report);
+
+ private:
+  ReplayStreams s_;
+  magloc::lcmt_coil_currents cmsg_;
+  magloc::lcmt_magnet_pose pmsg_;
+};
+
+/// Reads the streams of `reader` to its end on their own (decode failures all counted).
 ReplayStreams ReadReplayStreams(bus::LogReader* reader);
 
 /// The replay clock: one step per event time (duplicates kept: two frames readable at the

@@ -492,7 +492,8 @@ void RunRecord(const RecordFlags& f_in) {
       localize::PoseEstimate e;
       e.utime_sample = s.frame.utime_sample;
       e.pose = r.pose;
-      e.status = r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
+      e.status =
+        r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
       e.iterations = r.iterations;
       bus::EstimateToLcm(e, s.frame.utime_sample, f.localizer, f.rate_hz, &pmsg);
       writer.Write(bus::PoseChannel(f.localizer), s.frame.utime_sample, pmsg);
@@ -576,7 +577,8 @@ class ChainedFitLocalizer final : public localize::Localizer {
     const calib::PoseFitResult r = fit_.Solve(*in.frame, cp, given);
     localize::PoseEstimate e;
     e.pose = r.pose;
-    e.status = r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
+    e.status =
+        r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
     e.iterations = r.iterations;
     return e;
   }
@@ -867,7 +869,8 @@ void RunReplayImpl(const ReplayFlags& f) {
       const double now_s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
       if (due_s > now_s) {
-        std::this_thread::sleep_for(std::chrono::duration<double>(std::min(due_s - now_s, kMaxFrameGap_s)));
+        const double wait_s = std::min(due_s - now_s, kMaxFrameGap_s);
+        std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
       }
     }
     return true;
@@ -909,7 +912,9 @@ void RunReplayImpl(const ReplayFlags& f) {
     if (tracker) {
       const runtime::LocalizerStats& o = res.localizers.at("optotrak");
       j["optotrak"] = {{"poses", o.estimates},
-                       {"position_error_mm", o.position_m.count > 0 ? json(kMmPerM * o.position_m.mean) : json(nullptr)}};
+                       {"position_error_mm", o.position_m.count > 0
+                                                 ? json(kMmPerM * o.position_m.mean)
+                                                 : json(nullptr)}};
     }
     if (scored) j["error"] = SummaryJson(sum);
     if (live != rec.estimates.end()) {

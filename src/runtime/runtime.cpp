@@ -358,8 +358,10 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
   }
   const auto wall0 = std::chrono::steady_clock::now();
   RunResult res;
-  res.current_step_A.reserve(static_cast<std::size_t>(
-      std::min(1e6, config_.duration_s * config_.controller.rate_hz + 16.0)));
+  if (!config_.monitor_only) {  // no commands in monitor mode
+    res.current_step_A.reserve(static_cast<std::size_t>(
+        std::min(1e6, config_.duration_s * config_.controller.rate_hz + 16.0)));
+  }
   have_last_command_ = false;
   res.scheduler = "lockstep";
   epoch_us_ = env->utime();

@@ -925,10 +925,12 @@ void RegisterDemo(CLI::App& root) {
         RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
                      Scheduler::kRealtime, RealtimeStatusHook(!*json_out), outbox.get(),
                      false, nullptr,
-                     // One measured-current sample per frame: 8 kHz more on the bus would load
-                     // the real-time run, whose recording cannot be replayed exactly anyway (its
-                     // localizer threads solve the newest frame only, the recorder is on udpm).
-                     WorldTaps(outbox.get(), false));
+                     // Recording: every plant step's measured currents (8 kHz more on the bus).
+                     // Replays of 3 s demos: 2009-2020 of ~2060 estimates good in both within
+                     // 1 um of the live ones (the rest: frames lost on udpm, frames the live
+                     // localizer thread skipped); with one sample per frame 0-1 of 12-37. The
+                     // runs stayed STABLE with 0-1 deadlines skipped (3 of 3).
+                     WorldTaps(outbox.get(), !record_path->empty()));
     outbox->Close();
     if (tty && !*json_out) std::fprintf(stdout, "\n");
     if (recorder) {

@@ -732,36 +732,24 @@ void RunReplayImpl(const ReplayFlags& f) {
     window_us = std::llround(sensors::SensorSpecByName(sim_sensor).conversion_window_s * 1e6);
   }
 
-  // The log's other streams: currents (measured, else commanded), the tracker, the reference.
-  std::string reference_channel;
-  runtime::ReplayPoses reference(streams.Reference(&reference_channel));
+  // The replay devices over the log's streams: the currents (measured, else commanded), the
+  // Optotrak, the reference poses.
+  runtime::ReplaySession session(streams, rig.num_coils());
+  runtime::ReplayPoses* reference = session.reference();
+  const std::string& reference_channel = session.reference_channel();
+  runtime::ReplayCurrentMonitor* monitor = &session.currents();
+  if (session.currents_are_commanded() && algo != "dipole") {
+    std::cerr << "warning: " << f.log << " has no MAGLOC_CURRENTS_MEASURED: the " << algo
+              << " localizer subtracts the commanded MAGLOC_CURRENTS (each held until the "
+                 "next), not the currents that flowed\n";
+  }
 
   Rig lrig = rig;
   if (cal && !f.simulated) calib::ApplyCalibration(*cal, &lrig);
-  const bool has_currents = !streams.measured.empty() || !streams.commanded.empty();
   Eigen::MatrixXd G;
-  if (algo == "maglev" || algo == "given-orientation" || (f.simulated && has_currents)) {
+  if (algo == "maglev" || algo == "given-orientation" ||
+      (f.simulated && session.currents_channel() != "none")) {
     G = ModelGainMatrix(lrig, f.coil_model);
-  }
-  std::unique_ptr<runtime::ReplayCurrentMonitor> monitor;
-  std::string currents_channel = "none";
-  if (!streams.measured.empty()) {
-    monitor = std::make_unique<runtime::ReplayCurrentMonitor>(
-        streams.measured, runtime::ReplayCurrentMonitor::Model::kLinear);
-    currents_channel = bus::channels::kCurrentsMeasured;
-  } else if (!streams.commanded.empty()) {
-    monitor = std::make_unique<runtime::ReplayCurrentMonitor>(
-        streams.commanded, runtime::ReplayCurrentMonitor::Model::kHold);
-    currents_channel = bus::channels::kCurrents;
-    if (algo != "dipole") {
-      std::cerr << "warning: " << f.log << " has no MAGLOC_CURRENTS_MEASURED: the " << algo
-                << " localizer subtracts the commanded MAGLOC_CURRENTS (each held until the "
-                   "next), not the currents that flowed\n";
-    }
-  } else {
-    monitor = std::make_unique<runtime::ReplayCurrentMonitor>(
-        std::vector<runtime::StampedCurrents>{{0, Eigen::VectorXd::Zero(rig.num_coils())}},
-        runtime::ReplayCurrentMonitor::Model::kHold);
   }
 
   // The frames: as recorded, or (--simulated-sensors, Table 3-5 #16) regenerated from the
@@ -775,7 +763,7 @@ void RunReplayImpl(const ReplayFlags& f) {
     for (const bus::RecordedSample& s : rec.samples) {
       if (!s.has_truth) continue;
       MagnetPose truth = s.truth;
-      reference.TruthAt(s.frame.utime_sample, &truth);
+      if (reference != nullptr) reference->TruthAt(s.frame.utime_sample, &truth);
       frame.utime_sample = s.frame.utime_sample;
       calib::SimulateFrame(rig, calib::ArrayCalibration::Identity(rig.num_sensors()), &truth,
                            Eigen::VectorXd(), nullptr, f.noise_gauss * kTeslaPerGauss, 0.0, 0,
@@ -826,43 +814,22 @@ void RunReplayImpl(const ReplayFlags& f) {
   std::vector<runtime::NamedLocalizer> localizers;
   localizers.push_back({algo, std::move(localizer)});
 
-  // The replay devices on the replay clock, the runtime in monitor mode over them.
-  devices::SimClock clock;
-  runtime::ReplaySensorArray array(std::move(frames), window_us, &clock, "replay " + f.log);
-  std::unique_ptr<runtime::ReplayTracker> tracker;
-  if (!streams.optotrak.empty()) {
-    tracker = std::make_unique<runtime::ReplayTracker>(streams.optotrak, &clock);
-  }
-  runtime::ReplayEnvironment env(runtime::ReplayEvents(array, tracker.get()));
-  ReplayOutbox outbox(algo, "replay:" + f.log, lcm.get(), out.get(),
-                      reference.empty() ? nullptr : &reference, reference_channel);
-  runtime::Devices d;
-  d.clock = &clock;
-  d.sensors = &array;
-  d.currents = monitor.get();
-  d.imu = reference.empty() ? nullptr : &reference;
-  d.tracker = tracker.get();
-  d.truth = reference.empty() ? nullptr : &reference;
-  d.outbox = &outbox;
-  d.publish_tracker = false;
-  d.frame_source = "replay:" + f.log;
+  // The runtime in monitor mode over the replay devices, paced unless --fast.
+  ReplayOutbox outbox(algo, "replay:" + f.log, lcm.get(), out.get(), reference,
+                      reference_channel);
+  runtime::ReplaySession::RunOptions ro;
+  ro.window_us = window_us;
+  ro.eddy_model_tau_s = std::isnan(f.eddy_model_ms) ? rig.eddy_tau_s : f.eddy_model_ms * 1e-3;
   if (cal && !f.simulated) {
     const calib::ArrayCalibration* c = cal.get();
-    d.frame_calibration = [c](sensors::SensorFrame* fr) { calib::ApplyCalibration(*c, fr); };
+    ro.frame_calibration = [c](sensors::SensorFrame* fr) { calib::ApplyCalibration(*c, fr); };
   }
-  runtime::RuntimeConfig rc;
-  rc.monitor_only = true;
-  rc.duration_s = env.span_s() + 0.5;
-  rc.score_after_s = 0.0;
-  rc.subtract_background = false;  // replayed frames are as the log has them (+ --calibration)
-  rc.eddy_model_tau_s = std::isnan(f.eddy_model_ms) ? rig.eddy_tau_s : f.eddy_model_ms * 1e-3;
-  if (const std::string e = rc.Validate(); !e.empty()) throw UsageError("replay: " + e);
-  runtime::Runtime rt(rig, nullptr, rc, d, std::move(localizers));
-
-  Progress progress("replay", static_cast<long>(array.size()));
+  ro.outbox = &outbox;
+  ro.description = "replay:" + f.log;
+  Progress progress("replay", static_cast<long>(frames.size()));
   const auto wall0 = std::chrono::steady_clock::now();
   long replayed = 0;
-  const runtime::CycleHook hook = [&](const runtime::CycleSnapshot& s) {
+  ro.hook = [&](const runtime::CycleSnapshot& s) {
     progress.Update(++replayed);
     if (!f.fast) {
       const double due_s = s.t_s / f.speed;
@@ -875,7 +842,12 @@ void RunReplayImpl(const ReplayFlags& f) {
     }
     return true;
   };
-  const runtime::RunResult res = rt.RunLockstep(&env, &clock, hook);
+  runtime::RunResult res;
+  try {
+    res = session.Run(rig, std::move(frames), std::move(localizers), ro);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("replay: ") + e.what());
+  }
   progress.Finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const runtime::LocalizerStats& st = res.localizers.at(algo);
@@ -890,7 +862,7 @@ void RunReplayImpl(const ReplayFlags& f) {
     out_file->Commit();
   }
   // The runtime's scores of the replayed estimates against the log's reference pose.
-  const bool scored = !reference.empty();
+  const bool scored = reference != nullptr;
   calib::ErrorSummary sum;
   sum.failed = static_cast<int>(st.estimates - st.good);
   sum.frames = static_cast<int>(st.position_m.count) + sum.failed;
@@ -907,9 +879,10 @@ void RunReplayImpl(const ReplayFlags& f) {
            {"wall_s", wall}, {"solve_rate_hz", solve_rate},
            {"cold_starts", chained != nullptr ? chained->cold_starts() : outbox.cold_starts},
            {"log_report", ReportJson(rec.report)},
-           {"sensor", sensor_name}, {"window_us", window_us}, {"currents", currents_channel},
+           {"sensor", sensor_name}, {"window_us", window_us},
+           {"currents", session.currents_channel()},
            {"truth_channel", reference_channel}, {"scheduler", res.scheduler}};
-    if (tracker) {
+    if (res.localizers.count("optotrak") > 0) {
       const runtime::LocalizerStats& o = res.localizers.at("optotrak");
       j["optotrak"] = {{"poses", o.estimates},
                        {"position_error_mm", o.position_m.count > 0

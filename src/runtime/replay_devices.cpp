@@ -267,4 +267,55 @@ bool ReplayPoses::DirectionAt(std::int64_t utime, Eigen::Vector3d* direction) {
   return true;
 }
 
+// ---- ReplaySession -----------------------------------------------------------------------------
+
+ReplaySession::ReplaySession(const ReplayStreams& streams, int num_coils)
+    : reference_(streams.Reference(&reference_channel_)), optotrak_(streams.optotrak) {
+  if (!streams.measured.empty()) {
+    currents_ = std::make_unique<ReplayCurrentMonitor>(streams.measured,
+                                                       ReplayCurrentMonitor::Model::kLinear);
+    currents_channel_ = bus::channels::kCurrentsMeasured;
+  } else if (!streams.commanded.empty()) {
+    currents_ = std::make_unique<ReplayCurrentMonitor>(streams.commanded,
+                                                       ReplayCurrentMonitor::Model::kHold);
+    currents_channel_ = bus::channels::kCurrents;
+  } else {
+    currents_ = std::make_unique<ReplayCurrentMonitor>(
+        std::vector<StampedCurrents>{{0, Eigen::VectorXd::Zero(std::max(1, num_coils))}},
+        ReplayCurrentMonitor::Model::kHold);
+  }
+}
+
+bool ReplaySession::currents_are_commanded() const {
+  return currents_channel_ == bus::channels::kCurrents;
+}
+
+RunResult ReplaySession::Run(const Rig& rig, std::vector<sensors::SensorFrame> frames,
+                             std::vector<NamedLocalizer> localizers, const RunOptions& o) {
+  devices::SimClock clock;
+  ReplaySensorArray array(std::move(frames), o.window_us, &clock, o.description);
+  std::unique_ptr<ReplayTracker> tracker;
+  if (!optotrak_.empty()) tracker = std::make_unique<ReplayTracker>(optotrak_, &clock);
+  ReplayEnvironment env(ReplayEvents(array, tracker.get()));
+  Devices d;
+  d.clock = &clock;
+  d.sensors = &array;
+  d.currents = currents_.get();
+  d.imu = reference();
+  d.tracker = tracker.get();
+  d.truth = reference();
+  d.outbox = o.outbox;
+  d.publish_tracker = false;
+  d.frame_source = o.description;
+  d.frame_calibration = o.frame_calibration;
+  RuntimeConfig rc;
+  rc.monitor_only = true;
+  rc.duration_s = env.span_s() + 0.5;  // the environment steps past the last event
+  rc.score_after_s = 0.0;
+  rc.subtract_background = false;  // the frames as the log has them (+ frame_calibration)
+  rc.eddy_model_tau_s = o.eddy_model_tau_s;
+  Runtime rt(rig, nullptr, rc, d, std::move(localizers));
+  return rt.RunLockstep(&env, &clock, o.hook);
+}
+
 }  // namespace magloc::runtime

@@ -175,6 +175,37 @@ TEST(RuntimeMonitorMode, SolvesEveryReplayedFrameWithItsWindowCurrentsAndScoresT
   EXPECT_THROW(rt.RunRealtime(&env), std::invalid_argument);
 }
 
+TEST(ReplaySession, TakesTheMeasuredCurrentsAndFallsBackToTheCommandedHeld) {
+  ReplayStreams streams;
+  streams.commanded = {{100, Eigen::VectorXd::Constant(2, 1.0)},
+                       {200, Eigen::VectorXd::Constant(2, 3.0)}};
+  {
+    ReplaySession commanded_only(streams, 2);
+    EXPECT_EQ(commanded_only.currents_channel(), "MAGLOC_CURRENTS");
+    EXPECT_TRUE(commanded_only.currents_are_commanded());
+    EXPECT_EQ(commanded_only.currents().model(), ReplayCurrentMonitor::Model::kHold);
+    EXPECT_EQ(commanded_only.reference(), nullptr);
+  }
+  streams.measured = {{100, Eigen::VectorXd::Constant(2, 0.5)},
+                      {200, Eigen::VectorXd::Constant(2, 2.5)}};
+  MagnetPose p;
+  p.position_m = Eigen::Vector3d(0, 0, 0.03);
+  streams.velmex = {{100, p}};
+  localize::PoseEstimate o;
+  o.utime_sample = 100;
+  streams.optotrak = {o};
+  ReplaySession s(streams, 2);
+  EXPECT_EQ(s.currents_channel(), "MAGLOC_CURRENTS_MEASURED");
+  EXPECT_FALSE(s.currents_are_commanded());
+  Eigen::VectorXd c;
+  ASSERT_TRUE(s.currents().Currents(150, 150, &c));
+  EXPECT_DOUBLE_EQ(c(1), 1.5);
+  // The Optotrak is the reference before the Velmex (and MAGLOC_TRUTH before both).
+  EXPECT_EQ(s.reference_channel(), "MAGLOC_POSE_OPTOTRAK");
+  streams.truth = {{100, p}};
+  EXPECT_EQ(ReplaySession(streams, 2).reference_channel(), "MAGLOC_TRUTH");
+}
+
 TEST(ErrorStats, QuantilesFromTheHistogramAreWithinHalfABin) {
   ErrorStats s;
   for (int k = 1; k <= 100; ++k) s.Add(1e-6 * k);  // 1 .. 100 um

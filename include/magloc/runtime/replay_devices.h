@@ -17,6 +17,7 @@
 //   ReplayPoses          devices::TruthSource and devices::DirectionSource: a reference pose
 //                        time line (MAGLOC_TRUTH, else MAGLOC_POSE_OPTOTRAK, else _VELMEX), the
 //                        newest at or before a time (none before the first)
+//   ReplaySession        all of them over one log, and the runtime in monitor mode over them
 //
 // Pure: no threads, no sleeping; everything is in memory, from one pass of one bus::LogReader
 // (bus::LoadRecording for the frames, with ReplayStreamsReader as its tap for the rest; the
@@ -24,6 +25,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <utility>
@@ -38,6 +40,7 @@
 #include "magloc/lcmt_coil_currents.hpp"
 #include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/localize/localizer.h"
+#include "magloc/runtime/runtime.h"
 #include "magloc/sensors/current_history.h"
 #include "magloc/sensors/sensor_array.h"
 
@@ -184,6 +187,44 @@ class ReplayPoses final : public devices::TruthSource, public devices::Direction
  private:
   const StampedPose* At(std::int64_t utime) const;
   std::vector<StampedPose> poses_;
+};
+
+/// A replay of one log: the devices over its streams, built once (the reference poses, the
+/// current monitor, the tracker), and Run(): the runtime in monitor mode over them and the
+/// log's frames, on the replay clock. The caller brings the localizers, the array calibration
+/// and the outbox (where the estimates go).
+class ReplaySession {
+ public:
+  /// `num_coils`: zero currents of this size when the log has none.
+  ReplaySession(const ReplayStreams& streams, int num_coils);
+  /// MAGLOC_CURRENTS_MEASURED, MAGLOC_CURRENTS (the commanded ones: a fallback, held) or "none".
+  const std::string& currents_channel() const { return currents_channel_; }
+  bool currents_are_commanded() const;
+  /// The reference time line's channel ("" none) and the poses (null when none).
+  const std::string& reference_channel() const { return reference_channel_; }
+  ReplayPoses* reference() { return reference_.empty() ? nullptr : &reference_; }
+  ReplayCurrentMonitor& currents() { return *currents_; }
+
+  struct RunOptions {
+    std::int64_t window_us = 0;   ///< Stamped on frames without a window (ReplaySensorArray).
+    double eddy_model_tau_s = 0.0;
+    /// Array calibration applied to every frame (Devices::frame_calibration).
+    std::function<void(sensors::SensorFrame*)> frame_calibration;
+    Outbox* outbox = nullptr;
+    CycleHook hook;               ///< After every frame solved (pacing, progress).
+    std::string description = "replay";
+  };
+  /// Replays `frames` (in log order) through `localizers`: every frame is solved, with the
+  /// currents of its window; the Optotrak poses are a pose source; everything is scored
+  /// against the reference. @throws std::invalid_argument for a bad set-up.
+  RunResult Run(const Rig& rig, std::vector<sensors::SensorFrame> frames,
+                std::vector<NamedLocalizer> localizers, const RunOptions& options);
+
+ private:
+  std::string currents_channel_ = "none", reference_channel_;
+  ReplayPoses reference_;
+  std::unique_ptr<ReplayCurrentMonitor> currents_;
+  std::vector<localize::PoseEstimate> optotrak_;
 };
 
 }  // namespace magloc::runtime

@@ -921,16 +921,15 @@ void RegisterDemo(CLI::App& root) {
     }
 #endif
     const auto gain = ResolveCoilModel(rig, *o, &cfg, *json_out);
-    const LevitationResult r =
-        RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
-                     Scheduler::kRealtime, RealtimeStatusHook(!*json_out), outbox.get(),
-                     false, nullptr,
-                     // Recording: every plant step's measured currents (8 kHz more on the bus).
-                     // Replays of 3 s demos: 2009-2020 of ~2060 estimates good in both within
-                     // 1 um of the live ones (the rest: frames lost on udpm, frames the live
-                     // localizer thread skipped); with one sample per frame 0-1 of 12-37. The
-                     // runs stayed STABLE with 0-1 deadlines skipped (3 of 3).
-                     WorldTaps(outbox.get(), !record_path->empty()));
+    const LevitationResult r = RunSimulated(
+        rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain), Scheduler::kRealtime,
+        RealtimeStatusHook(!*json_out), outbox.get(), false, nullptr,
+        // Recording: every plant step's measured currents (8 kHz more on the bus).
+        // Replays of 3 s demos: 2009-2020 of ~2060 estimates good in both within
+        // 1 um of the live ones (the rest: frames lost on udpm, frames the live
+        // localizer thread skipped); with one sample per frame 0-1 of 12-37. The
+        // runs stayed STABLE with 0-1 deadlines skipped (3 of 3).
+        WorldTaps(outbox.get(), !record_path->empty()));
     outbox->Close();
     if (tty && !*json_out) std::fprintf(stdout, "\n");
     if (recorder) {

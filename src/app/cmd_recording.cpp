@@ -5,8 +5,8 @@
 
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <limits>
 #include <map>
@@ -505,7 +505,7 @@ void RunRecord(const RecordFlags& f_in) {
       e.utime_sample = s.frame.utime_sample;
       e.pose = r.pose;
       e.status =
-        r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
+          r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
       e.iterations = r.iterations;
       bus::EstimateToLcm(e, s.frame.utime_sample, f.localizer, f.rate_hz, &pmsg);
       writer.Write(bus::PoseChannel(f.localizer), s.frame.utime_sample, pmsg);
@@ -610,8 +610,12 @@ class ReplayOutbox final : public runtime::Outbox {
  public:
   ReplayOutbox(std::string algo, std::string frame_source, lcm::LCM* lcm, bus::LogWriter* out,
                runtime::ReplayPoses* reference, std::string reference_channel)
-      : algo_(std::move(algo)), frame_source_(std::move(frame_source)), lcm_(lcm), out_(out),
-        reference_(reference), reference_channel_(std::move(reference_channel)) {}
+      : algo_(std::move(algo)),
+        frame_source_(std::move(frame_source)),
+        lcm_(lcm),
+        out_(out),
+        reference_(reference),
+        reference_channel_(std::move(reference_channel)) {}
   void Frame(const sensors::SensorFrame& f, const std::string&) override {
     if (lcm_ == nullptr && out_ == nullptr) return;
     bus::FrameToLcm(f, f.utime_sample, frame_source_, 0, &fmsg_);
@@ -778,8 +782,8 @@ void RunReplayImpl(const ReplayFlags& f) {
       if (reference != nullptr) reference->TruthAt(s.frame.utime_sample, &truth);
       frame.utime_sample = s.frame.utime_sample;
       calib::SimulateFrame(rig, calib::ArrayCalibration::Identity(rig.num_sensors()), &truth,
-                           Eigen::VectorXd(), nullptr, f.noise_gauss * kTeslaPerGauss, 0.0, 0,
-                           &rng, &frame);
+                           Eigen::VectorXd(), nullptr, f.noise_gauss * kTeslaPerGauss, 0.0, 0, &rng,
+                           &frame);
       frame.utime_sample = s.frame.utime_sample;
       frame.window_us = 0;
       if (G.size() > 0 && monitor->Currents(frame.utime_sample, frame.utime_sample, &c) &&
@@ -827,8 +831,7 @@ void RunReplayImpl(const ReplayFlags& f) {
   localizers.push_back({algo, std::move(localizer)});
 
   // The runtime in monitor mode over the replay devices, paced unless --fast.
-  ReplayOutbox outbox(algo, "replay:" + f.log, lcm.get(), out.get(), reference,
-                      reference_channel);
+  ReplayOutbox outbox(algo, "replay:" + f.log, lcm.get(), out.get(), reference, reference_channel);
   runtime::ReplaySession::RunOptions ro;
   ro.window_us = window_us;
   ro.eddy_model_tau_s = std::isnan(f.eddy_model_ms) ? rig.eddy_tau_s : f.eddy_model_ms * 1e-3;
@@ -886,20 +889,28 @@ void RunReplayImpl(const ReplayFlags& f) {
   const double solve_rate = st.solve_time_s > 0 ? static_cast<double>(n) / st.solve_time_s : 0.0;
   const auto live = rec.estimates.find(bus::PoseChannel(algo));
   if (f.json) {
-    json j{{"log", f.log}, {"frames", n}, {"converged", solved}, {"algo", algo}, {"impl", f.impl},
-           {"simulated_sensors", f.simulated}, {"calibration", f.calibration},
-           {"wall_s", wall}, {"solve_rate_hz", solve_rate},
+    json j{{"log", f.log},
+           {"frames", n},
+           {"converged", solved},
+           {"algo", algo},
+           {"impl", f.impl},
+           {"simulated_sensors", f.simulated},
+           {"calibration", f.calibration},
+           {"wall_s", wall},
+           {"solve_rate_hz", solve_rate},
            {"cold_starts", chained != nullptr ? chained->cold_starts() : outbox.cold_starts},
            {"log_report", ReportJson(rec.report)},
-           {"sensor", sensor_name}, {"window_us", window_us},
+           {"sensor", sensor_name},
+           {"window_us", window_us},
            {"currents", session.currents_channel()},
-           {"truth_channel", reference_channel}, {"scheduler", res.scheduler}};
+           {"truth_channel", reference_channel},
+           {"scheduler", res.scheduler}};
     if (res.localizers.count("optotrak") > 0) {
       const runtime::LocalizerStats& o = res.localizers.at("optotrak");
-      j["optotrak"] = {{"poses", o.estimates},
-                       {"position_error_mm", o.position_m.count > 0
-                                                 ? json(kMmPerM * o.position_m.mean)
-                                                 : json(nullptr)}};
+      j["optotrak"] = {
+          {"poses", o.estimates},
+          {"position_error_mm",
+           o.position_m.count > 0 ? json(kMmPerM * o.position_m.mean) : json(nullptr)}};
     }
     if (scored) j["error"] = SummaryJson(sum);
     if (live != rec.estimates.end()) {
@@ -907,25 +918,28 @@ void RunReplayImpl(const ReplayFlags& f) {
     }
     std::cout << j.dump(2) << "\n";
   } else {
-    std::cout << fmt::format("replayed {} frames of {} with {}{} in {:.2f} s ({} converged, {:.0f} solves/s)\n", n,
-                             f.log, algo, f.simulated ? " on simulated sensors" : "", wall, solved,
-                             solve_rate);
+    std::cout << fmt::format(
+        "replayed {} frames of {} with {}{} in {:.2f} s ({} converged, {:.0f} solves/s)\n", n,
+        f.log, algo, f.simulated ? " on simulated sensors" : "", wall, solved, solve_rate);
     if (scored && sum.failed == sum.frames) {
-      std::cout << fmt::format("error vs {}: no estimate passed the localizer's gates ({} frames rejected)\n",
-                               reference_channel, sum.failed);
+      std::cout << fmt::format(
+          "error vs {}: no estimate passed the localizer's gates ({} frames rejected)\n",
+          reference_channel, sum.failed);
     } else if (scored) {
-      std::cout << fmt::format("error vs {} ({} of {} frames rejected): position {:.3f} mm mean ({:.3f} median, "
-                               "{:.3f} p95), orientation {:.4f} rad\n",
-                               reference_channel, sum.failed, sum.frames, kMmPerM * sum.mean_position_error_m,
-                               kMmPerM * sum.median_position_error_m, kMmPerM * sum.p95_position_error_m,
-                               sum.mean_orientation_error_rad);
+      std::cout << fmt::format(
+          "error vs {} ({} of {} frames rejected): position {:.3f} mm mean ({:.3f} median, "
+          "{:.3f} p95), orientation {:.4f} rad\n",
+          reference_channel, sum.failed, sum.frames, kMmPerM * sum.mean_position_error_m,
+          kMmPerM * sum.median_position_error_m, kMmPerM * sum.p95_position_error_m,
+          sum.mean_orientation_error_rad);
     }
     if (live != rec.estimates.end()) {
       const json c = LiveComparisonJson(live->second, outbox.estimates, live->first);
-      std::cout << fmt::format("vs the live {}: {} of {} estimates matched by sample time, max "
-                               "difference {:.3g} um\n",
-                               live->first, c["matched"].get<long>(), live->second.size(),
-                               1e6 * c["max_position_difference_m"].get<double>());
+      std::cout << fmt::format(
+          "vs the live {}: {} of {} estimates matched by sample time, max "
+          "difference {:.3g} um\n",
+          live->first, c["matched"].get<long>(), live->second.size(),
+          1e6 * c["max_position_difference_m"].get<double>());
     }
     if (!rec.report.Describe().empty()) std::cout << "note: " << rec.report.Describe() << "\n";
   }

@@ -17,8 +17,7 @@ bool Finite(const MagnetPose& p) { return p.position_m.allFinite() && p.directio
 
 template <typename T, typename Time>
 void SortByTime(std::vector<T>* v, Time time) {
-  std::stable_sort(v->begin(), v->end(),
-                   [&](const T& a, const T& b) { return time(a) < time(b); });
+  std::stable_sort(v->begin(), v->end(), [&](const T& a, const T& b) { return time(a) < time(b); });
 }
 
 }  // namespace
@@ -169,8 +168,7 @@ std::vector<std::int64_t> ReplayEvents(const ReplaySensorArray& array,
 
 // ---- ReplayCurrentMonitor ----------------------------------------------------------------------
 
-ReplayCurrentMonitor::ReplayCurrentMonitor(const std::vector<StampedCurrents>& samples,
-                                           Model model)
+ReplayCurrentMonitor::ReplayCurrentMonitor(const std::vector<StampedCurrents>& samples, Model model)
     : model_(model) {
   if (samples.empty()) throw std::invalid_argument("replay current monitor: no currents");
   const Eigen::Index n = samples.front().currents_A.size();

@@ -135,8 +135,8 @@ Runtime::Runtime(const Rig& model_rig, std::shared_ptr<const physics::CoilArrayF
     throw std::invalid_argument("runtime: magnetic localizers need a sensor array");
   }
   if (!monitor) {
-    controller_ = std::make_unique<control::LevitationController>(
-        model_rig, std::move(model_coils), config_.controller);
+    controller_ = std::make_unique<control::LevitationController>(model_rig, std::move(model_coils),
+                                                                  config_.controller);
     // Gains along the path are designed now, not in the loop (milliseconds each).
     controller_->PrepareDesigns(path_, config_.duration_s);
   }
@@ -377,8 +377,8 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
     // Monitor mode: the environment's own time line (a replay jumps from event to event).
     const std::int64_t utime =
         monitor ? env->utime() : epoch_us_ + static_cast<std::int64_t>(n) * dt_us;
-    const double t = monitor ? 1e-6 * static_cast<double>(utime - epoch_us_)
-                             : static_cast<double>(n) * dt;
+    const double t =
+        monitor ? 1e-6 * static_cast<double>(utime - epoch_us_) : static_cast<double>(n) * dt;
     if (monitor && t > config_.duration_s) break;
     clock->Set(utime);
     env->Sample();

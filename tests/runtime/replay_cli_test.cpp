@@ -85,8 +85,10 @@ class ReplayCliTest : public ::testing::Test {
     log_ = new std::string(Tmp("demo.lcmlog"));
     // 1.5 s of the demo (Optotrak in the loop, maglev beside it on the future sensor), on the
     // simulated clock; memq: nothing leaves the process (the recording is written in it).
-    demo_ = new Result(Magloc("demo --in-process --duration 1.5 --viewer off --lcm memq:// "
-                              "--json --record " + *log_));
+    demo_ =
+        new Result(Magloc("demo --in-process --duration 1.5 --viewer off --lcm memq:// "
+                          "--json --record " +
+                          *log_));
   }
   static void TearDownTestSuite() {
     std::remove(log_->c_str());
@@ -118,10 +120,10 @@ TEST_F(ReplayCliTest, ReplayReproducesTheLiveMaglevEstimatesToOneMicrometre) {
   EXPECT_EQ(j["window_us"], 1000);
 
   const Match m = Compare(*log_, out, "MAGLOC_POSE_MAGLEV");
-  std::printf("replay vs live: %ld live, %ld replayed, %ld matched by sample time, %ld status "
-              "differences, max position difference %.3g m, max direction difference %.3g rad\n",
-              m.live, m.replayed, m.matched, m.status_differs, m.max_position_m,
-              m.max_direction_rad);
+  std::printf(
+      "replay vs live: %ld live, %ld replayed, %ld matched by sample time, %ld status "
+      "differences, max position difference %.3g m, max direction difference %.3g rad\n",
+      m.live, m.replayed, m.matched, m.status_differs, m.max_position_m, m.max_direction_rad);
   // Every live estimate was recorded and has its replayed twin.
   EXPECT_EQ(m.live, live_frames);
   EXPECT_EQ(m.matched, m.live);
@@ -146,8 +148,10 @@ TEST_F(ReplayCliTest, AShorterCurrentWindowDoesNotReproduceTheLiveEstimates) {
   const Result r = Magloc("replay " + *log_ + " --fast --json --window-ms 0.9 --out " + out);
   ASSERT_EQ(r.status, 0) << r.err;
   const Match m = Compare(*log_, out, "MAGLOC_POSE_MAGLEV");
-  std::printf("0.9 ms window: %ld matched, %ld status differences, max position difference "
-              "%.3g m\n", m.matched, m.status_differs, m.max_position_m);
+  std::printf(
+      "0.9 ms window: %ld matched, %ld status differences, max position difference "
+      "%.3g m\n",
+      m.matched, m.status_differs, m.max_position_m);
   EXPECT_EQ(m.matched, m.live);
   EXPECT_GT(m.max_position_m, 1e-6);
   EXPECT_GT(m.status_differs, 0);

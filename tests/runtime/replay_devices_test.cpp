@@ -132,9 +132,9 @@ TEST(RuntimeMonitorMode, SolvesEveryReplayedFrameWithItsWindowCurrentsAndScoresT
   // Frames at 1000 and 2000 us, 1 ms windows; currents ramp 0 A at 0 us to 3 A at 3000 us.
   ReplaySensorArray array({FrameAt(1000, rig.num_sensors()), FrameAt(2000, rig.num_sensors())},
                           1000, &clock, "test");
-  ReplayCurrentMonitor currents({{0, Eigen::VectorXd::Zero(nc)},
-                                 {3000, Eigen::VectorXd::Constant(nc, 3.0)}},
-                                ReplayCurrentMonitor::Model::kLinear);
+  ReplayCurrentMonitor currents(
+      {{0, Eigen::VectorXd::Zero(nc)}, {3000, Eigen::VectorXd::Constant(nc, 3.0)}},
+      ReplayCurrentMonitor::Model::kLinear);
   // Truth: x = 1 (then 2) at the frames: the first estimate is 0 off, the second 0 too.
   MagnetPose t1, t2;
   t1.position_m = Eigen::Vector3d(1.0, 0, 0.05);

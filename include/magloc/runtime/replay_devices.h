@@ -60,9 +60,9 @@ struct ReplayStreams {
   std::vector<StampedCurrents> measured;   ///< MAGLOC_CURRENTS_MEASURED (utime: when they flowed).
   std::vector<StampedCurrents> commanded;  ///< MAGLOC_CURRENTS (utime: publish time).
   std::vector<localize::PoseEstimate> optotrak;  ///< MAGLOC_POSE_OPTOTRAK.
-  std::vector<StampedPose> truth;          ///< MAGLOC_TRUTH.
-  std::vector<StampedPose> velmex;         ///< MAGLOC_POSE_VELMEX.
-  long non_finite = 0;  ///< Messages dropped for a non-finite value.
+  std::vector<StampedPose> truth;                ///< MAGLOC_TRUTH.
+  std::vector<StampedPose> velmex;               ///< MAGLOC_POSE_VELMEX.
+  long non_finite = 0;                           ///< Messages dropped for a non-finite value.
   bus::LogReadReport report;
   /// The reference time line: MAGLOC_TRUTH, else the Optotrak's, else the Velmex's; sets
   /// `channel` to its name ("" when there is none).
@@ -206,12 +206,12 @@ class ReplaySession {
   ReplayCurrentMonitor& currents() { return *currents_; }
 
   struct RunOptions {
-    std::int64_t window_us = 0;   ///< Stamped on frames without a window (ReplaySensorArray).
+    std::int64_t window_us = 0;  ///< Stamped on frames without a window (ReplaySensorArray).
     double eddy_model_tau_s = 0.0;
     /// Array calibration applied to every frame (Devices::frame_calibration).
     std::function<void(sensors::SensorFrame*)> frame_calibration;
     Outbox* outbox = nullptr;
-    CycleHook hook;               ///< After every frame solved (pacing, progress).
+    CycleHook hook;  ///< After every frame solved (pacing, progress).
     std::string description = "replay";
   };
   /// Replays `frames` (in log order) through `localizers`: every frame is solved, with the

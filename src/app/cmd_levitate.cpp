@@ -28,6 +28,7 @@
 #include "magloc/core/units.h"
 #include "magloc/physics/coil_field.h"
 #include "magloc/sensors/sensor_spec.h"
+#include "magloc/sim/alternation_timing.h"
 #include "magloc/localize/lm_localizer.h"
 
 namespace magloc::app {
@@ -168,6 +169,21 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
   return nullptr;
 }
 
+void AddAlternationTimingOptions(CLI::App* cmd, LevitationOptions* o) {
+  cmd->add_option("--alt-period-ms", o->alt_period_ms,
+                  "Alternation period (ms; default: the coils drive >= 55 % of it, at least "
+                  "20 ms, a whole number of control cycles)")
+      ->check(PositiveNumber(1e4));
+  cmd->add_option("--alt-window-ms", o->alt_window_ms,
+                  "Alternation quiet window (ms; default settle + the sensor's conversion "
+                  "window, HMC5983 6 ms, future 1 ms)")
+      ->check(NonNegativeNumber(1e4));
+  cmd->add_option("--alt-settle-ms", o->alt_settle_ms,
+                  "Settling before sampling (ms; default: latency + the amplifier's slew to "
+                  "zero + the decay of the coil field below one sensor LSB)")
+      ->check(NonNegativeNumber(1e4));
+}
+
 void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
   cmd->add_option("--localizer", o->localizer,
                   "Pose source the controller follows: optotrak|maglev|dipole|given-orientation")
@@ -211,12 +227,7 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
   cmd->add_flag("--alternation", o->alternation,
                 "Coil-quiet sensing windows: currents zero for --alt-window-ms every "
                 "--alt-period-ms, sensors sampled --alt-settle-ms into the window");
-  cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)")
-      ->check(PositiveNumber(1e4));
-  cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)")
-      ->check(NonNegativeNumber(1e4));
-  cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)")
-      ->check(NonNegativeNumber(1e4));
+  AddAlternationTimingOptions(cmd, o);
   cmd->add_option("--path", o->path,
                   "Setpoint path: hold|circle|steps (steps: 5 mm in x, y, z and 0.2 rad tilt, "
                   "2 s each)")
@@ -319,12 +330,48 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
     throw UsageError(std::string("--estimator: ") + e.what());
   }
   c.controller.direction_integral_hz = o.integral_hz;
-  c.controller.alternation.enabled = o.alternation;
-  c.controller.alternation.period_s = o.alt_period_ms * 1e-3;
-  c.controller.alternation.window_s = o.alt_window_ms * 1e-3;
-  c.controller.alternation.settle_s = o.alt_settle_ms * 1e-3;
-  if (const std::string e = c.controller.Validate(); !e.empty()) throw UsageError(e);
   c.amplifier.latency_s = o.latency_ms * 1e-3;
+  c.amplifier.supply_V = o.supply_V;
+  c.eddy_tau_s = std::isnan(o.eddy_ms) ? rig.eddy_tau_s : o.eddy_ms * 1e-3;
+  sensors::SensorSpec spec;
+  try {
+    spec = sensors::SensorSpecByName(o.sensor);
+  } catch (const std::exception& e) {
+    throw UsageError(std::string("--sensor: ") + e.what());
+  }
+  c.controller.alternation.enabled = o.alternation;
+  if (o.alternation) {
+    // Defaults from the sensor's conversion window and the amplifier; given flags override.
+    const Eigen::MatrixXd G = physics::GainMatrix(rig, physics::MakeCoilArray(rig, c.model_field));
+    const sim::AlternationTiming t = sim::DeriveAlternationTiming(
+        rig, spec, c.amplifier, G.size() > 0 ? G.cwiseAbs().maxCoeff() : 0.0, c.eddy_tau_s,
+        o.rate_hz, o.alt_period_ms * 1e-3);
+    control::AlternationConfig& a = c.controller.alternation;
+    a.settle_s = std::isnan(o.alt_settle_ms) ? t.settle_s : o.alt_settle_ms * 1e-3;
+    a.window_s = std::isnan(o.alt_window_ms) ? a.settle_s + spec.conversion_window_s
+                                             : o.alt_window_ms * 1e-3;
+    if (std::isnan(o.alt_period_ms)) {
+      a.period_s = t.period_s;
+      if (!std::isnan(o.alt_window_ms) || !std::isnan(o.alt_settle_ms)) {
+        // A window the user gave: the default period's duty rule applies to it.
+        const double cycle = 1.0 / o.rate_hz;
+        a.period_s = std::max(t.period_s, std::ceil(a.window_s / (1.0 - sim::kDefaultDutyFloor) /
+                                                        cycle - 1e-9) * cycle);
+      }
+    } else {
+      a.period_s = o.alt_period_ms * 1e-3;
+    }
+    if (a.window_s + 1e-12 < spec.conversion_window_s) {
+      throw UsageError(fmt::format(
+          "--alt-window-ms: a {:.2f} ms quiet window cannot hold the {} sensor's {:.2f} ms "
+          "conversion at all",
+          a.window_s * 1e3, spec.name, spec.conversion_window_s * 1e3));
+    }
+    if (const std::string p = sim::AlternationConversionProblem(a, spec); !p.empty()) {
+      fmt::print(stderr, "warning: alternation: {}\n", p);
+    }
+  }
+  if (const std::string e = c.controller.Validate(); !e.empty()) throw UsageError(e);
   // The LQR's actuation delay: the latency plus the current loop's time constant L / (R + K).
   if (rig.num_coils() > 0) {
     const CoilSpec& coil = rig.coils.front();
@@ -332,11 +379,9 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
         c.amplifier.latency_s + control::WheelerInductance_H(coil) /
                                     (coil.resistance_ohm + c.amplifier.loop_gain_ohm);
   }
-  c.amplifier.supply_V = o.supply_V;
   c.plant_field = o.exact_field ? physics::CoilModelKind::kExact : physics::CoilModelKind::kTable;
   c.realtime.enabled = !o.no_realtime;
   c.sensor_timing = sensors::SensorTimingByName(o.sensor_timing);
-  c.eddy_tau_s = std::isnan(o.eddy_ms) ? rig.eddy_tau_s : o.eddy_ms * 1e-3;
   c.eddy_model_tau_s = std::isnan(o.eddy_model_ms) ? rig.eddy_tau_s : o.eddy_model_ms * 1e-3;
   c.localizer_latest_currents = o.localizer_currents == "latest";
   c.amplifier_errors.ripple_A = o.amp_ripple_mA * 1e-3;
@@ -467,12 +512,7 @@ void RegisterSimStudy(CLI::App& sim) {
       ->check(CLI::IsMember({"hold", "circle", "steps"}));
   cmd->add_option("--duration", o->duration_s, "Simulated seconds per cell")
       ->check(PositiveNumber(86400.0));
-  cmd->add_option("--alt-period-ms", o->alt_period_ms, "Alternation period (ms)")
-      ->check(PositiveNumber(1e4));
-  cmd->add_option("--alt-window-ms", o->alt_window_ms, "Alternation quiet window (ms)")
-      ->check(NonNegativeNumber(1e4));
-  cmd->add_option("--alt-settle-ms", o->alt_settle_ms, "Settling before sampling (ms)")
-      ->check(NonNegativeNumber(1e4));
+  AddAlternationTimingOptions(cmd, o.get());
   cmd->add_option("--field-along-axis-mT", o->field_along_axis_mT,
                   "6th allocation row: field along the magnet axis (mT)")
       ->check(FiniteNumber());

@@ -32,9 +32,11 @@ struct LevitationOptions {
   std::string sensor = "hmc5983";
   std::string coil_model_error = "realistic";
   bool alternation = false;
-  double alt_period_ms = 20.0;
-  double alt_window_ms = 6.0;
-  double alt_settle_ms = 3.0;
+  /// Alternation timing (ms); NaN = derived from the sensor's conversion window and the
+  /// amplifier (sim/alternation_timing.h).
+  double alt_period_ms = std::numeric_limits<double>::quiet_NaN();
+  double alt_window_ms = std::numeric_limits<double>::quiet_NaN();
+  double alt_settle_ms = std::numeric_limits<double>::quiet_NaN();
   std::string path = "circle";
   double duration_s = 10.0;
   bool lockstep = false;
@@ -84,6 +86,8 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
                                                         LevitationSimConfig* cfg, bool quiet);
 
 void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o);
+/// --alt-period-ms, --alt-window-ms, --alt-settle-ms (NaN defaults: derived).
+void AddAlternationTimingOptions(CLI::App* cmd, LevitationOptions* o);
 LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
                                             std::uint64_t seed);
 /// `gain_override`: the localizers subtract this G instead of the model rig's (null: model).

@@ -84,12 +84,20 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
     j["lqr"] = {{"hover_feasible", r.lqr.hover_feasible},
                 {"hover_max_current_A", r.lqr.hover_max_current_A},
                 {"open_loop_max_real_per_s", r.lqr.open_loop_max_real_per_s},
-                {"closed_loop_max_magnitude", r.lqr.closed_loop_max_magnitude}};
+                {"closed_loop_max_magnitude", r.lqr.closed_loop_max_magnitude},
+                {"hover_field_along_axis_mT", r.lqr.hover_field_along_axis_T * 1e3},
+                {"duty", c.controller.alternation.duty()}};
   }
   j["config"] = {{"localizer", c.control_source},
                  {"sensor", c.sensor},
                  {"coil_model_error", c.coil_error.label},
                  {"alternation", c.controller.alternation.enabled},
+                 {"alternation_ms",
+                  c.controller.alternation.enabled
+                      ? json{{"period", c.controller.alternation.period_s * 1e3},
+                             {"window", c.controller.alternation.window_s * 1e3},
+                             {"settle", c.controller.alternation.settle_s * 1e3}}
+                      : json(nullptr)},
                  {"estimator", control::ToString(c.controller.estimator)},
                  {"allocation_rows", AllocationRows(c)},
                  {"path", control::ToString(c.path.kind)},
@@ -152,6 +160,13 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
              c.control_source, c.sensor, c.coil_error.label,
              c.controller.alternation.enabled ? ", alternation on" : "");
   if (!r.stable) fmt::print("  failure: {} at t = {:.3f} s\n", r.failure, r.fell_at_s);
+  if (c.controller.alternation.enabled) {
+    const control::AlternationConfig& a = c.controller.alternation;
+    fmt::print("  alternation: quiet {:.2f} ms every {:.2f} ms (duty {:.2f}), sensors triggered "
+               "{:.2f} ms in, conversion {:.2f} ms\n",
+               a.window_s * 1e3, a.period_s * 1e3, a.duty(), a.settle_s * 1e3,
+               sensors::SensorSpecByName(c.sensor).conversion_window_s * 1e3);
+  }
   fmt::print("  tracking error  rms {:.3f} mm, max {:.3f} mm; orientation rms {:.4f} rad\n",
              r.tracking_m.rms * 1e3, r.tracking_m.max * 1e3, r.orientation_rad.rms);
   for (const auto& [name, st] : r.localizers) {

@@ -316,6 +316,7 @@ void Runtime::Finish(RunResult* res) const {
     res->lqr.open_loop_max_real_per_s =
         d.open_loop_eigenvalues.size() > 0 ? d.open_loop_eigenvalues.real().maxCoeff() : 0.0;
     res->lqr.closed_loop_max_magnitude = d.max_closed_loop_magnitude;
+    res->lqr.hover_field_along_axis_T = d.field_along_axis_T;
   }
 }
 

@@ -168,6 +168,8 @@ struct RunResult {
     double hover_max_current_A = 0.0;       ///< Largest hover current (limit: the allocator's).
     double open_loop_max_real_per_s = 0.0;  ///< Fastest open-loop mode, currents frozen (1/s).
     double closed_loop_max_magnitude = 0.0; ///< Discrete, per period (< 1: stable).
+    /// u . (B_coils + B_earth) at hover (T): what the 6th row got of its target.
+    double hover_field_along_axis_T = 0.0;
   } lqr;
   /// Largest per-coil change of the commanded current between consecutive cycles (A).
   std::vector<double> current_step_A;

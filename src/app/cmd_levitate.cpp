@@ -29,6 +29,8 @@
 #include "magloc/physics/coil_field.h"
 #include "magloc/sensors/sensor_spec.h"
 #include "magloc/sim/alternation_timing.h"
+#include "magloc/sim/study.h"
+#include "magloc/core/io.h"
 #include "magloc/localize/lm_localizer.h"
 
 namespace magloc::app {
@@ -483,120 +485,256 @@ double Percentile(std::vector<double> v, double q) {
 
 }  // namespace
 
+namespace {
+
+/// One study cell: its levitation options (the grid's settings + the cell's axes), run
+/// lockstep on magnetic localization alone, scored from the start (a fall takes ~30 ms).
+json RunStudyCell(const Rig& rig, const sim::StudyGrid& g, const sim::StudyCell& cell) {
+  LevitationOptions c;
+  c.localizer = g.localizer;
+  c.alongside = "none";
+  c.lockstep = true;
+  c.duration_s = g.duration_s;
+  c.path = g.path;
+  c.alt_period_ms = g.alt_period_ms;
+  c.alt_window_ms = g.alt_window_ms;
+  c.alt_settle_ms = g.alt_settle_ms;
+  c.sensor = cell.sensor;
+  c.coil_model_error = cell.error;
+  c.coil_model = cell.coil_model;
+  c.alternation = cell.alternation;
+  c.allocation_rows = cell.allocation_rows;
+  c.field_along_axis_mT = cell.allocation_rows == 6 ? g.field_along_axis_mT
+                                                    : std::numeric_limits<double>::quiet_NaN();
+  c.estimator = cell.estimator;
+  c.height_mm = cell.height_mm;
+  LevitationSimConfig cfg = BuildSimConfig(rig, c, g.seed);
+  cfg.score_after_s = 0.0;
+  const auto gain = ResolveCoilModel(rig, c, &cfg, /*quiet=*/true);
+  const LevitationResult r = RunSimulated(
+      rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain), Scheduler::kLockstep);
+  return ResultJson(cfg, r);
+}
+
+std::vector<std::string> SplitList(const std::string& s) {
+  std::vector<std::string> out;
+  std::size_t a = 0;
+  while (a <= s.size()) {
+    const std::size_t b = s.find(',', a);
+    const std::string t = s.substr(a, b == std::string::npos ? std::string::npos : b - a);
+    if (!t.empty()) out.push_back(t);
+    if (b == std::string::npos) break;
+    a = b + 1;
+  }
+  return out;
+}
+
+void PrintStudy(const json& doc, bool as_json) {
+  if (as_json) {
+    std::cout << doc.dump(2) << "\n";
+    return;
+  }
+  fmt::print("magnetic localization alone ({}), path {}, {:g} s per cell, seed {}{}\n",
+             doc.value("localizer", ""), doc.value("path", ""), doc.value("duration_s", 0.0),
+             doc.value("seed", std::uint64_t{0}),
+             doc.contains("shard") ? fmt::format(", shard {}/{} ({} cells)",
+                                                 doc["shard"].value("index", 0),
+                                                 doc["shard"].value("count", 1),
+                                                 doc["cells"].size())
+                                   : std::string());
+  for (const auto& l : sim::StudyTable(doc)) fmt::print("{}\n", l);
+}
+
+}  // namespace
+
 void RegisterSimStudy(CLI::App& sim) {
   CLI::App* cmd = sim.add_subcommand(
-      "study", "Grid: sensor x coil-model error x alternation, magnetic localization alone");
-  auto o = std::make_shared<LevitationOptions>();
-  o->localizer = "maglev";
-  o->alongside = "none";
-  o->lockstep = true;
-  o->duration_s = 5.0;
+      "study", "Grid: sensor x coil-model error x coil model x alternation x allocation rows x "
+               "estimator x height, magnetic localization alone; shards and their merge");
+  auto g = std::make_shared<sim::StudyGrid>();
   auto rig_path = std::make_shared<std::string>();
   auto json_out = std::make_shared<bool>(false);
-  auto seed = std::make_shared<std::uint64_t>(1);
   auto sensors_list = std::make_shared<std::string>("hmc5983,future");
-  auto errors_list = std::make_shared<std::string>("none,0.0001,0.001,realistic");
-  auto models_list = std::make_shared<std::string>("physical,calibrated:128");
+  auto errors_list = std::make_shared<std::string>("none,0.001,realistic");
+  auto models_list = std::make_shared<std::string>("physical,calibrated");
+  auto alt_list = std::make_shared<std::string>("off,on");
+  auto rows_list = std::make_shared<std::string>("5,6");
+  auto estimators_list = std::make_shared<std::string>("alpha-beta,kalman");
+  auto heights_list = std::make_shared<std::string>("20,40");
+  auto shard_text = std::make_shared<std::string>("0/1");
+  auto out_path = std::make_shared<std::string>();
+  auto merge_paths = std::make_shared<std::vector<std::string>>();
   AddRigOption(cmd, rig_path.get());
   AddJsonOption(cmd, json_out.get());
-  AddSeedOption(cmd, seed.get());
-  cmd->add_option("--localizer", o->localizer, "Magnetic localizer in the loop")
-      ->check(CLI::IsMember({"maglev", "dipole", "given-orientation"}));
-  cmd->add_option("--sensors", *sensors_list, "Sensor axis of the grid (comma list)");
-  cmd->add_option("--errors", *errors_list, "Coil-model-error axis of the grid (comma list)");
-  cmd->add_option("--coil-models", *models_list,
-                  "Coil-model axis: physical (nominal) and/or calibrated[:FRAMES] (in-place coil "
-                  "test first; comma list)")
-      ->capture_default_str();
-  cmd->add_option("--path", o->path, "hold|circle|steps")
-      ->check(CLI::IsMember({"hold", "circle", "steps"}));
-  cmd->add_option("--duration", o->duration_s, "Simulated seconds per cell")
-      ->check(PositiveNumber(86400.0));
-  AddAlternationTimingOptions(cmd, o.get());
-  cmd->add_option("--field-along-axis-mT", o->field_along_axis_mT,
-                  "6th allocation row: field along the magnet axis (mT)")
-      ->check(FiniteNumber());
+  AddSeedOption(cmd, &g->seed);
+  std::vector<CLI::Option*> grid_flags;
+  grid_flags.push_back(
+      cmd->add_option("--localizer", g->localizer, "Magnetic localizer in the loop")
+          ->check(CLI::IsMember({"maglev", "dipole", "given-orientation"})));
+  grid_flags.push_back(cmd->add_option("--sensors", *sensors_list,
+                                       "Sensor axis (comma list: hmc5983, future, ideal)")
+                           ->capture_default_str());
+  grid_flags.push_back(cmd->add_option("--errors", *errors_list,
+                                       "Coil-model-error axis (comma list: none, realistic, "
+                                       "FRACTION)")
+                           ->capture_default_str());
+  grid_flags.push_back(
+      cmd->add_option("--coil-models", *models_list,
+                      "Coil-model axis: physical (nominal) and/or calibrated[:FRAMES] (in-place "
+                      "coil test first; comma list)")
+          ->capture_default_str());
+  grid_flags.push_back(
+      cmd->add_option("--alternation", *alt_list, "Alternation axis (comma list: off, on)")
+          ->capture_default_str());
+  grid_flags.push_back(cmd->add_option("--allocation-rows", *rows_list,
+                                       "Allocation-rows axis (comma list: 5, 6)")
+                           ->capture_default_str());
+  grid_flags.push_back(cmd->add_option("--estimators", *estimators_list,
+                                       "Estimator axis (comma list: alpha-beta, kalman)")
+                           ->capture_default_str());
+  grid_flags.push_back(cmd->add_option("--heights-mm", *heights_list,
+                                       "Height axis, above the coil tops (comma list, mm)")
+                           ->capture_default_str());
+  grid_flags.push_back(cmd->add_option("--path", g->path, "hold|circle|steps")
+                           ->check(CLI::IsMember({"hold", "circle", "steps"}))
+                           ->capture_default_str());
+  grid_flags.push_back(cmd->add_option("--duration", g->duration_s, "Simulated seconds per cell")
+                           ->check(PositiveNumber(86400.0))
+                           ->capture_default_str());
+  grid_flags.push_back(cmd->add_option("--alt-period-ms", g->alt_period_ms,
+                                       "Alternation period (ms; default derived, see `sim "
+                                       "levitate --help`)")
+                           ->check(PositiveNumber(1e4)));
+  grid_flags.push_back(cmd->add_option("--alt-window-ms", g->alt_window_ms,
+                                       "Alternation quiet window (ms; default settle + the "
+                                       "sensor's conversion window)")
+                           ->check(NonNegativeNumber(1e4)));
+  grid_flags.push_back(cmd->add_option("--alt-settle-ms", g->alt_settle_ms,
+                                       "Settling before sampling (ms; default derived)")
+                           ->check(NonNegativeNumber(1e4)));
+  grid_flags.push_back(cmd->add_option("--field-along-axis-mT", g->field_along_axis_mT,
+                                       "6-row cells: field along the magnet axis (mT; default "
+                                       "1.0)")
+                           ->check(FiniteNumber()));
+  CLI::Option* shard_opt = cmd->add_option(
+      "--shard", *shard_text,
+      "Run only shard I of N: the cells k with k mod N == I (e.g. 0/4); write it with --out");
+  cmd->add_option("--out", *out_path,
+                  "Also write the study document (JSON; a part file with --shard) here");
+  CLI::Option* merge_opt = cmd->add_option(
+      "--merge", *merge_paths,
+      "Merge part files (all N shards of one grid) and print what the unsharded run prints");
   cmd->footer(
       "Every cell: lockstep, the controller following the magnetic localizer alone (no\n"
-      "Optotrak), seeded. A cell is stable if the magnet never left the 10 mm / 0.5 rad\n"
-      "envelope for the whole duration.\n"
-      "Example:\n  magloc sim study --duration 5 --json");
+      "Optotrak), seeded, scored from the start. A cell is stable if the magnet never left the\n"
+      "10 mm / 0.5 rad envelope for the whole duration. Columns: est Hz = localizer estimates\n"
+      "per simulated second; mode/s = the fastest open-loop mode of the LQR's model (Kalman\n"
+      "cells); hover A = the largest hover current (limit 4 A).\n"
+      "Example:\n  magloc sim study --duration 5 --json\n"
+      "  for i in 0 1 2 3; do magloc sim study --shard $i/4 --out part$i.json; done\n"
+      "  magloc sim study --merge part*.json");
   cmd->callback([=] {
-    const Rig rig = LoadRigOrDefault(*rig_path);
-    auto split = [](const std::string& s) {
-      std::vector<std::string> out;
-      std::size_t a = 0;
-      while (a <= s.size()) {
-        const std::size_t b = s.find(',', a);
-        const std::string t = s.substr(a, b == std::string::npos ? std::string::npos : b - a);
-        if (!t.empty()) out.push_back(t);
-        if (b == std::string::npos) break;
-        a = b + 1;
-      }
-      return out;
-    };
-    const auto sens = split(*sensors_list);
-    const auto errs = split(*errors_list);
-    const auto models = split(*models_list);
-    json cells = json::array();
-    Progress progress("study",
-                      static_cast<long>(sens.size() * errs.size() * models.size() * 2));
-    long done = 0;
-    std::vector<std::string> lines;
-    lines.push_back(fmt::format("{:<9} {:<11} {:<16} {:<11} {:<7} {:>12} {:>11} {:>9} {:>8}  {}",
-                                "sensor", "coil error", "coil model", "alternation", "stable",
-                                "tracking mm", "loc mm", "good", "sat %", "failure"));
-    for (const auto& sensor : sens) {
-      for (const auto& err : errs) {
-       for (const auto& model : models) {
-        for (bool alt : {false, true}) {
-          LevitationOptions c = *o;
-          c.coil_model = model;
-          c.sensor = sensor;
-          c.coil_model_error = err;
-          c.alternation = alt;
-          if (sensor != "hmc5983" && sensor != "future" && sensor != "ideal") {
-            throw UsageError("--sensors: unknown sensor '" + sensor + "'");
-          }
-          LevitationSimConfig cfg = BuildSimConfig(rig, c, *seed);
-          cfg.score_after_s = 0.0;  // Failed cells last ~30 ms: score from the start.
-          const auto gain = ResolveCoilModel(rig, c, &cfg, /*quiet=*/true);
-          const LevitationResult r = RunSimulated(
-              rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
-              Scheduler::kLockstep);
-          const auto& st = r.localizers.at(cfg.control_source);
-          json cell = ResultJson(cfg, r);
-          cell["coil_model"] = model;
-          cells.push_back(cell);
-          const double good = st.estimates > 0 ? static_cast<double>(st.good) /
-                                                     static_cast<double>(st.estimates)
-                                               : 0.0;
-          lines.push_back(fmt::format(
-              "{:<9} {:<11} {:<16} {:<11} {:<7} {:>12} {:>11} {:>8.0f}% {:>7.1f}%  {}", sensor,
-              err, model, alt ? "on" : "off", r.stable ? "yes" : "NO",
-              r.stable ? fmt::format("{:.3f}", r.tracking_m.rms * 1e3)
-                       : fmt::format("fell {:.2f}s", r.fell_at_s),
-              st.position_m.count > 0 ? fmt::format("{:.3f}", st.position_m.rms * 1e3) : "-",
-              100.0 * good, 100.0 * r.saturated_axis_fraction, r.failure));
-          progress.Update(++done);
+    if (!merge_paths->empty()) {
+      if (shard_opt->count() > 0) throw UsageError("--merge: not with --shard");
+      for (CLI::Option* f : grid_flags) {
+        if (f->count() > 0) {
+          throw UsageError("--merge: the grid comes from the part files; drop " + f->get_name());
         }
-       }
+      }
+      std::vector<json> parts;
+      for (const std::string& path : *merge_paths) {
+        std::string text;
+        try {
+          text = io::ReadSmallFile(path, 256u << 20);
+        } catch (const io::FileError& e) {
+          throw UsageError(std::string("--merge: ") + e.what());
+        }
+        json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+        if (j.is_discarded()) throw UsageError("--merge: " + path + ": not JSON");
+        parts.push_back(std::move(j));
+      }
+      json doc;
+      try {
+        doc = sim::MergeStudyParts(parts, *merge_paths);
+      } catch (const sim::StudyError& e) {
+        throw UsageError(e.what());
+      }
+      if (!out_path->empty()) io::WriteFileAtomic(*out_path, doc.dump(2) + "\n", *merge_paths, "--out");
+      PrintStudy(doc, *json_out);
+      return;
+    }
+    g->sensors = SplitList(*sensors_list);
+    g->errors = SplitList(*errors_list);
+    g->coil_models = SplitList(*models_list);
+    g->alternation.clear();
+    for (const auto& a : SplitList(*alt_list)) {
+      if (a != "on" && a != "off") throw UsageError("--alternation: '" + a + "' (off, on)");
+      g->alternation.push_back(a == "on");
+    }
+    g->allocation_rows.clear();
+    for (const auto& r : SplitList(*rows_list)) {
+      long long v = 0;
+      std::string why;
+      if (!validate::ParseInteger(r, 5, 6, &v, &why)) {
+        throw UsageError("--allocation-rows: '" + r + "': " + why);
+      }
+      g->allocation_rows.push_back(static_cast<int>(v));
+    }
+    g->estimators = SplitList(*estimators_list);
+    g->heights_mm.clear();
+    for (const auto& h : SplitList(*heights_list)) {
+      double v = 0.0;
+      std::string why;
+      if (!validate::ParseNumber(h, &v, &why)) throw UsageError("--heights-mm: '" + h + "': " + why);
+      g->heights_mm.push_back(v);
+    }
+    for (const auto& e : g->errors) {
+      try {
+        ParseCoilModelError(e);
+      } catch (const std::exception& ex) {
+        throw UsageError(std::string("--errors: ") + ex.what());
       }
     }
-    progress.Finish();
-    if (*json_out) {
-      std::cout << json{{"duration_s", o->duration_s},
-                        {"seed", *seed},
-                        {"localizer", o->localizer},
-                        {"path", o->path},
-                        {"cells", cells}}
-                       .dump(2)
-                << "\n";
-    } else {
-      fmt::print("magnetic localization alone ({}), path {}, {:.0f} s per cell, seed {}\n",
-                 o->localizer, o->path, o->duration_s, *seed);
-      for (const auto& l : lines) fmt::print("{}\n", l);
+    for (const auto& m : g->coil_models) {
+      if (m != "physical" && m.rfind("calibrated", 0) != 0) {
+        throw UsageError("--coil-models: '" + m + "' (physical, calibrated[:FRAMES])");
+      }
+      if (m != "physical") CoilTestFrames(m, 10);
     }
+    if (const std::string e = g->Validate(); !e.empty()) throw UsageError(e);
+    sim::Shard shard;
+    try {
+      shard = sim::ParseShard(*shard_text);
+    } catch (const sim::StudyError& e) {
+      throw UsageError(e.what());
+    }
+    if (!out_path->empty()) io::CheckOutputPath(*out_path, {}, "--out");
+    const Rig rig = LoadRigOrDefault(*rig_path);
+    // Every cell's flags are checked before the first one runs (a bad one fails in seconds).
+    for (const sim::StudyCell& cell : sim::CellsOfShard(sim::ExpandGrid(*g), shard)) {
+      LevitationOptions c;
+      c.sensor = cell.sensor;
+      c.alternation = cell.alternation;
+      c.allocation_rows = cell.allocation_rows;
+      c.alt_period_ms = g->alt_period_ms;
+      c.alt_window_ms = g->alt_window_ms;
+      c.alt_settle_ms = g->alt_settle_ms;
+      c.field_along_axis_mT = cell.allocation_rows == 6 ? g->field_along_axis_mT
+                                                        : std::numeric_limits<double>::quiet_NaN();
+      c.estimator = cell.estimator;
+      c.height_mm = cell.height_mm;
+      BuildSimConfig(rig, c, g->seed);
+    }
+    Progress progress("study", static_cast<long>(sim::CellsOfShard(sim::ExpandGrid(*g), shard).size()));
+    const json doc = sim::RunStudy(
+        *g, shard,
+        [&rig](const sim::StudyGrid& grid, const sim::StudyCell& cell) {
+          return RunStudyCell(rig, grid, cell);
+        },
+        [&progress](std::size_t done, std::size_t) { progress.Update(static_cast<long>(done)); });
+    progress.Finish();
+    if (!out_path->empty()) io::WriteFileAtomic(*out_path, doc.dump(2) + "\n", {}, "--out");
+    PrintStudy(doc, *json_out);
   });
 }
 

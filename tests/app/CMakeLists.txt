@@ -22,3 +22,8 @@ magloc_test(app_hostile_input_cli_test SOURCES hostile_input_cli_test.cpp
 target_compile_definitions(app_hostile_input_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>"
   MAGLOC_SOURCE="${MAGLOC_SOURCE_DIR}")
 add_dependencies(app_hostile_input_cli_test magloc)
+# `magloc sim study`: two shards of a tiny grid merge to the unsharded run (issue 12 item 6).
+magloc_test(app_study_cli_test SOURCES study_cli_test.cpp
+  DEPS nlohmann_json::nlohmann_json TIMEOUT 120 LABELS "app;cli")
+target_compile_definitions(app_study_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(app_study_cli_test magloc)

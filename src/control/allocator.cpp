@@ -62,6 +62,7 @@ void ResetResult(int n, AllocationResult* r) {
   r->residual = 1.0;
   r->saturated_coils = 0;
   r->iterations = 0;
+  r->field_fraction = 0.0;
 }
 }  // namespace
 
@@ -82,10 +83,42 @@ void CurrentAllocator::Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& d
       !std::isfinite(field_target_T)) {
     return;
   }
+  auto solve6 = [&](double target, AllocationResult* r) {
+    ResetResult(num_coils(), r);
+    if (!BuildReduced(A, direction, wrench, num_coils(), &Ak_, &wk_)) return false;
+    Ak_.row(5) = field_row.transpose();
+    wk_(5) = target;
+    Solve(6, r, previous_A);
+    return true;
+  };
+  if (!solve6(field_target_T, result)) return;
+  result->field_fraction = 1.0;
+  if (result->feasible) return;
+  // The wrench first: the field along the axis gets what the limits leave. The 5-row
+  // solution's own field f5 is always attainable with the wrench (if the wrench is); bisect
+  // for the largest fraction a of the way from f5 to the target that is still feasible.
+  AllocationResult five;
+  ResetResult(num_coils(), &five);
   if (!BuildReduced(A, direction, wrench, num_coils(), &Ak_, &wk_)) return;
-  Ak_.row(5) = field_row.transpose();
-  wk_(5) = field_target_T;
-  Solve(6, result, previous_A);
+  Solve(5, &five, previous_A);
+  if (!five.feasible) return;  // Not even the wrench: the 6-row best effort stands.
+  const double f5 = field_row.dot(five.currents_A);
+  double lo = 0.0, hi = 1.0;
+  AllocationResult best = five, trial;
+  best.field_fraction = 0.0;
+  for (int it = 0; it < kFieldBisections; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    if (!solve6(f5 + mid * (field_target_T - f5), &trial)) return;
+    if (trial.feasible) {
+      lo = mid;
+      best = trial;
+      best.field_fraction = mid;
+    } else {
+      hi = mid;
+    }
+  }
+  best.iterations += result->iterations;
+  *result = best;
 }
 
 void CurrentAllocator::Solve(int rows, AllocationResult* result,

@@ -205,6 +205,57 @@ TEST(AllocatorChangePenaltyTest, StaysWithinLimitsMeetsTheWrenchAndChangesLess) 
   EXPECT_GT(feasible, 500);
 }
 
+TEST(AllocatorFieldRowTest, TheWrenchComesFirstAndTheFieldGetsWhatTheLimitsLeave) {
+  std::mt19937_64 rng(23);
+  std::normal_distribution<double> d(0.0, 1.0);
+  std::uniform_real_distribution<double> ud(-1.0, 1.0);
+  const int n = 27;
+  const Eigen::VectorXd limits = Eigen::VectorXd::Constant(n, 4.0);
+  CurrentAllocator alloc(limits);
+  int lowered = 0, reached = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const WrenchMatrix6 A = RandomA(n, &rng);
+    const Eigen::Vector3d u = Eigen::Vector3d(0.2 * d(rng), 0.2 * d(rng), 1.0).normalized();
+    CoilVector I0(n), field_row(n);
+    for (int i = 0; i < n; ++i) {
+      I0[i] = 2.0 * ud(rng);  // The wrench is feasible: made from currents within half the limit.
+      field_row[i] = 1e-4 * d(rng);
+    }
+    const Wrench w = A * I0;
+    // The most field any currents within the limits give, ignoring the wrench: no target
+    // above it can be met, so half the trials ask for twice that.
+    double max_field = 0.0;
+    for (int i = 0; i < n; ++i) max_field += limits[i] * std::abs(field_row[i]);
+    const bool impossible = trial % 2 == 0;
+    const double target = impossible ? 2.0 * max_field : field_row.dot(I0);
+    AllocationResult r, five;
+    alloc.Allocate(A, u, w, field_row, target, &r);
+    alloc.Allocate(A, u, w, &five);
+    ASSERT_TRUE(five.feasible) << trial;
+    for (int i = 0; i < n; ++i) ASSERT_LE(std::abs(r.currents_A[i]), limits[i]) << trial;
+    // The wrench is met whatever the field target.
+    const Eigen::MatrixXd A5 = Reduce(A, u);
+    const Eigen::VectorXd w5 = A5 * Eigen::VectorXd(I0);
+    const double miss = (A5 * Eigen::VectorXd(r.currents_A) - w5).norm() / w5.norm();
+    EXPECT_LT(miss, 1e-5) << trial << (impossible ? " (impossible target)" : "");
+    const double f = field_row.dot(r.currents_A);
+    const double f5 = field_row.dot(five.currents_A);
+    if (impossible) {
+      EXPECT_LT(r.field_fraction, 1.0) << trial;
+      // Never less field than the 5-row solution, and the fraction is what it got.
+      EXPECT_GE(f, f5 - 1e-9 * max_field) << trial;
+      EXPECT_NEAR(f, f5 + r.field_fraction * (target - f5), 1e-6 * max_field) << trial;
+      if (r.field_fraction > 0.0) ++lowered;
+    } else {
+      EXPECT_EQ(r.field_fraction, 1.0) << trial;
+      EXPECT_NEAR(f, target, 1e-6 * max_field) << trial;
+      ++reached;
+    }
+  }
+  EXPECT_GT(lowered, 100);  // Most impossible targets still gain field over the 5-row solution.
+  EXPECT_EQ(reached, 150);
+}
+
 TEST(AllocatorHostileTest, MillionRandomRequestsGiveFiniteCurrentsWithinLimitsAndResidual) {
   std::mt19937_64 rng(20261216);
   std::uniform_real_distribution<double> mant(-1.0, 1.0);

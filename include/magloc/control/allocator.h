@@ -49,6 +49,9 @@ struct AllocationResult {
   double residual = 0.0;    ///< |A5 I - w5| / |w5| in row-scaled units (0 when met).
   int saturated_coils = 0;  ///< Coils at their limit.
   int iterations = 0;       ///< Redistribution passes.
+  /// 6-row allocation: how far from the 5-row solution's own field towards the target the
+  /// field along the axis got (1 = the target; less when the limits could not meet both).
+  double field_fraction = 0.0;
 };
 
 class CurrentAllocator {
@@ -69,7 +72,11 @@ class CurrentAllocator {
   /// `field_target_T`, with `field_row(i)` = u . B_i (T/A). With a positive target the magnet
   /// is a compass pointing the right way (passive tilt stiffness M_T B); with none (the 5-row
   /// problem) the lifting field is anti-aligned with the magnet and the tilt is unstable with
-  /// stiffness -M_T |B|.
+  /// stiffness -M_T |B|. The wrench comes first: when the limits cannot meet the wrench and
+  /// the target together, the target is lowered towards the field of the 5-row solution (by
+  /// bisection, kFieldBisections halvings) to the highest one that still meets the wrench
+  /// (`field_fraction` says how far it got); when not even the wrench can be met, the 6-row
+  /// best effort is returned, infeasible.
   void Allocate(const WrenchMatrix6& A, const Eigen::Vector3d& direction, const Wrench& wrench,
                 const CoilVector& field_row, double field_target_T,
                 AllocationResult* result, const CoilVector* previous_A = nullptr) const;
@@ -80,6 +87,8 @@ class CurrentAllocator {
 
   /// Relative feasibility threshold on `residual`.
   static constexpr double kFeasibleTolerance = 1e-6;
+  /// Bisection steps on the field target when the 6-row request is infeasible (1/64).
+  static constexpr int kFieldBisections = 6;
 
  private:
   void Solve(int rows, AllocationResult* result, const CoilVector* previous_A) const;

@@ -566,8 +566,8 @@ void RegisterSimStudy(CLI::App& sim) {
   auto merge_paths = std::make_shared<std::vector<std::string>>();
   AddRigOption(cmd, rig_path.get());
   AddJsonOption(cmd, json_out.get());
-  AddSeedOption(cmd, &g->seed);
   std::vector<CLI::Option*> grid_flags;
+  grid_flags.push_back(AddSeedOption(cmd, &g->seed));
   grid_flags.push_back(
       cmd->add_option("--localizer", g->localizer, "Magnetic localizer in the loop")
           ->check(CLI::IsMember({"maglev", "dipole", "given-orientation"})));

@@ -111,6 +111,7 @@ TEST_F(StudyCli, IncompleteOrMixedPartsAreUsageErrors) {
   ASSERT_EQ(Magloc(OtherGrid() + " --shard 1/2 --out " + q1).status, 0);
   EXPECT_EQ(Magloc("sim study --merge " + p0 + " " + q1).status, 2);  // Another grid.
   EXPECT_EQ(Magloc("sim study --merge " + p0 + " --sensors future").status, 2);
+  EXPECT_EQ(Magloc("sim study --merge " + p0 + " --seed 2").status, 2);  // The grid's own.
   EXPECT_EQ(Magloc(std::string(kGrid) + " --shard 2/2").status, 2);
   EXPECT_EQ(Magloc("sim study --allocation-rows 4,5").status, 2);
   EXPECT_EQ(Magloc("sim study --merge " + dir_ + "/nonexistent.json").status, 2);

@@ -1,4 +1,4 @@
-// magloc sim levitate / sim study / bench control / demo: the levitation loop (issue 4).
+// magloc sim levitate / sim study / bench control / demo: the levitation loop.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -17,21 +17,22 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "levitation_app.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
-#include "levitation_app.h"
 #include "magloc/bus/lcm_bus.h"
+#include "magloc/bus/live_log.h"
 #include "magloc/bus/recording.h"
 #include "magloc/calib/coil_identification.h"
 #include "magloc/calib/coil_test.h"
 #include "magloc/core/coil_model_error.h"
+#include "magloc/core/io.h"
 #include "magloc/core/units.h"
+#include "magloc/localize/lm_localizer.h"
 #include "magloc/physics/coil_field.h"
 #include "magloc/sensors/sensor_spec.h"
 #include "magloc/sim/alternation_timing.h"
 #include "magloc/sim/study.h"
-#include "magloc/core/io.h"
-#include "magloc/localize/lm_localizer.h"
 
 namespace magloc::app {
 
@@ -357,8 +358,9 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
       if (!std::isnan(o.alt_window_ms) || !std::isnan(o.alt_settle_ms)) {
         // A window the user gave: the default period's duty rule applies to it.
         const double cycle = 1.0 / o.rate_hz;
-        a.period_s = std::max(t.period_s, std::ceil(a.window_s / (1.0 - sim::kDefaultDutyFloor) /
-                                                        cycle - 1e-9) * cycle);
+        a.period_s =
+            std::max(t.period_s,
+                     std::ceil(a.window_s / (1.0 - sim::kDefaultDutyFloor) / cycle - 1e-9) * cycle);
       }
     } else {
       a.period_s = o.alt_period_ms * 1e-3;
@@ -504,8 +506,8 @@ json RunStudyCell(const Rig& rig, const sim::StudyGrid& g, const sim::StudyCell&
   c.coil_model = cell.coil_model;
   c.alternation = cell.alternation;
   c.allocation_rows = cell.allocation_rows;
-  c.field_along_axis_mT = cell.allocation_rows == 6 ? g.field_along_axis_mT
-                                                    : std::numeric_limits<double>::quiet_NaN();
+  c.field_along_axis_mT =
+      cell.allocation_rows == 6 ? g.field_along_axis_mT : std::numeric_limits<double>::quiet_NaN();
   c.estimator = cell.estimator;
   c.height_mm = cell.height_mm;
   LevitationSimConfig cfg = BuildSimConfig(rig, c, g.seed);
@@ -537,11 +539,10 @@ void PrintStudy(const json& doc, bool as_json) {
   fmt::print("magnetic localization alone ({}), path {}, {:g} s per cell, seed {}{}\n",
              doc.value("localizer", ""), doc.value("path", ""), doc.value("duration_s", 0.0),
              doc.value("seed", std::uint64_t{0}),
-             doc.contains("shard") ? fmt::format(", shard {}/{} ({} cells)",
-                                                 doc["shard"].value("index", 0),
-                                                 doc["shard"].value("count", 1),
-                                                 doc["cells"].size())
-                                   : std::string());
+             doc.contains("shard")
+                 ? fmt::format(", shard {}/{} ({} cells)", doc["shard"].value("index", 0),
+                               doc["shard"].value("count", 1), doc["cells"].size())
+                 : std::string());
   for (const auto& l : sim::StudyTable(doc)) fmt::print("{}\n", l);
 }
 
@@ -549,8 +550,9 @@ void PrintStudy(const json& doc, bool as_json) {
 
 void RegisterSimStudy(CLI::App& sim) {
   CLI::App* cmd = sim.add_subcommand(
-      "study", "Grid: sensor x coil-model error x coil model x alternation x allocation rows x "
-               "estimator x height, magnetic localization alone; shards and their merge");
+      "study",
+      "Grid: sensor x coil-model error x coil model x alternation x allocation rows x "
+      "estimator x height, magnetic localization alone; shards and their merge");
   auto g = std::make_shared<sim::StudyGrid>();
   auto rig_path = std::make_shared<std::string>();
   auto json_out = std::make_shared<bool>(false);
@@ -586,9 +588,9 @@ void RegisterSimStudy(CLI::App& sim) {
   grid_flags.push_back(
       cmd->add_option("--alternation", *alt_list, "Alternation axis (comma list: off, on)")
           ->capture_default_str());
-  grid_flags.push_back(cmd->add_option("--allocation-rows", *rows_list,
-                                       "Allocation-rows axis (comma list: 5, 6)")
-                           ->capture_default_str());
+  grid_flags.push_back(
+      cmd->add_option("--allocation-rows", *rows_list, "Allocation-rows axis (comma list: 5, 6)")
+          ->capture_default_str());
   grid_flags.push_back(cmd->add_option("--estimators", *estimators_list,
                                        "Estimator axis (comma list: alpha-beta, kalman)")
                            ->capture_default_str());
@@ -659,7 +661,8 @@ void RegisterSimStudy(CLI::App& sim) {
       } catch (const sim::StudyError& e) {
         throw UsageError(e.what());
       }
-      if (!out_path->empty()) io::WriteFileAtomic(*out_path, doc.dump(2) + "\n", *merge_paths, "--out");
+      if (!out_path->empty())
+        io::WriteFileAtomic(*out_path, doc.dump(2) + "\n", *merge_paths, "--out");
       PrintStudy(doc, *json_out);
       return;
     }
@@ -685,7 +688,8 @@ void RegisterSimStudy(CLI::App& sim) {
     for (const auto& h : SplitList(*heights_list)) {
       double v = 0.0;
       std::string why;
-      if (!validate::ParseNumber(h, &v, &why)) throw UsageError("--heights-mm: '" + h + "': " + why);
+      if (!validate::ParseNumber(h, &v, &why))
+        throw UsageError("--heights-mm: '" + h + "': " + why);
       g->heights_mm.push_back(v);
     }
     for (const auto& e : g->errors) {
@@ -725,7 +729,8 @@ void RegisterSimStudy(CLI::App& sim) {
       c.height_mm = cell.height_mm;
       BuildSimConfig(rig, c, g->seed);
     }
-    Progress progress("study", static_cast<long>(sim::CellsOfShard(sim::ExpandGrid(*g), shard).size()));
+    Progress progress("study",
+                      static_cast<long>(sim::CellsOfShard(sim::ExpandGrid(*g), shard).size()));
     const json doc = sim::RunStudy(
         *g, shard,
         [&rig](const sim::StudyGrid& grid, const sim::StudyCell& cell) {
@@ -808,37 +813,58 @@ void RegisterBenchControl(CLI::App& bench) {
 
 namespace {
 
-/// Records every MAGLOC_* channel of `url` into `path` on its own thread until Stop(); the log
-/// is flushed every second and closed on Stop(), so a clean stop loses nothing.
+/// Records every MAGLOC_* channel of `url` into `path` on its own thread until Stop(). The log
+/// (bus::LiveLog) is flushed every second and renamed onto `path` by a clean Stop(), so a clean
+/// stop loses nothing and an existing recording is replaced only by a complete one. A write
+/// error on the thread (full disk) stops the recording; Stop() reports it.
 class BusRecorder {
  public:
-  BusRecorder(const std::string& url, const std::string& path) : lcm_(url), writer_(path) {
+  BusRecorder(const std::string& url, const std::string& path)
+      : lcm_(url), log_(path, {}, "--record") {
     if (!lcm_.good()) throw RunError("--record: cannot open the LCM provider " + url);
     lcm_.subscribe("MAGLOC_.*", &BusRecorder::On, this);
     thread_ = std::thread([this] {
-      while (!stop_) {
-        lcm_.handleTimeout(100);
-        writer_.Flush();
+      try {
+        while (!stop_) {
+          lcm_.handleTimeout(100);
+          log_.writer().Flush();
+        }
+        while (lcm_.handleTimeout(0) > 0) {
+        }
+        log_.writer().Close();
+      } catch (const std::exception& e) {
+        error_ = e.what();
       }
-      while (lcm_.handleTimeout(0) > 0) {
-      }
-      writer_.Close();
     });
   }
-  ~BusRecorder() { Stop(); }
+  ~BusRecorder() { Join(); }
+  /// Ends the recording and commits the log. @throws RunError on a write error.
   void Stop() {
+    Join();
+    if (!error_.empty()) throw RunError("--record: " + error_);
+    try {
+      log_.Finish();
+    } catch (const std::exception& e) {
+      throw RunError(std::string("--record: ") + e.what());
+    }
+  }
+  std::int64_t events() const { return events_; }
+
+ private:
+  void Join() {
     stop_ = true;
     if (thread_.joinable()) thread_.join();
   }
-  std::int64_t events() const { return writer_.events_written(); }
-
- private:
   void On(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
-    writer_.WriteRaw(channel, rbuf->recv_utime, rbuf->data, static_cast<int>(rbuf->data_size));
+    log_.writer().WriteRaw(channel, rbuf->recv_utime, rbuf->data,
+                           static_cast<int>(rbuf->data_size));
+    ++events_;
   }
   lcm::LCM lcm_;
-  bus::LogWriter writer_;
+  bus::LiveLog log_;
   std::atomic<bool> stop_{false};
+  std::atomic<std::int64_t> events_{0};
+  std::string error_;  ///< Set by the thread before it ends; read after the join.
   std::thread thread_;
 };
 

@@ -30,9 +30,8 @@ AlternationTiming DeriveAlternationTiming(const Rig& rig, const sensors::SensorS
                               : 0.0;
       const double lsb = sensor.lsb_T > 0.0 ? sensor.lsb_T : sensor.noise_floor_T;
       const double b0 = i_sat * max_gain_T_per_A;
-      const double decay = (lsb > 0.0 && b0 > lsb)
-                               ? (L / (R + K) + eddy_tau_s) * std::log(b0 / lsb)
-                               : 0.0;
+      const double decay =
+          (lsb > 0.0 && b0 > lsb) ? (L / (R + K) + eddy_tau_s) * std::log(b0 / lsb) : 0.0;
       t.slew_s = std::max(t.slew_s, slew);
       t.decay_s = std::max(t.decay_s, decay);
     }
@@ -47,8 +46,8 @@ AlternationTiming DeriveAlternationTiming(const Rig& rig, const sensors::SensorS
   if (given) {
     t.period_s = period_s;
   } else {
-    double period = std::max({kDefaultMinPeriod_s, t.window_s / (1.0 - kDefaultDutyFloor),
-                              sensor.Period_s()});
+    double period =
+        std::max({kDefaultMinPeriod_s, t.window_s / (1.0 - kDefaultDutyFloor), sensor.Period_s()});
     if (cycle > 0.0) period = std::ceil(period / cycle - 1e-9) * cycle;
     t.period_s = period;
   }

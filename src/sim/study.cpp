@@ -143,10 +143,9 @@ json StudyCell::ToJson() const {
 }
 
 bool StudyCell::operator==(const StudyCell& o) const {
-  return index == o.index && sensor == o.sensor && error == o.error &&
-         coil_model == o.coil_model && alternation == o.alternation &&
-         allocation_rows == o.allocation_rows && estimator == o.estimator &&
-         height_mm == o.height_mm;
+  return index == o.index && sensor == o.sensor && error == o.error && coil_model == o.coil_model &&
+         alternation == o.alternation && allocation_rows == o.allocation_rows &&
+         estimator == o.estimator && height_mm == o.height_mm;
 }
 
 std::vector<StudyCell> ExpandGrid(const StudyGrid& g) {
@@ -210,9 +209,9 @@ std::vector<StudyCell> CellsOfShard(const std::vector<StudyCell>& cells, const S
 namespace {
 
 json Document(const StudyGrid& grid, json cells) {
-  return json{{"grid", grid.ToJson()},       {"duration_s", grid.duration_s},
-              {"seed", grid.seed},           {"localizer", grid.localizer},
-              {"path", grid.path},           {"cells", std::move(cells)}};
+  return json{{"grid", grid.ToJson()}, {"duration_s", grid.duration_s},
+              {"seed", grid.seed},     {"localizer", grid.localizer},
+              {"path", grid.path},     {"cells", std::move(cells)}};
 }
 
 }  // namespace
@@ -297,8 +296,8 @@ json MergeStudyParts(const std::vector<json>& parts, const std::vector<std::stri
     }
     std::string& owner = shard_owner[static_cast<std::size_t>(shard.index)];
     if (!owner.empty()) {
-      throw StudyError(fmt::format("{}: shard {}/{} again (also {})", w, shard.index, count,
-                                   owner));
+      throw StudyError(
+          fmt::format("{}: shard {}/{} again (also {})", w, shard.index, count, owner));
     }
     owner = w;
     const json list = Get<json>(part, "cells", w);
@@ -306,12 +305,12 @@ json MergeStudyParts(const std::vector<json>& parts, const std::vector<std::stri
     for (const json& cell : list) {
       const StudyCell c = CellFromJson(Get<json>(cell, "cell", w + ".cells[]"), w + ".cell");
       if (c.index >= expected.size()) {
-        throw StudyError(fmt::format("{}: cell {} is beyond the grid's {} cells", w, c.index,
-                                     expected.size()));
+        throw StudyError(
+            fmt::format("{}: cell {} is beyond the grid's {} cells", w, c.index, expected.size()));
       }
       if (!(c == expected[c.index])) {
-        throw StudyError(fmt::format("{}: cell {} is {}, but the grid's cell {} is {}", w,
-                                     c.index, c.ToJson().dump(), c.index,
+        throw StudyError(fmt::format("{}: cell {} is {}, but the grid's cell {} is {}", w, c.index,
+                                     c.ToJson().dump(), c.index,
                                      expected[c.index].ToJson().dump()));
       }
       if (!shard.Contains(c.index)) {
@@ -319,8 +318,8 @@ json MergeStudyParts(const std::vector<json>& parts, const std::vector<std::stri
                                      shard.index, count));
       }
       if (!cell_owner[c.index].empty()) {
-        throw StudyError(fmt::format("{}: cell {} twice (also in {})", w, c.index,
-                                     cell_owner[c.index]));
+        throw StudyError(
+            fmt::format("{}: cell {} twice (also in {})", w, c.index, cell_owner[c.index]));
       }
       cell_owner[c.index] = w;
       cells[c.index] = cell;

@@ -45,8 +45,8 @@ TEST(AlternationTiming, SettleCoversTheAmplifiersDecayToOneLsb) {
   const Rig rig = LoadRig(DefaultRigPath());
   const sensors::SensorSpec spec = sensors::SensorSpecByName("hmc5983");
   control::AmplifierConfig amp;
-  const AlternationTiming t = DeriveAlternationTiming(rig, spec, amp, kGainTPerA, 0.0, kRateHz,
-                                                      NAN);
+  const AlternationTiming t =
+      DeriveAlternationTiming(rig, spec, amp, kGainTPerA, 0.0, kRateHz, NAN);
   // Every coil at its limit, then zero commanded at t = 0; 1 us steps (implicit Euler close
   // to the exact solution).
   control::SimulatedCoilDriver driver(rig, amp);
@@ -77,14 +77,14 @@ TEST(AlternationTiming, EddyLagAndOffCyclePeriodLengthenTheSettle) {
   const Rig rig = LoadRig(DefaultRigPath());
   const sensors::SensorSpec spec = sensors::SensorSpecByName("hmc5983");
   control::AmplifierConfig amp;
-  const AlternationTiming t0 = DeriveAlternationTiming(rig, spec, amp, kGainTPerA, 0.0, kRateHz,
-                                                       NAN);
-  const AlternationTiming te = DeriveAlternationTiming(rig, spec, amp, kGainTPerA, 1e-3,
-                                                       kRateHz, NAN);
+  const AlternationTiming t0 =
+      DeriveAlternationTiming(rig, spec, amp, kGainTPerA, 0.0, kRateHz, NAN);
+  const AlternationTiming te =
+      DeriveAlternationTiming(rig, spec, amp, kGainTPerA, 1e-3, kRateHz, NAN);
   EXPECT_GT(te.settle_s, t0.settle_s + 1e-3);  // ln(B / LSB) > 1 time constant of 1 ms.
   // 16 ms is 12.8 control periods: the first cycle in a window may come one period late.
-  const AlternationTiming tp = DeriveAlternationTiming(rig, spec, amp, kGainTPerA, 0.0, kRateHz,
-                                                       0.016);
+  const AlternationTiming tp =
+      DeriveAlternationTiming(rig, spec, amp, kGainTPerA, 0.0, kRateHz, 0.016);
   EXPECT_DOUBLE_EQ(tp.period_s, 0.016);
   EXPECT_DOUBLE_EQ(tp.cycle_s, 1.0 / kRateHz);
   EXPECT_NEAR(tp.settle_s, t0.settle_s + 1.0 / kRateHz, 1e-12);

@@ -62,7 +62,7 @@ TEST(StudyGrid, ExpandsEveryCombinationOnceLastAxisFastest) {
 TEST(StudyGrid, ValidatesItsAxes) {
   EXPECT_EQ(SmallGrid().Validate(), "");
   EXPECT_EQ(StudyGrid().Validate(), "");
-  EXPECT_EQ(StudyGrid().size(), 192u);  // Issue 12 item 6.
+  EXPECT_EQ(StudyGrid().size(), 192u);  // 2 x 3 x 2 x 2 x 2 x 2 x 2: the README study.
   StudyGrid g = SmallGrid();
   g.allocation_rows = {4};
   EXPECT_NE(g.Validate().find("--allocation-rows"), std::string::npos);

@@ -1,4 +1,4 @@
-// Coil-quiet alternation timing that fits the sensor (issue 12, "Sensor timing").
+// Coil-quiet alternation timing that fits the sensor.
 //
 // An alternation window (control::AlternationConfig) is only quiet for the sensors if their
 // whole conversion lies inside it: a conversion starts `settle_s` after the window opens (the

@@ -1,4 +1,4 @@
-// The levitation study (issue 12, item 6): a grid of closed-loop runs on magnetic localization
+// The levitation study: a grid of closed-loop runs on magnetic localization
 // alone, its cells, shards of it and the merge of the shards.
 //
 // A grid is seven axes (sensor x coil-model error x coil model x alternation x allocation rows

@@ -627,7 +627,7 @@ void RegisterSimStudy(CLI::App& sim) {
       "Run only shard I of N: the cells k with k mod N == I (e.g. 0/4); write it with --out");
   cmd->add_option("--out", *out_path,
                   "Also write the study document (JSON; a part file with --shard) here");
-  CLI::Option* merge_opt = cmd->add_option(
+  cmd->add_option(
       "--merge", *merge_paths,
       "Merge part files (all N shards of one grid) and print what the unsharded run prints");
   cmd->footer(

@@ -10,7 +10,9 @@ add_custom_command(
   OUTPUT ${MAGLOC_LCM_HEADERS}
   COMMAND ${CMAKE_COMMAND} -E make_directory ${MAGLOC_LCM_OUT}
   COMMAND ${LCM_GEN} --cpp --cpp-hpath ${MAGLOC_LCM_OUT} ${MAGLOC_LCM_TYPES}
-  DEPENDS ${MAGLOC_LCM_TYPES}
+  COMMAND ${CMAKE_COMMAND} -DDIR=${MAGLOC_LCM_OUT}/magloc
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/harden_generated.cmake
+  DEPENDS ${MAGLOC_LCM_TYPES} ${CMAKE_CURRENT_SOURCE_DIR}/harden_generated.cmake
   COMMENT "lcm-gen: generating C++ message types"
   VERBATIM)
 add_custom_target(magloc_lcmtypes_gen DEPENDS ${MAGLOC_LCM_HEADERS})

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 #include <unistd.h>
+#include <algorithm>
 
 #include <chrono>
 #include <cstdio>
@@ -146,6 +147,36 @@ TEST(RecordingTest, CorruptEventIsSkippedAndCounted) {
   EXPECT_NE(rec.report.Describe().find("skipped"), std::string::npos);
   EXPECT_GE(rec.samples.size(), 19u);
   std::remove(path.c_str());
+}
+
+TEST(RecordingTest, AStringLengthOfZeroOrIntMinIsACountedDecodeFailure) {
+  // lcm-gen's decoder checked a string's length only against the bytes left: INT_MIN reached
+  // `length - 1` (signed overflow, found by lcm_log_fuzzer under UBSan) and 0 a length_error.
+  // The generated headers are hardened (lcm/harden_generated.cmake): both fail to decode.
+  lcmt_magnet_pose p;
+  PoseToLcm(MagnetPose{}, 0, 0, "optotrak", &p);
+  p.reason = "XYZW";
+  std::vector<std::uint8_t> buf(static_cast<std::size_t>(p.getEncodedSize()));
+  ASSERT_EQ(p.encode(buf.data(), 0, static_cast<int>(buf.size())), static_cast<int>(buf.size()));
+  const std::string marker = "XYZW";
+  const auto at = std::search(buf.begin(), buf.end(), marker.begin(), marker.end());
+  ASSERT_NE(at, buf.end());
+  const std::size_t len_at = static_cast<std::size_t>(at - buf.begin()) - 4;  // big-endian int32
+  for (const std::uint32_t bad : {0x80000000u, 0x00000000u, 0xFFFFFFFFu}) {
+    std::vector<std::uint8_t> b = buf;
+    for (int k = 0; k < 4; ++k) b[len_at + k] = static_cast<std::uint8_t>(bad >> (24 - 8 * k));
+    const std::string path = TempPath("badstring.lcmlog");
+    {
+      LogWriter w(path);
+      w.WriteRaw(PoseChannel("optotrak"), 1, b.data(), static_cast<int>(b.size()));
+      w.WriteRaw(PoseChannel("optotrak"), 2, buf.data(), static_cast<int>(buf.size()));
+      w.Close();
+    }
+    const Recording rec = LoadRecording(path);
+    EXPECT_EQ(rec.report.decode_failures, 1) << std::hex << bad;
+    EXPECT_EQ(rec.report.events_read, 2);
+    std::remove(path.c_str());
+  }
 }
 
 TEST(RecordingTest, WriterFlushesSoAnOpenLogIsReadableUpToTheLastFlush) {

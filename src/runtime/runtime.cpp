@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include <fmt/format.h>
+
 #include "magloc/core/units.h"
 #include "magloc/runtime/lagged_currents.h"
 
@@ -314,6 +316,15 @@ void Runtime::Finish(RunResult* res) const {
   if (res->watchdog_trips > 0 && res->stable) {
     res->stable = false;
     res->failure = "watchdog tripped";
+  }
+  // A controller that never left idle never levitated anything: a world that holds the magnet
+  // at its start until the first command would otherwise score a perfect, "stable" run.
+  if (res->stable && !have_last_command_ && res->control_cycles > 0) {
+    res->stable = false;
+    res->failure = fmt::format(
+        "never levitated: the controller stayed idle for the whole run ({} poses reached it, "
+        "none usable)",
+        res->poses_to_controller);
   }
   res->control_rate_hz = res->sim_time_s > 0.0
                              ? static_cast<double>(res->control_cycles) / res->sim_time_s

@@ -89,7 +89,11 @@ TEST(HardwareLoopTest, LevitatesThroughTheVirtualBoardAndTheBusForFiveSeconds) {
     }
     if (!slow.empty()) GTEST_SKIP() << slow << "; " << j["failure"].get<std::string>();
   }
-  EXPECT_TRUE(j["stable"].get<bool>()) << j["failure"].get<std::string>();
+  // On a failure, the figures that say whether the machine or the loop decided it.
+  EXPECT_TRUE(j["stable"].get<bool>())
+      << j["failure"].get<std::string>() << "\ndeadlines: " << j["deadlines"].dump()
+      << "\nenvironment: " << j["environment"].dump() << "\nplant bridge resyncs: " << plant_resyncs
+      << "\nlevitate stderr: " << run.err << "\nboard: " << magloc::test::ReadFile(board_log);
   EXPECT_EQ(status, 0) << run.err;
   EXPECT_EQ(board_status, 0);
   // Scored against the plant's truth, not the controller's own estimate.

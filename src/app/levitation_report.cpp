@@ -158,7 +158,11 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
              r.stable ? "STABLE" : "FAILED", control::ToString(c.path.kind), r.sim_time_s,
              c.control_source, c.sensor, c.coil_error.label,
              c.controller.alternation.enabled ? ", alternation on" : "");
-  if (!r.stable) fmt::print("  failure: {} at t = {:.3f} s\n", r.failure, r.fell_at_s);
+  if (!r.stable && r.fell_at_s >= 0.0) {
+    fmt::print("  failure: {} at t = {:.3f} s\n", r.failure, r.fell_at_s);
+  } else if (!r.stable) {
+    fmt::print("  failure: {}\n", r.failure);
+  }
   if (c.controller.alternation.enabled) {
     const control::AlternationConfig& a = c.controller.alternation;
     fmt::print(

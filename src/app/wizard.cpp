@@ -225,8 +225,12 @@ std::vector<std::vector<std::string>> Commands(Node n, const std::string& runs_d
     case Node::kReplayRecorded:
       return {{"replay", d + "calibration_optotrak.lcmlog", "--viewer"}};
     case Node::kAlternation:
-      return {{"sim", "levitate", "--localizer", "maglev", "--sensor", "hmc5983",
-               "--alternation", "--path", "hold", "--duration", quick ? "2" : "20"}};
+      // The configuration that holds the HMC5983 on magnetic localization alone (README "What
+      // the simulation says"): coil-quiet windows timed from the sensor, the 6th allocation
+      // row, 20 mm, the coils identified in place.
+      return {{"sim", "levitate", "--localizer", "maglev", "--sensor", "hmc5983", "--alternation",
+               "--allocation-rows", "6", "--height-mm", "20", "--coil-model", "calibrated",
+               "--path", "hold", "--duration", quick ? "2" : "20"}};
     case Node::kLevitateCircle:
       return {{"demo", "--duration", quick ? "3" : "30", "--record",
                d + "levitation_circle.lcmlog"}};

@@ -132,17 +132,21 @@ runtime::RunResult RunOverBus(const Rig& rig, const LevitationSimConfig& c) {
   return r;
 }
 
-/// More than 2% of the deadlines missed, or the world's own thread fell behind the clock (its
-/// plant stopped in time while the controller ran on): the machine, not the loop, decided.
+/// More than 2% of the deadlines missed or started late (by more than half a period: a cycle
+/// under ThreadSanitizer takes several times its budget), or the world's own thread fell
+/// behind the clock (its plant stopped in time while the controller ran on): the machine, not
+/// the loop, decided the run, and the message counts of a starved run say nothing either.
+/// (A skipped run still runs every thread: a sanitizer's report fails it all the same.)
 bool TooSlow(const runtime::RunResult& r) {
   const long all = r.deadlines.cycles + r.deadlines.skipped_cycles;
-  return !r.stable && all > 0 && (r.deadlines.skipped_cycles > all / 50 || r.environment_slips > 0);
+  return all > 0 && (r.deadlines.skipped_cycles + r.deadlines.late_cycles > all / 50 ||
+                     r.environment_slips > 0);
 }
 std::string TooSlowMessage(const runtime::RunResult& r) {
   return "machine too slow for real time: " + std::to_string(r.deadlines.skipped_cycles) + " of " +
-         std::to_string(r.deadlines.cycles + r.deadlines.skipped_cycles) +
-         " deadlines missed, the world slipped " + std::to_string(r.environment_slips) +
-         " times (" + r.failure + ")";
+         std::to_string(r.deadlines.cycles + r.deadlines.skipped_cycles) + " deadlines missed, " +
+         std::to_string(r.deadlines.late_cycles) + " cycles late, the world slipped " +
+         std::to_string(r.environment_slips) + " times (" + r.failure + ")";
 }
 
 TEST(RealtimeBusTest, LevitatesOverUdpmAndTheMessagesArrive) {

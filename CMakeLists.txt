@@ -32,10 +32,13 @@ find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
   # base_dir = the source tree: paths become relative, so a second clone or worktree of the
   # same sources hits the cache (no absolute source path is compiled into any object).
+  # nohashdir: with -g (the sanitizer and fuzz presets) ccache would otherwise hash the build
+  # folder, and a clone at another path would compile them all again (the debug info's
+  # working directory may then name the first clone's folder).
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR}
-    ${CCACHE_PROGRAM})
+    CCACHE_NOHASHDIR=1 ${CCACHE_PROGRAM})
   set(CMAKE_C_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR}
-    ${CCACHE_PROGRAM})
+    CCACHE_NOHASHDIR=1 ${CCACHE_PROGRAM})
 endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -20,33 +20,17 @@
 #include "magloc/bus/recording.h"
 #include "magloc/core/pose.h"
 
+#include "../support/magloc_cli.h"
+
 namespace {
 
-struct Result {
-  int status = -1;  ///< Exit status; -1 when the process died of a signal.
-  std::string out, err;
-};
+using Result = magloc::test::CliResult;
 
 std::string Tmp(const std::string& name) {
   return "/tmp/magloc_replay_cli_test_" + std::to_string(::getpid()) + "_" + name;
 }
 
-Result Magloc(const std::string& args) {
-  const std::string err_path = Tmp("stderr");
-  const std::string cmd = std::string(MAGLOC_BIN) + " " + args + " 2>" + err_path + " </dev/null";
-  Result r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (p == nullptr) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = ::pclose(p);
-  r.status = WIFEXITED(st) && WEXITSTATUS(st) < 128 ? WEXITSTATUS(st) : -1;
-  std::ifstream in(err_path);
-  r.err.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  std::remove(err_path.c_str());
-  return r;
-}
+Result Magloc(const std::string& args) { return magloc::test::RunMagloc(args); }
 
 struct Match {
   long live = 0, replayed = 0, matched = 0, status_differs = 0;

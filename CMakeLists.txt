@@ -166,6 +166,19 @@ if(MAGLOC_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
+  # magloc_test_labels(target "a;b;c"): every ctest test discovered in `target` gets all the
+  # labels. (gtest_discover_tests passes its PROPERTIES on as one flat list, so LABELS "a;b"
+  # there sets LABELS a and a bogus property b, however it is escaped; this script runs after
+  # the discovered tests' own and labels them by the list the discovery leaves, TARGET_TESTS.)
+  function(magloc_test_labels target labels)
+    if(NOT labels)
+      return()
+    endif()
+    set(script "${CMAKE_CURRENT_BINARY_DIR}/${target}_labels.cmake")
+    file(WRITE "${script}"
+      "if(${target}_TESTS)\n  set_tests_properties(\${${target}_TESTS} PROPERTIES LABELS \"${labels}\")\nendif()\n")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")
+  endfunction()
   # magloc_test(name SOURCES ... DEPS ...) -> one gtest executable registered with ctest.
   function(magloc_test name)
     # RUN_SERIAL: real-time tests (threads paced by the clock, udpm) run alone, so that a busy
@@ -182,13 +195,11 @@ if(MAGLOC_BUILD_TESTS)
     # A GTEST_SKIP (a real-time test on a starved machine, a missing device) shows in ctest as
     # skipped with its reason, not as passed.
     set(props TIMEOUT ${T_TIMEOUT} SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
-    if(T_LABELS)
-      list(APPEND props LABELS "${T_LABELS}")
-    endif()
     if(T_RUN_SERIAL)
       list(APPEND props RUN_SERIAL TRUE)
     endif()
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${props})
+    magloc_test_labels(${name} "${T_LABELS}")  # after the discovery's own script
   endfunction()
 endif()
 

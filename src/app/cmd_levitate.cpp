@@ -34,6 +34,7 @@
 #include "magloc/lcmt_sensor_frame.hpp"
 #include "magloc/localize/lm_localizer.h"
 #include "magloc/physics/coil_field.h"
+#include "magloc/runtime/recording_outbox.h"
 #include "magloc/sensors/sensor_spec.h"
 #include "magloc/sim/alternation_timing.h"
 #include "magloc/sim/study.h"
@@ -817,63 +818,6 @@ void RegisterBenchControl(CLI::App& bench) {
 
 namespace {
 
-/// Records every MAGLOC_* channel of `url` into `path` on its own thread until Stop(). The log
-/// (bus::LiveLog) is flushed every second and renamed onto `path` by a clean Stop(), so a clean
-/// stop loses nothing and an existing recording is replaced only by a complete one. A write
-/// error on the thread (full disk) stops the recording; Stop() reports it.
-class BusRecorder {
- public:
-  BusRecorder(const std::string& url, const std::string& path)
-      : lcm_(url), log_(path, {}, "--record") {
-    if (!lcm_.good()) throw RunError("--record: cannot open the LCM provider " + url);
-    lcm_.subscribe("MAGLOC_.*", &BusRecorder::On, this);
-    thread_ = std::thread([this] {
-      try {
-        // The writer flushes itself every second while events come; an idle bus flushes here.
-        // (A flush per event costs a write(2) each: at the 8 kHz of the measured currents the
-        // socket overflowed and a quarter of the events were lost.)
-        while (!stop_) {
-          if (lcm_.handleTimeout(100) == 0) log_.writer().Flush();
-        }
-        while (lcm_.handleTimeout(0) > 0) {
-        }
-        log_.writer().Close();
-      } catch (const std::exception& e) {
-        error_ = e.what();
-      }
-    });
-  }
-  ~BusRecorder() { Join(); }
-  /// Ends the recording and commits the log. @throws RunError on a write error.
-  void Stop() {
-    Join();
-    if (!error_.empty()) throw RunError("--record: " + error_);
-    try {
-      log_.Finish();
-    } catch (const std::exception& e) {
-      throw RunError(std::string("--record: ") + e.what());
-    }
-  }
-  std::int64_t events() const { return events_; }
-
- private:
-  void Join() {
-    stop_ = true;
-    if (thread_.joinable()) thread_.join();
-  }
-  void On(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
-    log_.writer().WriteRaw(channel, rbuf->recv_utime, rbuf->data,
-                           static_cast<int>(rbuf->data_size));
-    ++events_;
-  }
-  lcm::LCM lcm_;
-  bus::LiveLog log_;
-  std::atomic<bool> stop_{false};
-  std::atomic<std::int64_t> events_{0};
-  std::string error_;  ///< Set by the thread before it ends; read after the join.
-  std::thread thread_;
-};
-
 /// Starts `magloc viewer --lcm URL` as a child process (GLFW wants its own main thread).
 pid_t StartViewer(const std::string& url) {
   char exe[4096];
@@ -888,62 +832,24 @@ pid_t StartViewer(const std::string& url) {
   return pid;
 }
 
-/// `demo --in-process --record`: the run's messages written to the log as the stages produce
-/// them (on the simulated clock's one thread, which waits for the disk: lockstep only, not
-/// thread-safe), and passed on to the bus (when there is one) for a viewer. Lossless where a
-/// recorder on the bus is not: on a loaded machine a udpm receiver starved of CPU lost a fifth
-/// of the frames and the 8 kHz measured currents, and `magloc replay` then cannot reproduce
-/// the live estimates. Event times are the messages' (simulated) times.
-class InProcessRecorder final : public runtime::Outbox {
+/// `demo --record`: the run's own messages, lossless (runtime::RecordingOutbox), passed on to
+/// the bus (when there is one) for a viewer.
+class DemoRecorder {
  public:
-  InProcessRecorder(runtime::LcmOutbox* bus, const std::string& path)
-      : bus_(bus), log_(path, {}, "--record") {}
-  void Frame(const sensors::SensorFrame& f, const std::string& source) override {
-    if (bus_ != nullptr) bus_->Frame(f, source);
-    bus::FrameToLcm(f, f.utime_sample, source, 0, &fmsg_);
-    log_.writer().Write(bus::channels::kFrame, f.utime_sample, fmsg_);
-  }
-  void Pose(const std::string& source, const localize::PoseEstimate& e) override {
-    if (bus_ != nullptr) bus_->Pose(source, e);
-    bus::EstimateToLcm(e, e.utime_sample, source, 0.0, &pmsg_);
-    log_.writer().Write(bus::channels::PoseChannel(source), e.utime_sample, pmsg_);
-  }
-  void Commanded(const control::CoilVector& currents_A, std::int64_t utime,
-                 bool feasible) override {
-    if (bus_ != nullptr) bus_->Commanded(currents_A, utime, feasible);
-    bus::CurrentsToLcm(Eigen::VectorXd(currents_A), utime, feasible, &cmsg_);
-    log_.writer().Write(bus::channels::kCurrents, utime, cmsg_);
-  }
-  /// Not recorded (the lockstep scheduler publishes no status).
-  void PublishStatus(const Status& s) override {
-    if (bus_ != nullptr) bus_->PublishStatus(s);
-  }
-  void Truth(const MagnetPose& pose, std::int64_t utime) {
-    if (bus_ != nullptr) bus_->Truth(pose, utime);
-    bus::PoseToLcm(pose, utime, utime, "truth", &pmsg_);
-    log_.writer().Write(bus::channels::kTruth, utime, pmsg_);
-  }
-  void Measured(const control::CoilVector& currents_A, std::int64_t utime) {
-    if (bus_ != nullptr) bus_->Measured(currents_A, utime);
-    bus::CurrentsToLcm(Eigen::VectorXd(currents_A), utime, true, &cmsg_);
-    log_.writer().Write(bus::channels::kCurrentsMeasured, utime, cmsg_);
-  }
+  DemoRecorder(runtime::LcmOutbox* bus, const std::string& path) : out_(path, bus, "--record") {}
+  runtime::RecordingOutbox* outbox() { return &out_; }
   /// Ends the recording and commits the log. @throws RunError on a write error.
   void Stop() {
     try {
-      log_.Finish();
+      out_.Stop();
     } catch (const std::exception& e) {
-      throw RunError(std::string("--record: ") + e.what());
+      throw RunError(e.what());
     }
   }
-  std::int64_t events() { return log_.writer().events_written(); }
+  std::int64_t events() const { return out_.events(); }
 
  private:
-  runtime::LcmOutbox* bus_;
-  bus::LiveLog log_;
-  magloc::lcmt_sensor_frame fmsg_;
-  magloc::lcmt_magnet_pose pmsg_;
-  magloc::lcmt_coil_currents cmsg_;
+  runtime::RecordingOutbox out_;
 };
 
 /// The simulated world's truth and measured currents on the bus (what the plant bridge
@@ -1053,10 +959,10 @@ void RegisterDemo(CLI::App& root) {
     }
     if (!use_pipeline) {
       // One thread on the simulated clock; with --record its messages are written to the log
-      // as they are made (lossless, see InProcessRecorder) and still go out on the bus, paced
-      // to the wall clock, for a viewer.
+      // as they are made (lossless, see DemoRecorder) and still go out on the bus, paced to the
+      // wall clock, for a viewer.
       std::unique_ptr<runtime::LcmOutbox> outbox;
-      std::unique_ptr<InProcessRecorder> recorder;
+      std::unique_ptr<DemoRecorder> recorder;
       if (!record_path->empty()) {
         if (o->lockstep) {
           throw UsageError("--record: not with --lockstep (unpaced); use --in-process, or "
@@ -1067,11 +973,11 @@ void RegisterDemo(CLI::App& root) {
         } catch (const bus::BusError& e) {
           if (!*json_out) fmt::print("  recording without the bus ({})\n", e.what());
         }
-        recorder = std::make_unique<InProcessRecorder>(outbox.get(), *record_path);
+        recorder = std::make_unique<DemoRecorder>(outbox.get(), *record_path);
       }
       const LevitationResult r =
-          RunWithPacing(rig, cfg, *o, !*json_out, recorder.get(),
-                        recorder ? WorldTaps(recorder.get(), true) : world::World::Taps{});
+          RunWithPacing(rig, cfg, *o, !*json_out, recorder ? recorder->outbox() : nullptr,
+                        recorder ? WorldTaps(recorder->outbox(), true) : world::World::Taps{});
       if (outbox) outbox->Close();
       if (recorder) {
         recorder->Stop();
@@ -1090,8 +996,13 @@ void RegisterDemo(CLI::App& root) {
     const bool tty = StdoutIsTerminal();
     auto outbox = std::make_unique<runtime::LcmOutbox>(*lcm_url,
                                                        o->no_realtime ? 0 : kOutboxPriority);
-    std::unique_ptr<BusRecorder> recorder;
-    if (!record_path->empty()) recorder = std::make_unique<BusRecorder>(*lcm_url, *record_path);
+    // --record: the run's own messages, every one (a recorder on udpm loses messages when the
+    // machine is busy), and everything still published for the viewer.
+    std::unique_ptr<DemoRecorder> recorder;
+    if (!record_path->empty())
+      recorder = std::make_unique<DemoRecorder>(outbox.get(), *record_path);
+    runtime::Outbox* run_outbox = recorder ? static_cast<runtime::Outbox*>(recorder->outbox())
+                                           : static_cast<runtime::Outbox*>(outbox.get());
     pid_t viewer = -1;
 #ifdef MAGLOC_HAVE_VIEWER
     const char* display = std::getenv("DISPLAY");
@@ -1105,19 +1016,16 @@ void RegisterDemo(CLI::App& root) {
     const auto gain = ResolveCoilModel(rig, *o, &cfg, *json_out);
     const LevitationResult r = RunSimulated(
         rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain), Scheduler::kRealtime,
-        RealtimeStatusHook(!*json_out), outbox.get(), false, nullptr,
-        // Recording: every plant step's measured currents (8 kHz more on the bus).
-        // Replays of 3 s demos: 2009-2020 of ~2060 estimates good in both within
-        // 1 um of the live ones (the rest: frames lost on udpm, frames the live
-        // localizer thread skipped); with one sample per frame 0-1 of 12-37. The
-        // runs stayed STABLE with 0-1 deadlines skipped (3 of 3).
-        WorldTaps(outbox.get(), !record_path->empty()));
+        RealtimeStatusHook(!*json_out), run_outbox, false, nullptr,
+        // Recording: every plant step's measured currents (the history the localizers' window
+        // means come from), not one sample per frame.
+        recorder ? WorldTaps(recorder->outbox(), true) : WorldTaps(outbox.get(), false));
+    if (recorder) recorder->Stop();
     outbox->Close();
     if (tty && !*json_out) std::fprintf(stdout, "\n");
     if (recorder) {
-      recorder->Stop();
       if (!*json_out) {
-        fmt::print("  recorded {} bus events to {}\n", recorder->events(), *record_path);
+        fmt::print("  recorded {} events to {}\n", recorder->events(), *record_path);
       }
     }
     if (*json_out) {

@@ -540,7 +540,7 @@ struct ReplayFlags {
   double coil_model_error = 1e-4;
   double window_ms = std::numeric_limits<double>::quiet_NaN();
   double eddy_model_ms = std::numeric_limits<double>::quiet_NaN();
-  bool fast = false, simulated = false, json = false, viewer = false;
+  bool fast = false, simulated = false, json = false, viewer = false, as_live = false;
   std::uint64_t seed = 1;
 };
 
@@ -799,6 +799,23 @@ void RunReplayImpl(const ReplayFlags& f) {
   if (frames.empty()) {
     throw RunError(f.log + ": no frame has a reference pose to simulate readings from");
   }
+  long live_skipped = 0;
+  if (f.as_live) {
+    const auto live_it = rec.estimates.find(bus::PoseChannel(algo));
+    if (live_it == rec.estimates.end() || live_it->second.empty()) {
+      throw UsageError("--as-live: " + f.log + " has no live " + bus::PoseChannel(algo) +
+                       " estimates to follow");
+    }
+    frames = runtime::FramesSolvedLive(std::move(frames), live_it->second, &live_skipped);
+    if (frames.empty()) {
+      throw RunError("--as-live: no frame of " + f.log + " has the sample time of a live " +
+                     bus::PoseChannel(algo) + " estimate");
+    }
+    if (!f.json) {
+      std::cout << fmt::format("--as-live: {} frames the live localizer solved, {} it skipped\n",
+                               frames.size(), live_skipped);
+    }
+  }
 
   std::unique_ptr<lcm::LCM> lcm;
   if (!f.lcm_url.empty()) {
@@ -905,6 +922,7 @@ void RunReplayImpl(const ReplayFlags& f) {
            {"currents", session.currents_channel()},
            {"truth_channel", reference_channel},
            {"scheduler", res.scheduler}};
+    if (f.as_live) j["as_live"] = {{"frames", n}, {"skipped", live_skipped}};
     if (res.localizers.count("optotrak") > 0) {
       const runtime::LocalizerStats& o = res.localizers.at("optotrak");
       j["optotrak"] = {
@@ -1531,6 +1549,10 @@ void RegisterReplay(CLI::App& root) {
   cmd->add_option("--lcm", f->lcm_url, "Publish frames and estimates on this LCM URL (e.g. for the viewer)");
   cmd->add_option("--out", f->out, "Record the replayed frames and estimates to this log");
   cmd->add_flag("--viewer", f->viewer, "Show the replay in `magloc viewer` (publishes on --lcm, default udpm)");
+  cmd->add_flag("--as-live", f->as_live,
+                "Solve only the frames the live localizer solved (the log's estimates' sample "
+                "times): a busy real-time localizer skips frames, and a warm-started solve "
+                "depends on the frame before it");
   AddRigOption(cmd, &f->rig);
   AddSeedOption(cmd, &f->seed);
   AddJsonOption(cmd, &f->json);

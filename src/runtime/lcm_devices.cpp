@@ -240,8 +240,8 @@ void LcmOutbox::Measured(const control::CoilVector& currents_A, std::int64_t uti
   Enqueue(bus::channels::kCurrentsMeasured, m);
 }
 
-void LcmOutbox::PublishStatus(const Status& s) {
-  magloc::lcmt_controller_status m;
+void StatusToLcm(const Outbox::Status& s, magloc::lcmt_controller_status* out) {
+  magloc::lcmt_controller_status& m = *out;
   m.utime = s.utime;
   m.state = s.state;
   m.message = s.message;
@@ -259,6 +259,11 @@ void LcmOutbox::PublishStatus(const Status& s) {
   m.skipped_cycles = s.deadlines.skipped_cycles;
   m.worst_lateness_s = s.deadlines.worst_lateness_s;
   m.late_threshold_s = s.deadlines.late_threshold_s;
+}
+
+void LcmOutbox::PublishStatus(const Status& s) {
+  magloc::lcmt_controller_status m;
+  StatusToLcm(s, &m);
   Enqueue(bus::channels::kStatus, m);
 }
 

@@ -12,6 +12,10 @@
 namespace magloc::runtime {
 
 bool SetThreadFifo(int priority, std::string* why) {
+  if (kSanitizerBuild) {
+    if (why != nullptr) *why = "SCHED_FIFO: not taken in a sanitizer build (runtime/realtime.h)";
+    return false;
+  }
   const int lo = sched_get_priority_min(SCHED_FIFO), hi = sched_get_priority_max(SCHED_FIFO);
   sched_param p{};
   p.sched_priority = std::clamp(priority, lo, hi);
@@ -27,6 +31,10 @@ bool SetThreadFifo(int priority, std::string* why) {
 }
 
 bool LockMemory(std::string* why) {
+  if (kSanitizerBuild) {
+    if (why != nullptr) *why = "mlockall: not taken in a sanitizer build (runtime/realtime.h)";
+    return false;
+  }
   if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
     if (why != nullptr) {
       *why = std::string("mlockall: ") + std::strerror(errno) +

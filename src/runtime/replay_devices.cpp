@@ -316,4 +316,25 @@ RunResult ReplaySession::Run(const Rig& rig, std::vector<sensors::SensorFrame> f
   return rt.RunLockstep(&env, &clock, o.hook);
 }
 
+std::vector<sensors::SensorFrame> FramesSolvedLive(std::vector<sensors::SensorFrame> frames,
+                                                   const std::vector<localize::PoseEstimate>& live,
+                                                   long* skipped) {
+  std::vector<std::int64_t> solved;
+  solved.reserve(live.size());
+  for (const localize::PoseEstimate& e : live) solved.push_back(e.utime_sample);
+  std::sort(solved.begin(), solved.end());
+  std::vector<sensors::SensorFrame> kept;
+  kept.reserve(frames.size());
+  long left = 0;
+  for (sensors::SensorFrame& f : frames) {
+    if (std::binary_search(solved.begin(), solved.end(), f.utime_sample)) {
+      kept.push_back(std::move(f));
+    } else {
+      ++left;
+    }
+  }
+  if (skipped != nullptr) *skipped = left;
+  return kept;
+}
+
 }  // namespace magloc::runtime

@@ -21,15 +21,21 @@ set_target_properties(hardware_loop_test PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${C
 target_compile_definitions(hardware_loop_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(hardware_loop_test magloc)
 gtest_discover_tests(hardware_loop_test DISCOVERY_TIMEOUT 60
-  PROPERTIES LABELS "realtime;hil;lcm;cli" TIMEOUT 120 RUN_SERIAL TRUE)
+  PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+magloc_test_labels(hardware_loop_test "realtime;hil;lcm;cli")
 # `magloc replay` of a `magloc demo --in-process --record` log reproduces the live maglev
 # estimates to within 1 um (matched by sample time; both on the simulated clock), and a
-# replay that takes the frames as instants does not (the control).
+# replay that takes the frames as instants does not (the control); the same for the
+# real-time demo over udpm (wall clock: realtime; a run that fell is skipped).
 magloc_test(replay_cli_test SOURCES replay_cli_test.cpp DEPS magloc_bus magloc_lcmtypes
-  nlohmann_json::nlohmann_json LABELS "lcm;cli" TIMEOUT 120)
+  nlohmann_json::nlohmann_json LABELS "lcm;cli;realtime" TIMEOUT 120)
 target_compile_definitions(replay_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(replay_cli_test magloc)
 # The replay devices on a simulated clock: event stepping, frame and pose gating, held and
 # linear currents.
 magloc_test(replay_devices_test SOURCES replay_devices_test.cpp DEPS magloc_runtime
   LABELS quick TIMEOUT 30)
+# The lossless recorder of a run (every call from every thread reaches the log; udpm on
+# loopback for the forwarding).
+magloc_test(recording_outbox_test SOURCES recording_outbox_test.cpp DEPS magloc_runtime
+  magloc_bus magloc_lcmtypes LABELS "threads;lcm" TIMEOUT 60)

@@ -1,4 +1,4 @@
-// `magloc replay` of a `magloc demo --in-process --record` log reproduces the live maglev
+// `magloc replay` of a `magloc demo [--in-process] --record` log reproduces the live maglev
 // estimates (same inputs, same localizer): the demo runs the closed loop on the simulated
 // clock and records its frames, the measured currents of every plant step and its estimates;
 // the replay runs the runtime over replay devices of that log (monitor mode). This test reads
@@ -143,6 +143,48 @@ TEST_F(ReplayCliTest, AShorterCurrentWindowDoesNotReproduceTheLiveEstimates) {
   const Result none = Magloc("replay " + *log_ + " --fast --window-ms 0");
   EXPECT_EQ(none.status, 1) << none.err;
   EXPECT_NE(none.err.find("0 of"), std::string::npos) << none.err;
+}
+
+// The same for the real-time demo: threads on the wall clock, SCHED_FIFO where permitted,
+// everything published over udpm on loopback (a port of this process's own), recorded in the
+// process (runtime::RecordingOutbox: a recorder on udpm loses messages on a busy machine).
+// `--as-live` solves only the frames the live localizer thread solved (it skips frames when it
+// falls behind), so the warm starts are the live ones. The claim is the recording and the
+// replay, not real time: a run that fell (a starved machine) is skipped with its reason.
+TEST(ReplayCliRealtimeTest, ReplayOfARealTimeDemoReproducesEveryLiveEstimate) {
+  const std::string log = Tmp("realtime_demo.lcmlog");
+  const std::string url =
+      "udpm://239.255.76.70:" + std::to_string(20000 + ::getpid() % 20000) + "?ttl=0";
+  const Result demo =
+      Magloc("demo --duration 1.5 --viewer off --json --lcm " + url + " --record " + log);
+  if (demo.status == 1 && demo.err.find("levitation failed") != std::string::npos) {
+    std::remove(log.c_str());
+    GTEST_SKIP() << "the real-time demo fell (a starved machine?): " << demo.err;
+  }
+  ASSERT_EQ(demo.status, 0) << demo.err;
+  const auto d = nlohmann::json::parse(demo.out);
+  EXPECT_EQ(d["scheduler"], "realtime");
+  const long live_frames = d["localization_error_mm"]["maglev"]["estimates"].get<long>();
+  ASSERT_GT(live_frames, 1000);
+
+  const std::string out = Tmp("realtime_replayed.lcmlog");
+  const Result r = Magloc("replay " + log + " --fast --as-live --json --out " + out);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  const Match m = Compare(log, out, "MAGLOC_POSE_MAGLEV");
+  std::printf(
+      "real-time demo: %ld live, %ld frames skipped live, %ld replayed, %ld matched, "
+      "%ld status differences, max position difference %.3g m\n",
+      m.live, j["as_live"]["skipped"].get<long>(), m.replayed, m.matched, m.status_differs,
+      m.max_position_m);
+  EXPECT_EQ(m.live, live_frames);  // every live estimate is in the recording
+  EXPECT_EQ(m.matched, m.live);
+  EXPECT_EQ(m.replayed, m.live);
+  EXPECT_EQ(m.status_differs, 0);
+  EXPECT_LT(m.max_position_m, 1e-6);
+  EXPECT_LT(m.max_direction_rad, 1e-6);
+  std::remove(log.c_str());
+  std::remove(out.c_str());
 }
 
 }  // namespace

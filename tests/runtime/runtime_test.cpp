@@ -376,6 +376,12 @@ TEST(RealtimeTest, FifoAndMemoryLockWherePermittedAndAReasonWhereNot) {
   if (pid == 0) {
     int code = 0;
     std::string why;
+    if (kSanitizerBuild) {
+      // Never real-time priority under a sanitizer (realtime.h says why), root or not.
+      if (SetThreadFifo(10, &why) || why.find("sanitizer") == std::string::npos) code |= 1;
+      if (LockMemory(&why) || why.find("sanitizer") == std::string::npos) code |= 2;
+      _exit(code);
+    }
     if (geteuid() == 0) {
       if (!SetThreadFifo(10, &why)) code |= 1;
       if (!LockMemory(&why)) code |= 2;

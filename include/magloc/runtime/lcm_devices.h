@@ -26,6 +26,7 @@
 #include "magloc/control/coil_driver.h"
 #include "magloc/control/tracker.h"
 #include "magloc/devices/devices.h"
+#include "magloc/lcmt_controller_status.hpp"
 #include "magloc/runtime/runtime.h"
 
 namespace magloc::runtime {
@@ -100,6 +101,9 @@ class LcmTruthSource final : public devices::TruthSource {
   std::deque<std::pair<std::int64_t, MagnetPose>> history_;
   long received_ = 0;
 };
+
+/// The MAGLOC_STATUS message of `status`.
+void StatusToLcm(const Outbox::Status& status, magloc::lcmt_controller_status* out);
 
 class LcmOutbox final : public Outbox {
  public:

@@ -31,8 +31,25 @@ struct RealtimeReport {
   std::string warning;         ///< One line when something requested was not permitted.
 };
 
+/// True in an AddressSanitizer or ThreadSanitizer build. Such a build never takes real-time
+/// priority or locks memory: the sanitizer runtimes guard their own state with spin locks, and
+/// a SCHED_FIFO thread spinning on a lock that a SCHED_OTHER thread holds runs on while the
+/// holder gets only the kernel's RT-throttling remainder (5% of a CPU by default), so a 1.5 s
+/// run took 40 minutes; and mlockall would pin the shadow memory.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool kSanitizerBuild = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+constexpr bool kSanitizerBuild = true;
+#else
+constexpr bool kSanitizerBuild = false;
+#endif
+#else
+constexpr bool kSanitizerBuild = false;
+#endif
+
 /// Makes the calling thread SCHED_FIFO at `priority` (clamped to the system's range). False
-/// with the reason ("sched_setscheduler: Operation not permitted ...").
+/// with the reason ("sched_setscheduler: Operation not permitted ...", or a sanitizer build).
 bool SetThreadFifo(int priority, std::string* why);
 /// mlockall(MCL_CURRENT | MCL_FUTURE). False with the reason.
 bool LockMemory(std::string* why);

@@ -189,6 +189,15 @@ class ReplayPoses final : public devices::TruthSource, public devices::Direction
   std::vector<StampedPose> poses_;
 };
 
+/// The frames a live localizer solved, in order: those with an estimate of the same sample time
+/// in `live`. A real-time localizer thread solves the newest frame and skips the others while it
+/// is busy, and a warm-started solve depends on the frame solved before it, so a replay
+/// reproduces a real-time run's estimates only over the same frames. `skipped` (may be null):
+/// how many frames were left out.
+std::vector<sensors::SensorFrame> FramesSolvedLive(std::vector<sensors::SensorFrame> frames,
+                                                   const std::vector<localize::PoseEstimate>& live,
+                                                   long* skipped);
+
 /// A replay of one log: the devices over its streams, built once (the reference poses, the
 /// current monitor, the tracker), and Run(): the runtime in monitor mode over them and the
 /// log's frames, on the replay clock. The caller brings the localizers, the array calibration

@@ -472,6 +472,8 @@ void RegisterSimLevitate(CLI::App& sim) {
     } else {
       PrintSummary(cfg, r);
     }
+    // The report is printed either way (a fall is a result to study); the status says it.
+    if (!r.stable) throw RunError("levitation failed: " + r.failure);
   });
 }
 

@@ -15,8 +15,9 @@
 
 namespace {
 
-nlohmann::json RunMagloc(const std::string& args) {
+nlohmann::json RunMagloc(const std::string& args, int* status = nullptr) {
   const magloc::test::CliResult r = magloc::test::RunMagloc(args);
+  if (status != nullptr) *status = r.status;
   const auto j = nlohmann::json::parse(r.out, nullptr, /*allow_exceptions=*/false);
   EXPECT_FALSE(j.is_discarded()) << args << "\n" << r.out << r.err;
   return j;
@@ -27,13 +28,17 @@ const char* kBase =
     "--path circle --duration 3 --alongside none --seed 1 --json";
 
 TEST(CoilModelCli, PhysicalModelWithRealisticErrorLosesTheMagnet) {
-  const auto j = RunMagloc(std::string(kBase) + " --coil-model physical");
+  int status = -1;
+  const auto j = RunMagloc(std::string(kBase) + " --coil-model physical", &status);
   ASSERT_TRUE(j.contains("stable"));
   EXPECT_FALSE(j["stable"].get<bool>()) << j.dump(2);
+  EXPECT_EQ(status, 1);  // the report is printed, and the run failed
 }
 
 TEST(CoilModelCli, InPlaceCalibratedModelClosesTheLoop) {
-  const auto j = RunMagloc(std::string(kBase) + " --coil-model calibrated:128");
+  int status = -1;
+  const auto j = RunMagloc(std::string(kBase) + " --coil-model calibrated:128", &status);
+  EXPECT_EQ(status, 0);
   ASSERT_TRUE(j.contains("stable"));
   EXPECT_TRUE(j["stable"].get<bool>()) << j.dump(2);
   // Bound: the Optotrak-in-the-loop circle with the same coil error tracks to ~0.26 mm RMS;

@@ -38,8 +38,7 @@ class RecordingOutbox final : public Outbox {
 
   void Frame(const sensors::SensorFrame& calibrated, const std::string& source) override;
   void Pose(const std::string& source, const localize::PoseEstimate& e) override;
-  void Commanded(const control::CoilVector& currents_A, std::int64_t utime,
-                 bool feasible) override;
+  void Commanded(const control::CoilVector& currents_A, std::int64_t utime, bool feasible) override;
   void PublishStatus(const Status& s) override;
   /// The world's truth and the currents that flowed (the plant bridge's messages).
   void Truth(const MagnetPose& pose, std::int64_t utime);

@@ -11,6 +11,7 @@ add_subdirectory(world)     # the simulated rig behind the device interfaces
 add_subdirectory(bus)       # LCM interface, message conversions, recording
 add_subdirectory(runtime)   # the closed loop: stages, lockstep and real-time schedulers, LCM devices
 add_subdirectory(sim)       # a simulated levitation run: world + localizers + runtime
+add_subdirectory(replay)    # a recorded log through the runtime: replay devices, scores
 add_subdirectory(hw)        # frame codec, serial and libusb transports, hardware array
 if(MAGLOC_BUILD_VIEWER)
   add_subdirectory(viewer)  # GLFW/OpenGL projections

@@ -42,6 +42,7 @@
 #include "magloc/lcmt_sensor_frame.hpp"
 #include "magloc/localize/lm_localizer.h"
 #include "magloc/physics/coil_field.h"
+#include "magloc/replay/replay.h"
 #include "magloc/runtime/replay_devices.h"
 #include "magloc/runtime/runtime.h"
 #include "magloc/sensors/sensor_spec.h"
@@ -604,100 +605,33 @@ class ChainedFitLocalizer final : public localize::Localizer {
   Eigen::VectorXd coil_;
 };
 
-// What the replay's runtime produces, kept for the report, and on the bus (--lcm) or in a log
-// (--out): each calibrated frame with the reference pose at its time, and each estimate.
-class ReplayOutbox final : public runtime::Outbox {
- public:
-  ReplayOutbox(std::string algo, std::string frame_source, lcm::LCM* lcm, bus::LogWriter* out,
-               runtime::ReplayPoses* reference, std::string reference_channel)
-      : algo_(std::move(algo)),
-        frame_source_(std::move(frame_source)),
-        lcm_(lcm),
-        out_(out),
-        reference_(reference),
-        reference_channel_(std::move(reference_channel)) {}
-  void Frame(const sensors::SensorFrame& f, const std::string&) override {
-    if (lcm_ == nullptr && out_ == nullptr) return;
-    bus::FrameToLcm(f, f.utime_sample, frame_source_, 0, &fmsg_);
-    Send(bus::kChannelFrame, f.utime_sample, fmsg_);
-    MagnetPose truth;
-    if (reference_ != nullptr && reference_->TruthAt(f.utime_sample, &truth)) {
-      // The recorded reference pose goes out again on its own channel (viewer, re-recording).
-      bus::PoseToLcm(truth, f.utime_sample, f.utime_sample,
-                     reference_channel_ == bus::kChannelTruth ? "truth" : "optotrak", &pmsg_);
-      Send(reference_channel_, f.utime_sample, pmsg_);
-    }
-  }
-  void Pose(const std::string& source, const localize::PoseEstimate& e) override {
-    if (source != algo_) return;
-    estimates.push_back(e);
-    if (e.status == localize::EstimateStatus::kColdStart) ++cold_starts;
-    if (lcm_ == nullptr && out_ == nullptr) return;
-    bus::EstimateToLcm(e, e.utime_sample, algo_, 0.0, &pmsg_);
-    Send(bus::PoseChannel(algo_), e.utime_sample, pmsg_);
-  }
-  void Commanded(const control::CoilVector&, std::int64_t, bool) override {}
-  void PublishStatus(const Status&) override {}
-
-  std::vector<localize::PoseEstimate> estimates;  ///< The replayed estimates of `algo`.
-  long cold_starts = 0;
-
- private:
-  template <typename T>
-  void Send(const std::string& channel, std::int64_t utime, const T& msg) {
-    if (lcm_ != nullptr) lcm_->publish(channel, &msg);
-    if (out_ != nullptr) out_->Write(channel, utime, msg);
-  }
-  std::string algo_, frame_source_;
-  lcm::LCM* lcm_;
-  bus::LogWriter* out_;
-  runtime::ReplayPoses* reference_;
-  std::string reference_channel_;
-  lcmt_sensor_frame fmsg_;
-  lcmt_magnet_pose pmsg_;
-};
-
-// The replayed estimates against the ones the log recorded live on the same channel, matched
-// by sample time: the replay's reproduction of the live run (same inputs, same localizer).
-json LiveComparisonJson(const std::vector<localize::PoseEstimate>& live,
-                        const std::vector<localize::PoseEstimate>& replayed,
-                        const std::string& channel) {
-  std::map<std::int64_t, const localize::PoseEstimate*> by_time;
-  for (const auto& e : replayed) by_time[e.utime_sample] = &e;
-  long matched = 0, status_differs = 0;
-  double max_pos = 0.0, max_dir = 0.0;
-  for (const auto& l : live) {
-    auto it = by_time.find(l.utime_sample);
-    if (it == by_time.end()) continue;
-    ++matched;
-    const localize::PoseEstimate& r = *it->second;
-    if (r.status != l.status) ++status_differs;
-    max_pos = std::max(max_pos, (r.pose.position_m - l.pose.position_m).norm());
-    max_dir = std::max(max_dir, AngleBetween(r.pose.direction, l.pose.direction));
-  }
-  return {{"channel", channel},
-          {"live_estimates", live.size()},
-          {"replayed_estimates", replayed.size()},
-          {"matched", matched},
-          {"status_differs", status_differs},
-          {"max_position_difference_m", max_pos},
-          {"max_direction_difference_rad", max_dir}};
-}
-
-// The sensor named by a frame source "sim NAME" (the runtime's simulated world), or "".
-std::string SimSensorOf(const std::string& source) {
-  if (source.rfind("sim ", 0) != 0) return "";
-  const std::string name = source.substr(4);
-  try {
-    sensors::SensorSpecByName(name);
-  } catch (const std::exception&) {
-    return "";
-  }
-  return name;
+json LiveComparisonJson(const replay::LiveComparison& c) {
+  return {{"channel", c.channel},
+          {"live_estimates", c.live_estimates},
+          {"replayed_estimates", c.replayed_estimates},
+          {"matched", c.matched},
+          {"status_differs", c.status_differs},
+          {"max_position_difference_m", c.max_position_difference_m},
+          {"max_direction_difference_rad", c.max_direction_difference_rad}};
 }
 
 void RunReplayImpl(const ReplayFlags& f) {
-  if (!f.fast && !(f.speed > 0.0)) throw UsageError("--speed: expected a positive factor");
+  replay::ReplayConfig cfg;
+  cfg.log_name = f.log;
+  cfg.algo = f.algo;
+  cfg.sensor = f.sensor;
+  cfg.simulated_sensors = f.simulated;
+  cfg.simulated_noise_T = f.noise_gauss * kTeslaPerGauss;
+  cfg.seed = f.seed;
+  cfg.window_ms = f.window_ms;
+  cfg.eddy_model_ms = f.eddy_model_ms;
+  cfg.fast = f.fast;
+  cfg.speed = f.speed;
+  cfg.as_live = f.as_live;
+  if (const std::string e = cfg.Validate(); !e.empty()) throw UsageError(e);
+  if (f.impl != "lm" && f.impl != "calib") {
+    throw UsageError("--impl: expected lm or calib, got '" + f.impl + "'");
+  }
   if (!f.out.empty()) {
     io::CheckOutputPath(f.out, {f.log, f.calibration, f.coil_model, f.rig}, "--out");
   }
@@ -707,116 +641,10 @@ void RunReplayImpl(const ReplayFlags& f) {
   runtime::ReplayStreams streams = streams_reader.Finish(rec.report);
   Rig rig = LoadRigOrDefault(f.rig);
   CheckLogForRig(&rec, rig, f.log);
-  // Paced replay sleeps until each frame's time: a log whose clock jumps would sleep for
-  // years. Refuse it (with the span) unless --fast, which does not sleep.
-  constexpr double kMaxFrameGap_s = 60.0;
-  if (!f.fast) {
-    const std::string why = bus::CheckFrameTimes(rec, kMaxFrameGap_s);
-    if (!why.empty()) throw UsageError(f.log + ": " + why + "; replay it with --fast");
-  }
   std::unique_ptr<calib::ArrayCalibration> cal;
   if (!f.calibration.empty()) {
     cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration, rig));
   }
-  std::string algo = f.algo;
-  if (algo == "auto") algo = rec.has_currents() ? "maglev" : "dipole";
-  if (algo != "dipole" && algo != "maglev" && algo != "given-orientation") {
-    throw UsageError("--algo: expected dipole, maglev or given-orientation (or auto)");
-  }
-  if (algo == "given-orientation" && !rec.has_truth()) {
-    throw UsageError("--algo given-orientation needs recorded orientations (a tracker channel)");
-  }
-  if (f.impl != "lm" && f.impl != "calib") {
-    throw UsageError("--impl: expected lm or calib, got '" + f.impl + "'");
-  }
-  // The sensor the log's frames came from: the localizer's noise model and, for the runtime's
-  // simulated world ("sim NAME"), the conversion window its frames average (the frame message
-  // carries none).
-  const std::string sim_sensor = SimSensorOf(rec.source);
-  const std::string sensor_name =
-      f.sensor != "auto" ? f.sensor : (sim_sensor.empty() ? "hmc5983" : sim_sensor);
-  sensors::SensorSpec spec;
-  try {
-    spec = sensors::SensorSpecByName(sensor_name);
-  } catch (const std::exception& e) {
-    throw UsageError(std::string("--sensor: ") + e.what());
-  }
-  std::int64_t window_us = 0;
-  if (!std::isnan(f.window_ms)) {
-    window_us = std::llround(f.window_ms * 1e3);
-  } else if (!sim_sensor.empty()) {
-    window_us = std::llround(sensors::SensorSpecByName(sim_sensor).conversion_window_s * 1e6);
-  }
-
-  // The replay devices over the log's streams: the currents (measured, else commanded), the
-  // Optotrak, the reference poses.
-  runtime::ReplaySession session(streams, rig.num_coils());
-  runtime::ReplayPoses* reference = session.reference();
-  const std::string& reference_channel = session.reference_channel();
-  runtime::ReplayCurrentMonitor* monitor = &session.currents();
-  if (session.currents_are_commanded() && algo != "dipole") {
-    std::cerr << "warning: " << f.log << " has no MAGLOC_CURRENTS_MEASURED: the " << algo
-              << " localizer subtracts the commanded MAGLOC_CURRENTS (each held until the "
-                 "next), not the currents that flowed\n";
-  }
-
-  Rig lrig = rig;
-  if (cal && !f.simulated) calib::ApplyCalibration(*cal, &lrig);
-  Eigen::MatrixXd G;
-  if (algo == "maglev" || algo == "given-orientation" ||
-      (f.simulated && session.currents_channel() != "none")) {
-    G = ModelGainMatrix(lrig, f.coil_model);
-  }
-
-  // The frames: as recorded, or (--simulated-sensors, Table 3-5 #16) regenerated from the
-  // recorded reference pose and currents at each frame's time.
-  std::vector<sensors::SensorFrame> frames;
-  frames.reserve(rec.samples.size());
-  if (f.simulated) {
-    std::mt19937_64 rng(f.seed);
-    sensors::SensorFrame frame;
-    Eigen::VectorXd c;
-    for (const bus::RecordedSample& s : rec.samples) {
-      if (!s.has_truth) continue;
-      MagnetPose truth = s.truth;
-      if (reference != nullptr) reference->TruthAt(s.frame.utime_sample, &truth);
-      frame.utime_sample = s.frame.utime_sample;
-      calib::SimulateFrame(rig, calib::ArrayCalibration::Identity(rig.num_sensors()), &truth,
-                           Eigen::VectorXd(), nullptr, f.noise_gauss * kTeslaPerGauss, 0.0, 0, &rng,
-                           &frame);
-      frame.utime_sample = s.frame.utime_sample;
-      frame.window_us = 0;
-      if (G.size() > 0 && monitor->Currents(frame.utime_sample, frame.utime_sample, &c) &&
-          c.size() == G.cols()) {
-        frame.field_T.head(G.rows()) += G * c;
-      }
-      frames.push_back(frame);
-    }
-    window_us = 0;
-  } else {
-    for (const bus::RecordedSample& s : rec.samples) frames.push_back(s.frame);
-  }
-  if (frames.empty()) {
-    throw RunError(f.log + ": no frame has a reference pose to simulate readings from");
-  }
-  long live_skipped = 0;
-  if (f.as_live) {
-    const auto live_it = rec.estimates.find(bus::PoseChannel(algo));
-    if (live_it == rec.estimates.end() || live_it->second.empty()) {
-      throw UsageError("--as-live: " + f.log + " has no live " + bus::PoseChannel(algo) +
-                       " estimates to follow");
-    }
-    frames = runtime::FramesSolvedLive(std::move(frames), live_it->second, &live_skipped);
-    if (frames.empty()) {
-      throw RunError("--as-live: no frame of " + f.log + " has the sample time of a live " +
-                     bus::PoseChannel(algo) + " estimate");
-    }
-    if (!f.json) {
-      std::cout << fmt::format("--as-live: {} frames the live localizer solved, {} it skipped\n",
-                               frames.size(), live_skipped);
-    }
-  }
-
   std::unique_ptr<lcm::LCM> lcm;
   if (!f.lcm_url.empty()) {
     lcm = std::make_unique<lcm::LCM>(f.lcm_url);
@@ -829,135 +657,109 @@ void RunReplayImpl(const ReplayFlags& f) {
     out = std::make_unique<bus::LogWriter>(out_file->temp_path());
   }
 
+  replay::ReplayIo rio;
+  rio.calibration = cal.get();
+  rio.gain = [&f](const Rig& model_rig) { return ModelGainMatrix(model_rig, f.coil_model); };
   // The localizer: the project's (the one factory the levitation runs use) or the calibration
   // tools' fit, named after the algorithm it runs.
-  std::unique_ptr<localize::Localizer> localizer;
   ChainedFitLocalizer* chained = nullptr;
   if (f.impl == "lm") {
-    try {
-      localizer = MakeLocalizerFactory(f.coil_model_error)(algo, lrig, spec, G);
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(std::string("--impl lm: ") + e.what());
-    }
-  } else {
-    auto c = std::make_unique<ChainedFitLocalizer>(lrig, algo, G);
-    chained = c.get();
-    localizer = std::move(c);
-  }
-  std::vector<runtime::NamedLocalizer> localizers;
-  localizers.push_back({algo, std::move(localizer)});
-
-  // The runtime in monitor mode over the replay devices, paced unless --fast.
-  ReplayOutbox outbox(algo, "replay:" + f.log, lcm.get(), out.get(), reference, reference_channel);
-  runtime::ReplaySession::RunOptions ro;
-  ro.window_us = window_us;
-  ro.eddy_model_tau_s = std::isnan(f.eddy_model_ms) ? rig.eddy_tau_s : f.eddy_model_ms * 1e-3;
-  if (cal && !f.simulated) {
-    const calib::ArrayCalibration* c = cal.get();
-    ro.frame_calibration = [c](sensors::SensorFrame* fr) { calib::ApplyCalibration(*c, fr); };
-  }
-  ro.outbox = &outbox;
-  ro.description = "replay:" + f.log;
-  Progress progress("replay", static_cast<long>(frames.size()));
-  const auto wall0 = std::chrono::steady_clock::now();
-  long replayed = 0;
-  ro.hook = [&](const runtime::CycleSnapshot& s) {
-    progress.Update(++replayed);
-    if (!f.fast) {
-      const double due_s = s.t_s / f.speed;
-      const double now_s =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-      if (due_s > now_s) {
-        const double wait_s = std::min(due_s - now_s, kMaxFrameGap_s);
-        std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
+    const LocalizerFactory lm = MakeLocalizerFactory(f.coil_model_error);
+    rio.localizer = [lm](const std::string& algo, const Rig& lrig, const sensors::SensorSpec& spec,
+                         const Eigen::MatrixXd& G) {
+      try {
+        return lm(algo, lrig, spec, G);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError(std::string("--impl lm: ") + e.what());
       }
-    }
-    return true;
-  };
-  runtime::RunResult res;
-  try {
-    res = session.Run(rig, std::move(frames), std::move(localizers), ro);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(std::string("replay: ") + e.what());
+    };
+  } else {
+    rio.localizer = [&chained](const std::string& algo, const Rig& lrig, const sensors::SensorSpec&,
+                               const Eigen::MatrixXd& G) -> std::unique_ptr<localize::Localizer> {
+      auto c = std::make_unique<ChainedFitLocalizer>(lrig, algo, G);
+      chained = c.get();
+      return c;
+    };
   }
-  progress.Finish();
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-  const runtime::LocalizerStats& st = res.localizers.at(algo);
-  const long n = res.frames;
-  const long solved = st.good;
-  if (solved == 0) {
+  rio.lcm = lcm.get();
+  rio.out = out.get();
+  std::unique_ptr<Progress> progress;
+  rio.progress = [&progress](long done, long total) {
+    if (!progress) progress = std::make_unique<Progress>("replay", total);
+    progress->Update(done);
+  };
+  rio.warning = [](const std::string& w) { std::cerr << "warning: " << w << "\n"; };
+  replay::ReplayResult r;
+  try {
+    r = replay::RunReplay(rec, streams, rig, cfg, rio);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  if (progress) progress->Finish();
+  if (f.as_live && !f.json) {
+    std::cout << fmt::format("--as-live: {} frames the live localizer solved, {} it skipped\n",
+                             r.frames, r.live_skipped);
+  }
+  if (r.converged == 0) {
     throw RunError(fmt::format("{}: 0 of {} frames converged with {}; nothing to report{}", f.log,
-                               n, algo, out ? " (--out not written)" : ""));
+                               r.frames, r.algo, out ? " (--out not written)" : ""));
   }
   if (out) {
     out->Close();
     out_file->Commit();
   }
-  // The runtime's scores of the replayed estimates against the log's reference pose.
-  const bool scored = reference != nullptr;
-  calib::ErrorSummary sum;
-  sum.failed = static_cast<int>(st.estimates - st.good);
-  sum.frames = static_cast<int>(st.position_m.count) + sum.failed;
-  sum.mean_position_error_m = st.position_m.mean;
-  sum.median_position_error_m = st.position_m.median;
-  sum.p95_position_error_m = st.position_m.p95;
-  sum.max_position_error_m = st.position_m.max;
-  sum.mean_orientation_error_rad = st.direction_rad.mean;
-  const double solve_rate = st.solve_time_s > 0 ? static_cast<double>(n) / st.solve_time_s : 0.0;
-  const auto live = rec.estimates.find(bus::PoseChannel(algo));
+  const calib::ErrorSummary& sum = r.error;
   if (f.json) {
     json j{{"log", f.log},
-           {"frames", n},
-           {"converged", solved},
-           {"algo", algo},
+           {"frames", r.frames},
+           {"converged", r.converged},
+           {"algo", r.algo},
            {"impl", f.impl},
            {"simulated_sensors", f.simulated},
            {"calibration", f.calibration},
-           {"wall_s", wall},
-           {"solve_rate_hz", solve_rate},
-           {"cold_starts", chained != nullptr ? chained->cold_starts() : outbox.cold_starts},
+           {"wall_s", r.wall_s},
+           {"solve_rate_hz", r.solve_rate_hz},
+           {"cold_starts", chained != nullptr ? chained->cold_starts() : r.cold_starts},
            {"log_report", ReportJson(rec.report)},
-           {"sensor", sensor_name},
-           {"window_us", window_us},
-           {"currents", session.currents_channel()},
-           {"truth_channel", reference_channel},
-           {"scheduler", res.scheduler}};
-    if (f.as_live) j["as_live"] = {{"frames", n}, {"skipped", live_skipped}};
-    if (res.localizers.count("optotrak") > 0) {
-      const runtime::LocalizerStats& o = res.localizers.at("optotrak");
+           {"sensor", r.sensor},
+           {"window_us", r.window_us},
+           {"currents", r.currents_channel},
+           {"truth_channel", r.reference_channel},
+           {"scheduler", r.run.scheduler}};
+    if (f.as_live) j["as_live"] = {{"frames", r.frames}, {"skipped", r.live_skipped}};
+    if (r.run.localizers.count("optotrak") > 0) {
+      const runtime::LocalizerStats& o = r.run.localizers.at("optotrak");
       j["optotrak"] = {
           {"poses", o.estimates},
           {"position_error_mm",
            o.position_m.count > 0 ? json(kMmPerM * o.position_m.mean) : json(nullptr)}};
     }
-    if (scored) j["error"] = SummaryJson(sum);
-    if (live != rec.estimates.end()) {
-      j["live"] = LiveComparisonJson(live->second, outbox.estimates, live->first);
-    }
+    if (r.scored) j["error"] = SummaryJson(sum);
+    if (r.live) j["live"] = LiveComparisonJson(*r.live);
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << fmt::format(
-        "replayed {} frames of {} with {}{} in {:.2f} s ({} converged, {:.0f} solves/s)\n", n,
-        f.log, algo, f.simulated ? " on simulated sensors" : "", wall, solved, solve_rate);
-    if (scored && sum.failed == sum.frames) {
+        "replayed {} frames of {} with {}{} in {:.2f} s ({} converged, {:.0f} solves/s)\n",
+        r.frames, f.log, r.algo, f.simulated ? " on simulated sensors" : "", r.wall_s, r.converged,
+        r.solve_rate_hz);
+    if (r.scored && sum.failed == sum.frames) {
       std::cout << fmt::format(
           "error vs {}: no estimate passed the localizer's gates ({} frames rejected)\n",
-          reference_channel, sum.failed);
-    } else if (scored) {
+          r.reference_channel, sum.failed);
+    } else if (r.scored) {
       std::cout << fmt::format(
           "error vs {} ({} of {} frames rejected): position {:.3f} mm mean ({:.3f} median, "
           "{:.3f} p95), orientation {:.4f} rad\n",
-          reference_channel, sum.failed, sum.frames, kMmPerM * sum.mean_position_error_m,
+          r.reference_channel, sum.failed, sum.frames, kMmPerM * sum.mean_position_error_m,
           kMmPerM * sum.median_position_error_m, kMmPerM * sum.p95_position_error_m,
           sum.mean_orientation_error_rad);
     }
-    if (live != rec.estimates.end()) {
-      const json c = LiveComparisonJson(live->second, outbox.estimates, live->first);
+    if (r.live) {
       std::cout << fmt::format(
           "vs the live {}: {} of {} estimates matched by sample time, max "
           "difference {:.3g} um\n",
-          live->first, c["matched"].get<long>(), live->second.size(),
-          1e6 * c["max_position_difference_m"].get<double>());
+          r.live->channel, r.live->matched, r.live->live_estimates,
+          1e6 * r.live->max_position_difference_m);
     }
     if (!rec.report.Describe().empty()) std::cout << "note: " << rec.report.Describe() << "\n";
   }

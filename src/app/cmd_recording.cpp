@@ -381,39 +381,25 @@ void RunRecordLevitation(const RecordFlags& f) {
 // Records every MAGLOC_* channel of a live bus (a running `magloc sim levitate`, the virtual
 // board, the hardware pipeline) for `duration` seconds: what lcm-logger would write.
 void RunRecordLcm(const RecordFlags& f) {
-  const std::string url = f.source.size() > 4 ? f.source.substr(4) : std::string();
-  lcm::LCM lc(url.empty() ? std::string(kDefaultLcmUrl) : url);
-  if (!lc.good()) throw RunError("--source " + f.source + ": cannot open the LCM provider");
-  bus::LiveLog log(f.out, {f.rig, f.calibration}, "--out");
-  bus::LogWriter& writer = log.writer();
+  const std::string url_given = f.source.size() > 4 ? f.source.substr(4) : std::string();
+  const std::string url = url_given.empty() ? std::string(kDefaultLcmUrl) : url_given;
+  bus::BusRecorder recorder(url, f.out, {f.rig, f.calibration}, "--source " + f.source);
   StopSignals signals;  // Ctrl-C ends the recording cleanly: the log is kept
-  std::int64_t events = 0;
-  struct Handler {
-    bus::LogWriter* writer;
-    std::int64_t* events;
-    void On(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
-      writer->WriteRaw(channel, rbuf->recv_utime, rbuf->data, static_cast<int>(rbuf->data_size));
-      ++*events;
-    }
-  } handler{&writer, &events};
-  lc.subscribe("MAGLOC_.*", &Handler::On, &handler);
   const auto t0 = std::chrono::steady_clock::now();
   Progress progress("recording " + f.source, static_cast<long>(f.duration_s * 10));
   for (;;) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (elapsed >= f.duration_s || StopSignals::Flag().load()) break;
     progress.Update(static_cast<long>(elapsed * 10));
-    // A signal interrupts the wait (EINTR): that is the clean stop, not a receive failure.
-    if (lc.handleTimeout(100) < 0 && !StopSignals::Flag().load())
-      throw RunError("--source " + f.source + ": LCM receive failed");
-    writer.Flush();  // at most ~0.1 s lost on a crash
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   progress.Finish();
-  if (events == 0) {
-    throw RunError(fmt::format("no MAGLOC_* event arrived on {}: nothing recorded, {} untouched",
-                               url.empty() ? std::string(kDefaultLcmUrl) : url, f.out));
+  if (recorder.events() == 0) {
+    throw RunError(
+        fmt::format("no MAGLOC_* event arrived on {}: nothing recorded, {} untouched", url, f.out));
   }
-  log.Finish();
+  recorder.Stop();
+  const std::int64_t events = recorder.events();
   if (f.json) {
     std::cout << json{{"out", f.out}, {"events", events}, {"source", f.source}}.dump(2) << "\n";
   } else {

@@ -1,10 +1,12 @@
 #include "magloc/bus/live_log.h"
 
+#include <cerrno>
 #include <cstdio>
 #include <exception>
 #include <utility>
 
 #include <fmt/format.h>
+#include <lcm/lcm-cpp.hpp>
 
 namespace magloc::bus {
 
@@ -33,6 +35,76 @@ LiveLog::~LiveLog() {
                what_, out_.path(), writer_.events_written(), partial);
   }
   // Otherwise ~AtomicOutput removes the (empty) temporary; the target is untouched.
+}
+
+/// The LCM instance of a BusRecorder and its one subscription (MAGLOC_.*), writing raw events.
+class LcmReceiver {
+ public:
+  LcmReceiver(const std::string& url, std::atomic<std::int64_t>* events)
+      : lcm_(url), events_(events) {}
+  bool good() { return lcm_.good(); }
+  void Start(LogWriter* writer) {
+    writer_ = writer;
+    lcm_.subscribe("MAGLOC_.*", &LcmReceiver::On, this);
+  }
+  int Handle(int timeout_ms) { return lcm_.handleTimeout(timeout_ms); }
+
+ private:
+  void On(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+    writer_->WriteRaw(channel, rbuf->recv_utime, rbuf->data, static_cast<int>(rbuf->data_size));
+    ++*events_;
+  }
+  lcm::LCM lcm_;
+  std::atomic<std::int64_t>* events_;
+  LogWriter* writer_ = nullptr;
+};
+
+BusRecorder::BusRecorder(const std::string& url, const std::string& path,
+                         const std::vector<std::string>& inputs, std::string what)
+    : receiver_(std::make_unique<LcmReceiver>(url, &events_)), what_(std::move(what)) {
+  if (!receiver_->good()) throw std::runtime_error(what_ + ": cannot open the LCM provider " + url);
+  log_ = std::make_unique<LiveLog>(path, inputs, what_);
+  receiver_->Start(&log_->writer());
+  thread_ = std::thread([this] { Run(); });
+}
+
+BusRecorder::~BusRecorder() { Join(); }
+
+void BusRecorder::Run() {
+  try {
+    // The writer flushes itself every second while events come; an idle bus flushes here.
+    // (A flush per event costs a write(2) each: at the 8 kHz of the measured currents the
+    // socket overflowed and a quarter of the events were lost.)
+    while (!stop_) {
+      const int n = receiver_->Handle(100);
+      if (n == 0) log_->writer().Flush();
+      // A signal interrupts the wait (EINTR): the stop, not a receive failure.
+      if (n < 0 && errno != EINTR) {
+        error_ = "LCM receive failed";
+        return;
+      }
+    }
+    while (receiver_->Handle(0) > 0) {
+    }
+    log_->writer().Close();
+  } catch (const std::exception& e) {
+    error_ = e.what();
+  }
+}
+
+void BusRecorder::Join() {
+  stop_ = true;
+  if (thread_.joinable()) thread_.join();
+}
+
+void BusRecorder::Stop() {
+  Join();
+  if (!error_.empty()) throw std::runtime_error(what_ + ": " + error_);
+  try {
+    log_->Finish();
+  } catch (const std::exception& e) {
+    throw std::runtime_error(what_ + ": " + e.what());
+  }
 }
 
 }  // namespace magloc::bus

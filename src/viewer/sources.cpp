@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstring>
 #include <limits>
+#include <string>
 
 #include <lcm/lcm-cpp.hpp>
 
@@ -126,11 +127,12 @@ LiveReceiver::LiveReceiver(const std::string& url) : url_(url) {
   handler_ = std::make_unique<LiveHandler>(&shared_);
   // Small queues: a message waiting behind a newer one of its kind is worthless to a viewer.
   struct Sub {
-    const char* channel;
+    std::string channel;  ///< A channel, or a regular expression of channels.
     int capacity;
   };
-  const Sub subs[] = {{"MAGLOC_FRAME", 2},  {"MAGLOC_FRAME_RAW", 2}, {"MAGLOC_POSE_.*", 16},
-                      {"MAGLOC_TRUTH", 2},  {"MAGLOC_CURRENTS", 2},  {"MAGLOC_STATUS", 2}};
+  const Sub subs[] = {
+      {kChannelFrame, 2}, {kChannelFrameRaw, 2}, {std::string(kChannelPosePrefix) + ".*", 16},
+      {kChannelTruth, 2}, {kChannelCurrents, 2}, {kChannelStatus, 2}};
   for (const Sub& s : subs) {
     lcm::Subscription* sub = lcm_->subscribe(s.channel, &LiveHandler::OnMessage, handler_.get());
     if (sub != nullptr) sub->setQueueCapacity(s.capacity);

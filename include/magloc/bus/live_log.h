@@ -6,8 +6,11 @@
 // target, and says so on stderr: nothing recorded is lost, nothing existing is destroyed.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
+#include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "magloc/bus/recording.h"
@@ -36,6 +39,40 @@ class LiveLog {
   LogWriter writer_;
   std::string what_;
   bool finished_ = false;
+};
+
+class LcmReceiver;  // live_log.cpp: the recorder's LCM instance
+
+/// Records every MAGLOC_* channel of an LCM provider into a LiveLog on its own thread, as
+/// lcm-logger would (event time: the receive time), until Stop(). The writer flushes itself
+/// every second while events come and on an idle bus, so a crash loses about a second. A write
+/// or receive error on the thread ends the recording; Stop() reports it. A recorder destroyed
+/// without Stop() keeps what it recorded as TARGET.partial (LiveLog).
+class BusRecorder {
+ public:
+  /// `what` names the output in messages ("--out", "--record"); `inputs` as LiveLog's.
+  /// @throws std::runtime_error when the provider cannot be opened; LiveLog's errors.
+  BusRecorder(const std::string& url, const std::string& path,
+              const std::vector<std::string>& inputs, std::string what);
+  ~BusRecorder();
+  BusRecorder(const BusRecorder&) = delete;
+  BusRecorder& operator=(const BusRecorder&) = delete;
+  /// Ends the recording and commits the log. @throws std::runtime_error ("WHAT: why") on a
+  /// write or receive error.
+  void Stop();
+  /// Events recorded so far (any thread).
+  std::int64_t events() const { return events_; }
+
+ private:
+  void Join();
+  void Run();
+  std::unique_ptr<LcmReceiver> receiver_;
+  std::unique_ptr<LiveLog> log_;
+  std::string what_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::int64_t> events_{0};
+  std::string error_;  ///< Set by the thread before it ends; read after the join.
+  std::thread thread_;
 };
 
 }  // namespace magloc::bus

@@ -19,14 +19,17 @@
 
 #include <Eigen/Core>
 
+#include "magloc/bus/channels.h"
+
 namespace magloc::viewer {
 
-constexpr const char* kChannelFrame = "MAGLOC_FRAME";
-constexpr const char* kChannelFrameRaw = "MAGLOC_FRAME_RAW";
-constexpr const char* kChannelPosePrefix = "MAGLOC_POSE_";
-constexpr const char* kChannelTruth = "MAGLOC_TRUTH";
-constexpr const char* kChannelCurrents = "MAGLOC_CURRENTS";
-constexpr const char* kChannelStatus = "MAGLOC_STATUS";
+// The channels the viewer shows, from the bus's one catalogue (bus/channels.h).
+inline constexpr const char* kChannelFrame = bus::channels::kFrame;
+inline constexpr const char* kChannelFrameRaw = bus::channels::kFrameRaw;
+inline constexpr const char* kChannelPosePrefix = bus::channels::kPosePrefix;
+inline constexpr const char* kChannelTruth = bus::channels::kTruth;
+inline constexpr const char* kChannelCurrents = bus::channels::kCurrents;
+inline constexpr const char* kChannelStatus = bus::channels::kStatus;
 
 /// Messages per second on one channel, measured from receive times over windows of >= 1 s.
 class RateMeter {

@@ -496,9 +496,8 @@ double Percentile(std::vector<double> v, double q) {
 
 namespace {
 
-/// One study cell: its levitation options (the grid's settings + the cell's axes), run
-/// lockstep on magnetic localization alone, scored from the start (a fall takes ~30 ms).
-json RunStudyCell(const Rig& rig, const sim::StudyGrid& g, const sim::StudyCell& cell) {
+/// A study cell's levitation options: the grid's settings and the cell's axes.
+LevitationOptions StudyCellOptions(const sim::StudyGrid& g, const sim::StudyCell& cell) {
   LevitationOptions c;
   c.localizer = g.localizer;
   c.alongside = "none";
@@ -517,25 +516,19 @@ json RunStudyCell(const Rig& rig, const sim::StudyGrid& g, const sim::StudyCell&
       cell.allocation_rows == 6 ? g.field_along_axis_mT : std::numeric_limits<double>::quiet_NaN();
   c.estimator = cell.estimator;
   c.height_mm = cell.height_mm;
+  return c;
+}
+
+/// One study cell: its levitation options (the grid's settings + the cell's axes), run
+/// lockstep on magnetic localization alone, scored from the start (a fall takes ~30 ms).
+json RunStudyCell(const Rig& rig, const sim::StudyGrid& g, const sim::StudyCell& cell) {
+  const LevitationOptions c = StudyCellOptions(g, cell);
   LevitationSimConfig cfg = BuildSimConfig(rig, c, g.seed);
   cfg.score_after_s = 0.0;
   const auto gain = ResolveCoilModel(rig, c, &cfg, /*quiet=*/true);
   const LevitationResult r = RunSimulated(
       rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain), Scheduler::kLockstep);
   return ResultJson(cfg, r);
-}
-
-std::vector<std::string> SplitList(const std::string& s) {
-  std::vector<std::string> out;
-  std::size_t a = 0;
-  while (a <= s.size()) {
-    const std::size_t b = s.find(',', a);
-    const std::string t = s.substr(a, b == std::string::npos ? std::string::npos : b - a);
-    if (!t.empty()) out.push_back(t);
-    if (b == std::string::npos) break;
-    a = b + 1;
-  }
-  return out;
 }
 
 void PrintStudy(const json& doc, bool as_json) {
@@ -563,13 +556,7 @@ void RegisterSimStudy(CLI::App& sim) {
   auto g = std::make_shared<sim::StudyGrid>();
   auto rig_path = std::make_shared<std::string>();
   auto json_out = std::make_shared<bool>(false);
-  auto sensors_list = std::make_shared<std::string>("hmc5983,future");
-  auto errors_list = std::make_shared<std::string>("none,0.001,realistic");
-  auto models_list = std::make_shared<std::string>("physical,calibrated");
-  auto alt_list = std::make_shared<std::string>("off,on");
-  auto rows_list = std::make_shared<std::string>("5,6");
-  auto estimators_list = std::make_shared<std::string>("alpha-beta,kalman");
-  auto heights_list = std::make_shared<std::string>("20,40");
+  auto lists = std::make_shared<sim::StudyAxisLists>();
   auto shard_text = std::make_shared<std::string>("0/1");
   auto out_path = std::make_shared<std::string>();
   auto merge_paths = std::make_shared<std::vector<std::string>>();
@@ -580,28 +567,28 @@ void RegisterSimStudy(CLI::App& sim) {
   grid_flags.push_back(
       cmd->add_option("--localizer", g->localizer, "Magnetic localizer in the loop")
           ->check(CLI::IsMember({"maglev", "dipole", "given-orientation"})));
-  grid_flags.push_back(cmd->add_option("--sensors", *sensors_list,
+  grid_flags.push_back(cmd->add_option("--sensors", lists->sensors,
                                        "Sensor axis (comma list: hmc5983, future, ideal)")
                            ->capture_default_str());
-  grid_flags.push_back(cmd->add_option("--errors", *errors_list,
+  grid_flags.push_back(cmd->add_option("--errors", lists->errors,
                                        "Coil-model-error axis (comma list: none, realistic, "
                                        "FRACTION)")
                            ->capture_default_str());
   grid_flags.push_back(
-      cmd->add_option("--coil-models", *models_list,
+      cmd->add_option("--coil-models", lists->coil_models,
                       "Coil-model axis: physical (nominal) and/or calibrated[:FRAMES] (in-place "
                       "coil test first; comma list)")
           ->capture_default_str());
   grid_flags.push_back(
-      cmd->add_option("--alternation", *alt_list, "Alternation axis (comma list: off, on)")
+      cmd->add_option("--alternation", lists->alternation, "Alternation axis (comma list: off, on)")
           ->capture_default_str());
-  grid_flags.push_back(
-      cmd->add_option("--allocation-rows", *rows_list, "Allocation-rows axis (comma list: 5, 6)")
-          ->capture_default_str());
-  grid_flags.push_back(cmd->add_option("--estimators", *estimators_list,
+  grid_flags.push_back(cmd->add_option("--allocation-rows", lists->allocation_rows,
+                                       "Allocation-rows axis (comma list: 5, 6)")
+                           ->capture_default_str());
+  grid_flags.push_back(cmd->add_option("--estimators", lists->estimators,
                                        "Estimator axis (comma list: alpha-beta, kalman)")
                            ->capture_default_str());
-  grid_flags.push_back(cmd->add_option("--heights-mm", *heights_list,
+  grid_flags.push_back(cmd->add_option("--heights-mm", lists->heights_mm,
                                        "Height axis, above the coil tops (comma list, mm)")
                            ->capture_default_str());
   grid_flags.push_back(cmd->add_option("--path", g->path, "hold|circle|steps")
@@ -673,43 +660,12 @@ void RegisterSimStudy(CLI::App& sim) {
       PrintStudy(doc, *json_out);
       return;
     }
-    g->sensors = SplitList(*sensors_list);
-    g->errors = SplitList(*errors_list);
-    g->coil_models = SplitList(*models_list);
-    g->alternation.clear();
-    for (const auto& a : SplitList(*alt_list)) {
-      if (a != "on" && a != "off") throw UsageError("--alternation: '" + a + "' (off, on)");
-      g->alternation.push_back(a == "on");
-    }
-    g->allocation_rows.clear();
-    for (const auto& r : SplitList(*rows_list)) {
-      long long v = 0;
-      std::string why;
-      if (!validate::ParseInteger(r, 5, 6, &v, &why)) {
-        throw UsageError("--allocation-rows: '" + r + "': " + why);
-      }
-      g->allocation_rows.push_back(static_cast<int>(v));
-    }
-    g->estimators = SplitList(*estimators_list);
-    g->heights_mm.clear();
-    for (const auto& h : SplitList(*heights_list)) {
-      double v = 0.0;
-      std::string why;
-      if (!validate::ParseNumber(h, &v, &why))
-        throw UsageError("--heights-mm: '" + h + "': " + why);
-      g->heights_mm.push_back(v);
-    }
-    for (const auto& e : g->errors) {
-      try {
-        ParseCoilModelError(e);
-      } catch (const std::exception& ex) {
-        throw UsageError(std::string("--errors: ") + ex.what());
-      }
+    try {
+      sim::SetAxes(*lists, g.get());
+    } catch (const sim::StudyError& e) {
+      throw UsageError(e.what());
     }
     for (const auto& m : g->coil_models) {
-      if (m != "physical" && m.rfind("calibrated", 0) != 0) {
-        throw UsageError("--coil-models: '" + m + "' (physical, calibrated[:FRAMES])");
-      }
       if (m != "physical") CoilTestFrames(m, 10);
     }
     if (const std::string e = g->Validate(); !e.empty()) throw UsageError(e);
@@ -723,18 +679,7 @@ void RegisterSimStudy(CLI::App& sim) {
     const Rig rig = LoadRigOrDefault(*rig_path);
     // Every cell's flags are checked before the first one runs (a bad one fails in seconds).
     for (const sim::StudyCell& cell : sim::CellsOfShard(sim::ExpandGrid(*g), shard)) {
-      LevitationOptions c;
-      c.sensor = cell.sensor;
-      c.alternation = cell.alternation;
-      c.allocation_rows = cell.allocation_rows;
-      c.alt_period_ms = g->alt_period_ms;
-      c.alt_window_ms = g->alt_window_ms;
-      c.alt_settle_ms = g->alt_settle_ms;
-      c.field_along_axis_mT = cell.allocation_rows == 6 ? g->field_along_axis_mT
-                                                        : std::numeric_limits<double>::quiet_NaN();
-      c.estimator = cell.estimator;
-      c.height_mm = cell.height_mm;
-      BuildSimConfig(rig, c, g->seed);
+      BuildSimConfig(rig, StudyCellOptions(*g, cell), g->seed);
     }
     Progress progress("study",
                       static_cast<long>(sim::CellsOfShard(sim::ExpandGrid(*g), shard).size()));

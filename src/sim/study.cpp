@@ -8,6 +8,9 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "magloc/core/coil_model_error.h"
+#include "magloc/core/validate.h"
+
 namespace magloc::sim {
 
 using nlohmann::json;
@@ -39,6 +42,59 @@ T Get(const json& j, const char* key, const std::string& where) {
 }
 
 }  // namespace
+
+std::vector<std::string> SplitList(const std::string& text) {
+  std::vector<std::string> out;
+  std::size_t a = 0;
+  while (a <= text.size()) {
+    const std::size_t b = text.find(',', a);
+    const std::string t = text.substr(a, b == std::string::npos ? std::string::npos : b - a);
+    if (!t.empty()) out.push_back(t);
+    if (b == std::string::npos) break;
+    a = b + 1;
+  }
+  return out;
+}
+
+void SetAxes(const StudyAxisLists& lists, StudyGrid* g) {
+  g->sensors = SplitList(lists.sensors);
+  g->errors = SplitList(lists.errors);
+  g->coil_models = SplitList(lists.coil_models);
+  g->alternation.clear();
+  for (const auto& a : SplitList(lists.alternation)) {
+    if (a != "on" && a != "off") throw StudyError("--alternation: '" + a + "' (off, on)");
+    g->alternation.push_back(a == "on");
+  }
+  g->allocation_rows.clear();
+  for (const auto& r : SplitList(lists.allocation_rows)) {
+    long long v = 0;
+    std::string why;
+    if (!validate::ParseInteger(r, 5, 6, &v, &why)) {
+      throw StudyError("--allocation-rows: '" + r + "': " + why);
+    }
+    g->allocation_rows.push_back(static_cast<int>(v));
+  }
+  g->estimators = SplitList(lists.estimators);
+  g->heights_mm.clear();
+  for (const auto& h : SplitList(lists.heights_mm)) {
+    double v = 0.0;
+    std::string why;
+    if (!validate::ParseNumber(h, &v, &why)) throw StudyError("--heights-mm: '" + h + "': " + why);
+    g->heights_mm.push_back(v);
+  }
+  for (const auto& e : g->errors) {
+    try {
+      ParseCoilModelError(e);
+    } catch (const std::exception& ex) {
+      throw StudyError(std::string("--errors: ") + ex.what());
+    }
+  }
+  for (const auto& m : g->coil_models) {
+    if (m != "physical" && m.rfind("calibrated", 0) != 0) {
+      throw StudyError("--coil-models: '" + m + "' (physical, calibrated[:FRAMES])");
+    }
+  }
+}
 
 std::size_t StudyGrid::size() const {
   return sensors.size() * errors.size() * coil_models.size() * alternation.size() *

@@ -84,6 +84,54 @@ TEST(StudyGrid, ValidatesItsAxes) {
   EXPECT_NE(g.Validate().find("--field-along-axis-mT"), std::string::npos);
 }
 
+TEST(StudyGrid, AxesParseFromCommaLists) {
+  EXPECT_EQ(SplitList("a,,b,"), (std::vector<std::string>{"a", "b"}));
+  EXPECT_TRUE(SplitList("").empty());
+  StudyGrid g;
+  StudyAxisLists l;
+  l.sensors = "future";
+  l.errors = "0.01";
+  l.coil_models = "calibrated:16";
+  l.alternation = "on";
+  l.allocation_rows = "6,5";
+  l.estimators = "kalman";
+  l.heights_mm = "25.5";
+  SetAxes(l, &g);
+  EXPECT_EQ(g.sensors, (std::vector<std::string>{"future"}));
+  EXPECT_EQ(g.coil_models, (std::vector<std::string>{"calibrated:16"}));
+  EXPECT_EQ(g.alternation, (std::vector<bool>{true}));
+  EXPECT_EQ(g.allocation_rows, (std::vector<int>{6, 5}));
+  EXPECT_EQ(g.heights_mm, (std::vector<double>{25.5}));
+  // The defaults are the default grid's axes.
+  StudyGrid d;
+  SetAxes(StudyAxisLists(), &d);
+  EXPECT_EQ(d.ToJson(), StudyGrid().ToJson());
+  const auto refused = [](StudyAxisLists bad, const std::string& flag) {
+    StudyGrid x;
+    try {
+      SetAxes(bad, &x);
+    } catch (const StudyError& e) {
+      return std::string(e.what()).find(flag) == 0;
+    }
+    return false;
+  };
+  StudyAxisLists bad;
+  bad.alternation = "maybe";
+  EXPECT_TRUE(refused(bad, "--alternation"));
+  bad = StudyAxisLists();
+  bad.allocation_rows = "5.5";
+  EXPECT_TRUE(refused(bad, "--allocation-rows"));
+  bad = StudyAxisLists();
+  bad.heights_mm = "high";
+  EXPECT_TRUE(refused(bad, "--heights-mm"));
+  bad = StudyAxisLists();
+  bad.errors = "lots";
+  EXPECT_TRUE(refused(bad, "--errors"));
+  bad = StudyAxisLists();
+  bad.coil_models = "empirical";
+  EXPECT_TRUE(refused(bad, "--coil-models"));
+}
+
 TEST(StudyGrid, JsonRoundTripKeepsUnsetOverrides) {
   StudyGrid g = SmallGrid();
   g.alt_window_ms = 9.0;

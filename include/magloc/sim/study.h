@@ -79,6 +79,24 @@ struct StudyCell {
   bool operator==(const StudyCell& o) const;
 };
 
+/// The seven axes as `magloc sim study` takes them: comma lists ("hmc5983,future", "5,6").
+struct StudyAxisLists {
+  std::string sensors = "hmc5983,future";
+  std::string errors = "none,0.001,realistic";
+  std::string coil_models = "physical,calibrated";
+  std::string alternation = "off,on";
+  std::string allocation_rows = "5,6";
+  std::string estimators = "alpha-beta,kalman";
+  std::string heights_mm = "20,40";
+};
+/// The non-empty items of a comma list.
+std::vector<std::string> SplitList(const std::string& text);
+/// Sets the axes of `grid` from `lists` (the settings are left alone; Validate() checks the
+/// rest). @throws StudyError "--flag: ..." for an entry that does not parse (alternation other
+/// than off/on, rows other than a whole 5 or 6, a height that is not a number, a coil-model
+/// error ParseCoilModelError refuses, a coil model other than physical or calibrated[...]).
+void SetAxes(const StudyAxisLists& lists, StudyGrid* grid);
+
 /// The grid's cells in index order (see the header comment).
 std::vector<StudyCell> ExpandGrid(const StudyGrid& grid);
 

@@ -25,6 +25,38 @@ CLI::Option* AddLcmOption(CLI::App* cmd, std::string* lcm_url) {
       ->capture_default_str();
 }
 
+CLI::Option* AddSensorOption(CLI::App* cmd, std::string* sensor, const std::string& description) {
+  return cmd->add_option("--sensor", *sensor, description)
+      ->check(CLI::IsMember({"hmc5983", "future", "ideal"}));
+}
+CLI::Option* AddSetpointPathOption(CLI::App* cmd, std::string* path,
+                                   const std::vector<std::string>& allowed,
+                                   const std::string& description) {
+  return cmd->add_option("--path", *path, description)->check(CLI::IsMember(allowed));
+}
+CLI::Option* AddHeightOption(CLI::App* cmd, double* height_mm, const std::string& description) {
+  return cmd->add_option("--height-mm", *height_mm, description)->check(NumberInRange(15.0, 70.0));
+}
+CLI::Option* AddCoilModelErrorOption(CLI::App* cmd, std::string* error,
+                                     const std::string& description, const std::string& name) {
+  return cmd->add_option(name, *error, description);
+}
+std::vector<CLI::Option*> AddAlternationTimingOptions(CLI::App* cmd, double* period_ms,
+                                                      double* window_ms, double* settle_ms) {
+  return {cmd->add_option("--alt-period-ms", *period_ms,
+                          "Alternation period (ms; default: the coils drive >= 55 % of it, at "
+                          "least 20 ms, a whole number of control cycles)")
+              ->check(PositiveNumber(1e4)),
+          cmd->add_option("--alt-window-ms", *window_ms,
+                          "Alternation quiet window (ms; default settle + the sensor's "
+                          "conversion window, HMC5983 6 ms, future 1 ms)")
+              ->check(NonNegativeNumber(1e4)),
+          cmd->add_option("--alt-settle-ms", *settle_ms,
+                          "Settling before sampling (ms; default: latency + the amplifier's slew "
+                          "to zero + the decay of the coil field below one sensor LSB)")
+              ->check(NonNegativeNumber(1e4))};
+}
+
 namespace {
 
 CLI::Validator NumberCheck(std::function<std::string(double)> check, const std::string& desc) {

@@ -178,18 +178,7 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
 }
 
 void AddAlternationTimingOptions(CLI::App* cmd, LevitationOptions* o) {
-  cmd->add_option("--alt-period-ms", o->alt_period_ms,
-                  "Alternation period (ms; default: the coils drive >= 55 % of it, at least "
-                  "20 ms, a whole number of control cycles)")
-      ->check(PositiveNumber(1e4));
-  cmd->add_option("--alt-window-ms", o->alt_window_ms,
-                  "Alternation quiet window (ms; default settle + the sensor's conversion "
-                  "window, HMC5983 6 ms, future 1 ms)")
-      ->check(NonNegativeNumber(1e4));
-  cmd->add_option("--alt-settle-ms", o->alt_settle_ms,
-                  "Settling before sampling (ms; default: latency + the amplifier's slew to "
-                  "zero + the decay of the coil field below one sensor LSB)")
-      ->check(NonNegativeNumber(1e4));
+  AddAlternationTimingOptions(cmd, &o->alt_period_ms, &o->alt_window_ms, &o->alt_settle_ms);
 }
 
 void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
@@ -198,11 +187,11 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
       ->check(CLI::IsMember({"optotrak", "maglev", "dipole", "given-orientation"}));
   cmd->add_option("--alongside", o->alongside,
                   "Magnetic localizers run beside it for comparison (comma list, or none)");
-  cmd->add_option("--sensor", o->sensor, "Simulated magnetometers: hmc5983|future|ideal")
-      ->check(CLI::IsMember({"hmc5983", "future", "ideal"}));
-  cmd->add_option("--coil-model-error", o->coil_model_error,
-                  "How the real coils differ from the model: none|realistic|FRACTION (0.001 or "
-                  "0.1%); realistic = gain 2%, centre 0.5 mm, tilt 1 deg (1 sigma)");
+  AddSensorOption(cmd, &o->sensor, "Simulated magnetometers: hmc5983|future|ideal");
+  AddCoilModelErrorOption(cmd, &o->coil_model_error,
+                          "How the real coils differ from the model: none|realistic|FRACTION "
+                          "(0.001 or 0.1%); realistic = gain 2%, centre 0.5 mm, tilt 1 deg (1 "
+                          "sigma)");
   cmd->add_option("--coil-model", o->coil_model,
                   "The lab's coil model: physical (nominal rig) | calibrated[:FRAMES] (run the "
                   "coil test on the plant first, identify each coil's gain, centre and tilt: G "
@@ -236,10 +225,9 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
                 "Coil-quiet sensing windows: currents zero for --alt-window-ms every "
                 "--alt-period-ms, sensors sampled --alt-settle-ms into the window");
   AddAlternationTimingOptions(cmd, o);
-  cmd->add_option("--path", o->path,
-                  "Setpoint path: hold|circle|steps (steps: 5 mm in x, y, z and 0.2 rad tilt, "
-                  "2 s each)")
-      ->check(CLI::IsMember({"hold", "circle", "steps"}));
+  AddSetpointPathOption(cmd, &o->path, {"hold", "circle", "steps"},
+                        "Setpoint path: hold|circle|steps (steps: 5 mm in x, y, z and 0.2 rad "
+                        "tilt, 2 s each)");
   cmd->add_option("--estimator", o->estimator,
                   "kalman (EKF with bias states + LQR, default) | alpha-beta (the thesis's PD "
                   "with a fixed alpha-beta observer)")
@@ -274,9 +262,8 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
                   "Also ask the allocation for this field along the magnet axis (mT): > 0 makes "
                   "the tilt passively stable (implies --allocation-rows 6)")
       ->check(FiniteNumber());
-  cmd->add_option("--height-mm", o->height_mm,
-                  "Height of the path centre above the coil tops (mm; workspace 20-60)")
-      ->check(NumberInRange(15.0, 70.0));
+  AddHeightOption(cmd, &o->height_mm,
+                  "Height of the path centre above the coil tops (mm; workspace 20-60)");
   cmd->add_option("--supply-v", o->supply_V, "Amplifier supply voltage (V)")
       ->check(PositiveNumber(1000.0));
   cmd->add_flag("--no-realtime", o->no_realtime,
@@ -591,23 +578,16 @@ void RegisterSimStudy(CLI::App& sim) {
   grid_flags.push_back(cmd->add_option("--heights-mm", lists->heights_mm,
                                        "Height axis, above the coil tops (comma list, mm)")
                            ->capture_default_str());
-  grid_flags.push_back(cmd->add_option("--path", g->path, "hold|circle|steps")
-                           ->check(CLI::IsMember({"hold", "circle", "steps"}))
-                           ->capture_default_str());
+  grid_flags.push_back(
+      AddSetpointPathOption(cmd, &g->path, {"hold", "circle", "steps"}, "hold|circle|steps")
+          ->capture_default_str());
   grid_flags.push_back(cmd->add_option("--duration", g->duration_s, "Simulated seconds per cell")
                            ->check(PositiveNumber(86400.0))
                            ->capture_default_str());
-  grid_flags.push_back(cmd->add_option("--alt-period-ms", g->alt_period_ms,
-                                       "Alternation period (ms; default derived, see `sim "
-                                       "levitate --help`)")
-                           ->check(PositiveNumber(1e4)));
-  grid_flags.push_back(cmd->add_option("--alt-window-ms", g->alt_window_ms,
-                                       "Alternation quiet window (ms; default settle + the "
-                                       "sensor's conversion window)")
-                           ->check(NonNegativeNumber(1e4)));
-  grid_flags.push_back(cmd->add_option("--alt-settle-ms", g->alt_settle_ms,
-                                       "Settling before sampling (ms; default derived)")
-                           ->check(NonNegativeNumber(1e4)));
+  for (CLI::Option* alt :
+       AddAlternationTimingOptions(cmd, &g->alt_period_ms, &g->alt_window_ms, &g->alt_settle_ms)) {
+    grid_flags.push_back(alt);
+  }
   grid_flags.push_back(cmd->add_option("--field-along-axis-mT", g->field_along_axis_mT,
                                        "6-row cells: field along the magnet axis (mT; default "
                                        "1.0)")

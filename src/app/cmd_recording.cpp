@@ -305,14 +305,8 @@ void RunRecordLevitation(const RecordFlags& f) {
   Eigen::VectorXd currents;
   std::int64_t frames = 0;
   Progress progress("recording levitation", static_cast<long>(f.duration_s * 10));
-  auto factory = [](const std::string& name, const Rig& model_rig, const sensors::SensorSpec& sensor,
-                    const Eigen::MatrixXd& gain) -> std::unique_ptr<localize::Localizer> {
-    localize::LocalizerOptions o;
-    o.kind = localize::LocalizerKindByName(name);
-    o.sensor = sensor;
-    if (o.kind == localize::LocalizerKind::kDipole) return localize::MakeLocalizer(model_rig, o);
-    return localize::MakeLocalizer(model_rig, o, gain);
-  };
+  // The levitation runs' one factory, with the localizers' least coil-model error allowance.
+  const LocalizerFactory factory = MakeLocalizerFactory(0.0);
   auto observer = [&](const runtime::CycleSnapshot& c) {
     progress.Update(static_cast<long>(c.t_s * 10));
     if (!c.new_frame || c.frame == nullptr) return true;
@@ -1274,13 +1268,13 @@ void RegisterRecord(CLI::App& root) {
       ->capture_default_str()
       ->check(NonNegativeNumber(100));
   cmd->add_option("--localizer", f->localizer, "Also record estimates: dipole | maglev | given-orientation");
-  cmd->add_option("--sensor", f->sensor, "sim --path levitate: hmc5983 | future | ideal")
-      ->check(CLI::IsMember({"hmc5983", "future", "ideal"}))
+  AddSensorOption(cmd, &f->sensor, "sim --path levitate: hmc5983 | future | ideal")
       ->capture_default_str();
-  cmd->add_option(
-         "--coil-error", f->coil_error,
-         "sim with the coils on (--path levitate, --path maglev or --currents wander): the "
-         "real coils vs the rig's: none | realistic | 0.001 | 0.1% (seeded by --seed)")
+  AddCoilModelErrorOption(
+      cmd, &f->coil_error,
+      "sim with the coils on (--path levitate, --path maglev or --currents wander): the "
+      "real coils vs the rig's: none | realistic | 0.001 | 0.1% (seeded by --seed)",
+      "--coil-error")
       ->capture_default_str();
   cmd->add_option("--calibration", f->calibration, "Also record calibrated frames (MAGLOC_FRAME) with CAL.yaml");
   AddRigOption(cmd, &f->rig);

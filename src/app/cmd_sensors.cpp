@@ -610,18 +610,17 @@ void RegisterVirtualBoard(CLI::App& root) {
                 "magnet integrated over the real coils, the chips fed its field; publishes "
                 "MAGLOC_CURRENTS_MEASURED, MAGLOC_POSE_OPTOTRAK, MAGLOC_TRUTH (the scene flags "
                 "--magnet/--circle/--currents do not apply)");
-  cmd->add_option("--lcm", plant->lcm_url, "With --plant: LCM provider URL")->capture_default_str();
-  cmd->add_option("--path", plant->path,
-                  "With --plant: the magnet starts at the start of this path (hold|circle, as "
-                  "given to `magloc levitate`)")
-      ->check(CLI::IsMember({"hold", "circle"}))
+  AddLcmOption(cmd, &plant->lcm_url)->description("With --plant: LCM provider URL");
+  AddSetpointPathOption(cmd, &plant->path, {"hold", "circle"},
+                        "With --plant: the magnet starts at the start of this path (hold|circle, "
+                        "as given to `magloc levitate`)")
       ->capture_default_str();
-  cmd->add_option("--height-mm", plant->height_mm,
+  AddHeightOption(cmd, &plant->height_mm,
                   "With --plant: path height above the coil tops (mm, as `magloc levitate`)")
-      ->check(CLI::Range(15.0, 70.0))
       ->capture_default_str();
-  cmd->add_option("--coil-model-error", plant->coil_model_error,
-                  "With --plant: how the real coils differ from the model (none|realistic|FRACTION)")
+  AddCoilModelErrorOption(
+      cmd, &plant->coil_model_error,
+      "With --plant: how the real coils differ from the model (none|realistic|FRACTION)")
       ->capture_default_str();
   cmd->add_option("--latency-ms", plant->latency_ms,
                   "With --plant: command -> current applied at the amplifiers (ms)")

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -36,6 +37,26 @@ CLI::Option* AddSeedOption(CLI::App* cmd, std::uint64_t* seed);
 /// Adds `--lcm URL` (LCM provider; default udpm://239.255.76.67:7667?ttl=0) to `cmd`.
 CLI::Option* AddLcmOption(CLI::App* cmd, std::string* lcm_url);
 constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+// Option groups that several subcommands share: one registration (name, check) each; the
+// description says what the flag means to that subcommand.
+/// `--sensor NAME`, one of the simulated magnetometers: hmc5983 | future | ideal.
+CLI::Option* AddSensorOption(CLI::App* cmd, std::string* sensor, const std::string& description);
+/// `--path NAME`, a setpoint path out of `allowed` (of hold, circle, steps).
+CLI::Option* AddSetpointPathOption(CLI::App* cmd, std::string* path,
+                                   const std::vector<std::string>& allowed,
+                                   const std::string& description);
+/// `--height-mm MM`, the path centre's height above the coil tops, 15-70 mm.
+CLI::Option* AddHeightOption(CLI::App* cmd, double* height_mm, const std::string& description);
+/// `NAME` (`--coil-model-error` unless given): how the real coils differ from the model,
+/// none | realistic | FRACTION (core/coil_model_error.h reads it).
+CLI::Option* AddCoilModelErrorOption(CLI::App* cmd, std::string* error,
+                                     const std::string& description,
+                                     const std::string& name = "--coil-model-error");
+/// `--alt-period-ms`, `--alt-window-ms`, `--alt-settle-ms`: the alternation's timing (ms; NaN
+/// defaults: derived, sim/alternation_timing.h).
+std::vector<CLI::Option*> AddAlternationTimingOptions(CLI::App* cmd, double* period_ms,
+                                                      double* window_ms, double* settle_ms);
 
 /// Loads the rig at `path` ("" = default). A RigError propagates (main maps it to exit 2).
 Rig LoadRigOrDefault(const std::string& path);

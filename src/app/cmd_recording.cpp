@@ -238,28 +238,12 @@ void RunRecordHardware(const RecordFlags& f) {
   bus::LiveLog log(f.out, {f.rig, f.calibration}, "--out");
   bus::LogWriter& writer = log.writer();
   StopSignals signals;  // Ctrl-C ends the recording cleanly: the log is kept
-  lcmt_sensor_frame msg;
-  sensors::SensorFrame frame;
-  const auto t0 = std::chrono::steady_clock::now();
-  std::int64_t frames = 0, faults = 0;
   Progress progress("recording", static_cast<long>(f.duration_s * 10));
-  for (;;) {
-    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (elapsed >= f.duration_s || StopSignals::Flag().load()) break;
-    progress.Update(static_cast<long>(elapsed * 10));
-    const sensors::ReadStatus st = array.Read(&frame, 0.1);
-    if (st == sensors::ReadStatus::kOk) {
-      const auto utime = std::chrono::duration_cast<std::chrono::microseconds>(
-                             std::chrono::system_clock::now().time_since_epoch())
-                             .count();
-      bus::FrameToLcm(frame, utime, f.source, static_cast<std::int32_t>(faults), &msg);
-      writer.Write(bus::kChannelFrameRaw, utime, msg);
-      ++frames;
-    } else if (st == sensors::ReadStatus::kFault) {
-      ++faults;
-    }
-  }
+  const bus::ArrayRecording rec = bus::RecordArray(
+      &array, f.source, f.duration_s, StopSignals::Flag(), &writer,
+      [&progress](double elapsed_s) { progress.Update(static_cast<long>(elapsed_s * 10)); });
   progress.Finish();
+  const std::int64_t frames = rec.frames, faults = rec.faults;
   if (frames == 0) {
     throw RunError(fmt::format("no valid frame from {} ({} faults): nothing recorded, {} untouched",
                                f.source, faults, f.out));
@@ -298,59 +282,33 @@ void RunRecordLevitation(const RecordFlags& f) {
   for (auto& s : errors.sensors) s.position_offset_m.setZero();
   io::AtomicOutput out_file(f.out, {f.rig}, "--out");
   bus::LogWriter writer(out_file.temp_path());
-  lcmt_sensor_frame fmsg;
-  lcmt_magnet_pose pmsg;
-  lcmt_coil_currents cmsg;
-  sensors::SensorFrame frame;
-  Eigen::VectorXd currents;
-  std::int64_t frames = 0;
   Progress progress("recording levitation", static_cast<long>(f.duration_s * 10));
   // The levitation runs' one factory, with the localizers' least coil-model error allowance.
   const LocalizerFactory factory = MakeLocalizerFactory(0.0);
-  auto observer = [&](const runtime::CycleSnapshot& c) {
-    progress.Update(static_cast<long>(c.t_s * 10));
-    if (!c.new_frame || c.frame == nullptr) return true;
-    const std::int64_t t = c.frame->utime_sample;
-    currents = *c.frame_currents_A;
-    bus::CurrentsToLcm(currents, t, true, &cmsg);
-    writer.Write(bus::kChannelCurrents, t, cmsg);
-    if (c.truth != nullptr) {
-      bus::PoseToLcm(c.frame_truth != nullptr ? *c.frame_truth : *c.truth, t, t, "truth", &pmsg);
-      writer.Write(bus::kChannelTruth, t, pmsg);
-    }
-    if (c.latest != nullptr) {
-      for (const auto& [name, est] : *c.latest) {
-        if (name == "optotrak") {
-          bus::PoseToLcm(est.pose, t, t, "optotrak", &pmsg);
-        } else {
-          bus::EstimateToLcm(est, t, name, 0.0, &pmsg);
-        }
-        writer.Write(bus::PoseChannel(name), t, pmsg);
-      }
-    }
-    frame = *c.frame;
-    for (int s = 0; s < std::min(frame.num_sensors, errors.num_sensors()); ++s) {
+  // The injected errors on the simulated readings; a sensor with an invalid axis is dropped.
+  auto inject = [&errors](sensors::SensorFrame* frame) {
+    for (int s = 0; s < std::min(frame->num_sensors, errors.num_sensors()); ++s) {
       bool ok = true;
-      for (int a = 0; a < 3; ++a) ok = ok && frame.valid[static_cast<std::size_t>(3 * s + a)];
+      for (int a = 0; a < 3; ++a) ok = ok && frame->valid[static_cast<std::size_t>(3 * s + a)];
       if (!ok) {
-        for (int a = 0; a < 3; ++a) frame.valid[static_cast<std::size_t>(3 * s + a)] = false;
+        for (int a = 0; a < 3; ++a) frame->valid[static_cast<std::size_t>(3 * s + a)] = false;
         continue;
       }
-      frame.field_T.segment<3>(3 * s) = calib::SensorForward(errors.sensors[static_cast<std::size_t>(s)],
-                                                             Eigen::Matrix3d::Identity(),
-                                                             frame.field_T.segment<3>(3 * s));
+      frame->field_T.segment<3>(3 * s) =
+          calib::SensorForward(errors.sensors[static_cast<std::size_t>(s)],
+                               Eigen::Matrix3d::Identity(), frame->field_T.segment<3>(3 * s));
     }
-    bus::FrameToLcm(frame, t, "sim levitate", 0, &fmsg);
-    writer.Write(bus::kChannelFrameRaw, t, fmsg);
-    ++frames;
-    return true;
   };
-  LevitationResult r;
+  sim::RecordedLevitation rl;
   try {
-    r = RunSimulated(rig, cfg, factory, Scheduler::kLockstep, observer);
+    rl = sim::RecordLevitation(rig, cfg, factory, inject, &writer, [&progress](double t_s) {
+      progress.Update(static_cast<long>(t_s * 10));
+    });
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
+  const LevitationResult& r = rl.run;
+  const std::int64_t frames = rl.frames;
   progress.Finish();
   writer.Close();
   out_file.Commit();

@@ -1,12 +1,15 @@
 #include "magloc/bus/live_log.h"
 
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <exception>
 #include <utility>
 
 #include <fmt/format.h>
 #include <lcm/lcm-cpp.hpp>
+
+#include "magloc/lcmt_sensor_frame.hpp"
 
 namespace magloc::bus {
 
@@ -105,6 +108,33 @@ void BusRecorder::Stop() {
   } catch (const std::exception& e) {
     throw std::runtime_error(what_ + ": " + e.what());
   }
+}
+
+ArrayRecording RecordArray(sensors::SensorArray* array, const std::string& source,
+                           double duration_s, const std::atomic<bool>& stop, LogWriter* writer,
+                           const std::function<void(double elapsed_s)>& progress) {
+  ArrayRecording out;
+  lcmt_sensor_frame msg;
+  sensors::SensorFrame frame;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (;;) {
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (elapsed >= duration_s || stop.load()) break;
+    if (progress) progress(elapsed);
+    const sensors::ReadStatus st = array->Read(&frame, 0.1);
+    if (st == sensors::ReadStatus::kOk) {
+      const auto utime = std::chrono::duration_cast<std::chrono::microseconds>(
+                             std::chrono::system_clock::now().time_since_epoch())
+                             .count();
+      FrameToLcm(frame, utime, source, static_cast<std::int32_t>(out.faults), &msg);
+      writer->Write(kChannelFrameRaw, utime, msg);
+      ++out.frames;
+    } else if (st == sensors::ReadStatus::kFault) {
+      ++out.faults;
+    }
+  }
+  return out;
 }
 
 }  // namespace magloc::bus

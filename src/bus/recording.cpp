@@ -22,14 +22,6 @@
 
 namespace magloc::bus {
 
-std::string PoseChannel(const std::string& source_name) {
-  std::string out = kChannelPosePrefix;
-  for (char c : source_name) {
-    out += c == '-' ? '_' : static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-  }
-  return out;
-}
-
 void FrameToLcm(const sensors::SensorFrame& frame, std::int64_t utime, const std::string& source,
                 std::int32_t faults_total, lcmt_sensor_frame* msg) {
   const int n = frame.num_axes();

@@ -4,6 +4,10 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "magloc/bus/channels.h"
+#include "magloc/lcmt_coil_currents.hpp"
+#include "magloc/lcmt_magnet_pose.hpp"
+#include "magloc/lcmt_sensor_frame.hpp"
 #include "magloc/localize/lm_localizer.h"
 #include "magloc/physics/coil_field.h"
 
@@ -158,6 +162,47 @@ runtime::RunResult RunSimulated(const Rig& rig, const LevitationSimConfig& cfg,
   }
   r.overload_events = wr.overload_events;
   return r;
+}
+
+RecordedLevitation RecordLevitation(const Rig& rig, const LevitationSimConfig& cfg,
+                                    const LocalizerFactory& factory,
+                                    const std::function<void(sensors::SensorFrame*)>& frame_errors,
+                                    bus::LogWriter* writer,
+                                    const std::function<void(double t_s)>& progress) {
+  RecordedLevitation out;
+  lcmt_sensor_frame fmsg;
+  lcmt_magnet_pose pmsg;
+  lcmt_coil_currents cmsg;
+  sensors::SensorFrame frame;
+  auto observer = [&](const runtime::CycleSnapshot& c) {
+    if (progress) progress(c.t_s);
+    if (!c.new_frame || c.frame == nullptr) return true;
+    const std::int64_t t = c.frame->utime_sample;
+    bus::CurrentsToLcm(*c.frame_currents_A, t, true, &cmsg);
+    writer->Write(bus::channels::kCurrents, t, cmsg);
+    if (c.truth != nullptr) {
+      bus::PoseToLcm(c.frame_truth != nullptr ? *c.frame_truth : *c.truth, t, t, "truth", &pmsg);
+      writer->Write(bus::channels::kTruth, t, pmsg);
+    }
+    if (c.latest != nullptr) {
+      for (const auto& [name, est] : *c.latest) {
+        if (name == "optotrak") {
+          bus::PoseToLcm(est.pose, t, t, "optotrak", &pmsg);
+        } else {
+          bus::EstimateToLcm(est, t, name, 0.0, &pmsg);
+        }
+        writer->Write(bus::channels::PoseChannel(name), t, pmsg);
+      }
+    }
+    frame = *c.frame;
+    if (frame_errors) frame_errors(&frame);
+    bus::FrameToLcm(frame, t, "sim levitate", 0, &fmsg);
+    writer->Write(bus::channels::kFrameRaw, t, fmsg);
+    ++out.frames;
+    return true;
+  };
+  out.run = RunSimulated(rig, cfg, factory, Scheduler::kLockstep, observer);
+  return out;
 }
 
 }  // namespace magloc::sim

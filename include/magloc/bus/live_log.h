@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <thread>
@@ -74,5 +75,18 @@ class BusRecorder {
   std::string error_;  ///< Set by the thread before it ends; read after the join.
   std::thread thread_;
 };
+
+/// What RecordArray() recorded.
+struct ArrayRecording {
+  std::int64_t frames = 0;  ///< Valid frames written.
+  std::int64_t faults = 0;  ///< Reads that reported a fault.
+};
+/// Records the frames of `array` to `writer` (MAGLOC_FRAME_RAW, source `source`, stamped and
+/// timed with the wall clock in microseconds since the epoch, with the faults so far) for
+/// `duration_s` seconds of the steady clock or until `stop`; `progress(elapsed_s)` before each
+/// read (reads wait at most 0.1 s).
+ArrayRecording RecordArray(sensors::SensorArray* array, const std::string& source,
+                           double duration_s, const std::atomic<bool>& stop, LogWriter* writer,
+                           const std::function<void(double elapsed_s)>& progress = nullptr);
 
 }  // namespace magloc::bus

@@ -25,6 +25,7 @@
 
 #include <Eigen/Core>
 
+#include "magloc/bus/channels.h"
 #include "magloc/core/pose.h"
 #include "magloc/localize/localizer.h"
 #include "magloc/sensors/sensor_array.h"
@@ -41,13 +42,13 @@ class lcmt_coil_currents;
 
 namespace magloc::bus {
 
-inline constexpr const char* kChannelFrameRaw = "MAGLOC_FRAME_RAW";
-inline constexpr const char* kChannelFrame = "MAGLOC_FRAME";
-inline constexpr const char* kChannelCurrents = "MAGLOC_CURRENTS";
-inline constexpr const char* kChannelTruth = "MAGLOC_TRUTH";
-inline constexpr const char* kChannelPosePrefix = "MAGLOC_POSE_";
-/// "MAGLOC_POSE_" + upper-case name with '-' -> '_' ("given-orientation" -> GIVEN_ORIENTATION).
-std::string PoseChannel(const std::string& source_name);
+// The recording's channels, from the one catalogue (bus/channels.h).
+inline constexpr const char* kChannelFrameRaw = channels::kFrameRaw;
+inline constexpr const char* kChannelFrame = channels::kFrame;
+inline constexpr const char* kChannelCurrents = channels::kCurrents;
+inline constexpr const char* kChannelTruth = channels::kTruth;
+inline constexpr const char* kChannelPosePrefix = channels::kPosePrefix;
+using channels::PoseChannel;
 
 // ---- Conversions (no allocation beyond the message's own vectors) ----
 void FrameToLcm(const sensors::SensorFrame& frame, std::int64_t utime, const std::string& source,

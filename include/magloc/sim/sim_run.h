@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "magloc/bus/recording.h"
 #include "magloc/control/coil_model_error.h"
 #include "magloc/control/levitation_controller.h"
 #include "magloc/control/plant.h"
@@ -91,5 +92,21 @@ runtime::RunResult RunSimulated(const Rig& rig, const LevitationSimConfig& cfg,
                                 bool record_cycle_times = false,
                                 std::atomic<bool>* stop = nullptr,
                                 world::World::Taps world_taps = {});
+
+/// A lockstep levitation run recorded as the lab would, into `writer`: for every new frame, at
+/// its sample time, the currents the localizers got for it (MAGLOC_CURRENTS), the truth at it
+/// (MAGLOC_TRUTH), each pose source's latest estimate (MAGLOC_POSE_<SOURCE>; the Optotrak's as
+/// a tracker pose) and the raw frame (MAGLOC_FRAME_RAW, source "sim levitate") after
+/// `frame_errors` (the injected sensor errors; may be null). `progress(t_s)` every cycle.
+struct RecordedLevitation {
+  runtime::RunResult run;
+  std::int64_t frames = 0;
+};
+/// @throws std::invalid_argument for a bad config.
+RecordedLevitation RecordLevitation(const Rig& rig, const LevitationSimConfig& cfg,
+                                    const LocalizerFactory& factory,
+                                    const std::function<void(sensors::SensorFrame*)>& frame_errors,
+                                    bus::LogWriter* writer,
+                                    const std::function<void(double t_s)>& progress = nullptr);
 
 }  // namespace magloc::sim

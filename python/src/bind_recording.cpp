@@ -93,7 +93,7 @@ std::shared_ptr<PyRecording> Open(const std::string& path) {
   out->size = n;
   int S = 0;
   Eigen::Index C = 0;
-  for (const bus::RecordedSample& s : rec.samples) {
+  for (const sensors::RecordedSample& s : rec.samples) {
     S = std::max(S, s.frame.num_sensors);
     C = std::max(C, s.currents_A.size());
   }
@@ -105,7 +105,7 @@ std::shared_ptr<PyRecording> Open(const std::string& path) {
   py::array_t<double> tp = NewArray({n, 3}), tu = NewArray({n, 3});
   py::array_t<bool> tvalid({n});
   for (py::ssize_t i = 0; i < n; ++i) {
-    const bus::RecordedSample& s = rec.samples[static_cast<std::size_t>(i)];
+    const sensors::RecordedSample& s = rec.samples[static_cast<std::size_t>(i)];
     out->utime.mutable_data()[i] = s.utime;
     out->utime_sample.mutable_data()[i] = s.frame.utime_sample;
     out->sequence.mutable_data()[i] = s.frame.sequence;

@@ -52,10 +52,8 @@ LocalizerFactory MakeLocalizerFactory(
   return [coil_model_error_fraction, gain_override](
              const std::string& name, const Rig& rig, const sensors::SensorSpec& sensor,
              const Eigen::MatrixXd& gain) -> std::unique_ptr<localize::Localizer> {
-    localize::LocalizerOptions o;
-    o.kind = localize::LocalizerKindByName(name);
-    o.sensor = sensor;
-    o.coil_model_error_fraction = std::max(1e-4, coil_model_error_fraction);
+    const localize::LocalizerOptions o = localize::RuntimeLocalizerOptions(
+        localize::LocalizerKindByName(name), sensor, coil_model_error_fraction);
     if (o.kind == localize::LocalizerKind::kDipole) return localize::MakeLocalizer(rig, o);
     return localize::MakeLocalizer(rig, o, gain_override ? *gain_override : gain);
   };
@@ -124,24 +122,8 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
   t.overload_offset_sigma_T = spec.overload_offset_sigma_T;
   t.set_reset_period_s = spec.set_reset_period_s;
   t.seed = cfg->seed + 7919;
-  char tmpl[] = "/tmp/magloc_coil_test_XXXXXX";
-  const int fd = mkstemp(tmpl);
-  if (fd < 0) throw RunError("--coil-model calibrated: cannot create a temporary log");
-  close(fd);
-  const std::string log_path = tmpl;
-  calib::CoilTestAnalysis a;
-  try {
-    {
-      bus::LogWriter writer(log_path);
-      calib::SimulateCoilTest(rig, plant_G, t, &writer);
-      writer.Close();
-    }
-    a = calib::AnalyzeCoilTest(rig, bus::LoadRecording(log_path), model_G);
-  } catch (...) {
-    std::remove(log_path.c_str());
-    throw;
-  }
-  std::remove(log_path.c_str());
+  const calib::CoilTestAnalysis a =
+      calib::AnalyzeCoilTest(rig, calib::SimulateCoilTest(rig, plant_G, t), model_G, spec);
   if (empirical) {
     if (!quiet) {
       fmt::print(stderr, "coil model: in-place coil test ({} frames/step, {} sensor): empirical G "

@@ -27,10 +27,10 @@
 #include "magloc/bus/log_checks.h"
 #include "magloc/bus/recording.h"
 #include "magloc/calib/array_fit.h"
+#include "magloc/calib/calibrated_sensor_array.h"
 #include "magloc/calib/calibration.h"
 #include "magloc/calib/coil_identification.h"
 #include "magloc/calib/coil_test.h"
-#include "magloc/calib/pose_fit.h"
 #include "magloc/calib/sim_session.h"
 #include "magloc/core/coil_model_error.h"
 #include "magloc/core/io.h"
@@ -132,7 +132,7 @@ void CheckLogForRig(bus::Recording* rec, const Rig& rig, const std::string& path
   }
   const bus::NonFiniteCounts bad = bus::CountNonFinite(*rec);
   if (bad.truth + bad.currents == 0) return;
-  for (bus::RecordedSample& s : rec->samples) {
+  for (sensors::RecordedSample& s : rec->samples) {
     if (s.has_truth && !(s.truth.position_m.allFinite() && s.truth.direction.allFinite())) {
       s.has_truth = false;
     }
@@ -187,6 +187,22 @@ json SummaryJson(const calib::ErrorSummary& s) {
           {"p95_position_error_mm", kMmPerM * s.p95_position_error_m},
           {"max_position_error_mm", kMmPerM * s.max_position_error_m},
           {"orientation_error_rad", s.mean_orientation_error_rad}};
+}
+
+// calibrate / error: the summary plus how many converged fits the runtime's gates would have
+// rejected ("rejected", counted in the errors) and used ("accepted").
+json CalibSummaryJson(const calib::ErrorSummary& s) {
+  json j = SummaryJson(s);
+  j["rejected"] = s.rejected;
+  j["accepted"] = s.frames - s.failed - s.rejected;
+  return j;
+}
+
+// The runtime's localizer options (the levitation runs' factory) for calibration data read by
+// the HMC5983 (the board's sensor, and the simulated sessions' and coil test's), `kind` picked
+// by the caller.
+localize::LocalizerOptions CalibrationLocalizer(localize::LocalizerKind kind) {
+  return localize::RuntimeLocalizerOptions(kind, sensors::Hmc5983Gain7(), 0.0);
 }
 
 std::function<void(int, int)> ProgressFn(Progress* p) {
@@ -473,43 +489,53 @@ void RunRecord(const RecordFlags& f_in) {
   }
   io::AtomicOutput out_file(f.out, {f.rig, f.calibration}, "--out");
 
-  const std::vector<bus::RecordedSample> samples = calib::SimulateSession(rig, o, errors, coil_fn, currents_fn);
+  const std::vector<sensors::RecordedSample> samples =
+      calib::SimulateSession(rig, o, errors, coil_fn, currents_fn);
   bus::LogWriter writer(out_file.temp_path());
   const std::string tracker = o.path == calib::SessionPath::kVelmex ? "velmex" : "optotrak";
-  calib::WriteSession(samples, "sim", tracker, cal.get(), &writer);
-  // Live estimates, as the pipeline would record them.
-  int solved = 0;
+  const calib::FrameCalibration frame_cal =
+      cal ? calib::FrameCalibration(*cal) : calib::FrameCalibration();
+  bus::WriteSamples(samples, "sim", tracker, &writer,
+                    cal ? std::function<void(sensors::SensorFrame*)>(
+                              [&frame_cal](sensors::SensorFrame* fr) { frame_cal.Apply(fr); })
+                        : nullptr);
+  // Live estimates, as the runtime would record them: its localizer with its options.
+  int converged = 0, accepted = 0;
   if (!f.localizer.empty()) {
-    if (f.localizer != "dipole" && f.localizer != "maglev" && f.localizer != "given-orientation") {
-      throw UsageError("--localizer: expected dipole, maglev or given-orientation");
+    localize::LocalizerKind kind;
+    try {
+      kind = localize::LocalizerKindByName(f.localizer);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--localizer: ") + e.what());
+    }
+    if (kind == localize::LocalizerKind::kMaglev && !coils) {
+      throw UsageError(
+          "--localizer maglev needs coil currents (--currents wander or --path maglev)");
     }
     Rig lrig = rig;
     if (cal) calib::ApplyCalibration(*cal, &lrig);
-    calib::ChainedPoseFit fit(lrig);
     Eigen::MatrixXd G;
-    if (f.localizer == "maglev" && coils) G = physics::GainMatrix(lrig, *coils);
+    if (kind != localize::LocalizerKind::kDipole && coils) G = physics::GainMatrix(lrig, *coils);
+    localize::LmLocalizer localizer(lrig, CalibrationLocalizer(kind), G);
     lcmt_magnet_pose pmsg;
     sensors::SensorFrame frame;
-    Eigen::VectorXd coil;
-    for (const bus::RecordedSample& s : samples) {
+    for (const sensors::RecordedSample& s : samples) {
       frame = s.frame;
-      if (cal) calib::ApplyCalibration(*cal, &frame);
-      const Eigen::VectorXd* cp = nullptr;
-      if (G.size() > 0 && s.currents_A.size() == G.cols()) {
-        coil = G * s.currents_A;
-        cp = &coil;
-      }
-      const calib::PoseFitResult r =
-          fit.Solve(frame, cp, f.localizer == "given-orientation" ? &s.truth.direction : nullptr);
-      localize::PoseEstimate e;
+      frame_cal.Apply(&frame);
+      localize::LocalizerInput in;
+      in.frame = &frame;
+      if (G.size() > 0 && s.currents_A.size() == G.cols()) in.currents_A = &s.currents_A;
+      if (kind == localize::LocalizerKind::kGivenOrientation)
+        in.given_direction = &s.truth.direction;
+      localize::PoseEstimate e = localizer.Solve(in);
       e.utime_sample = s.frame.utime_sample;
-      e.pose = r.pose;
-      e.status =
-          r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
-      e.iterations = r.iterations;
       bus::EstimateToLcm(e, s.frame.utime_sample, f.localizer, f.rate_hz, &pmsg);
       writer.Write(bus::PoseChannel(f.localizer), s.frame.utime_sample, pmsg);
-      solved += r.converged ? 1 : 0;
+      // kImplausible is a converged fit the gates rejected (lm_localizer.h).
+      const bool fit = e.status != localize::EstimateStatus::kNotConverged &&
+                       e.status != localize::EstimateStatus::kNoData;
+      converged += fit ? 1 : 0;
+      accepted += fit && e.status != localize::EstimateStatus::kImplausible ? 1 : 0;
     }
   }
   writer.Close();
@@ -523,7 +549,10 @@ void RunRecord(const RecordFlags& f_in) {
     json j{{"out", f.out}, {"frames", samples.size()}, {"events", writer.events_written()},
            {"path", calib::ToString(o.path)}, {"tracker", tracker}, {"seed", f.seed},
            {"sensor_errors_seed", f.sensor_errors}, {"injected", injected}};
-    if (!f.localizer.empty()) j["estimates"] = {{"localizer", f.localizer}, {"converged", solved}};
+    if (!f.localizer.empty()) {
+      j["estimates"] = {
+          {"localizer", f.localizer}, {"converged", converged}, {"accepted", accepted}};
+    }
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << fmt::format("recorded {} simulated frames ({} path, {} truth, {:.1f} s at {} Hz) to {}\n",
@@ -571,38 +600,6 @@ void RunReplay(const ReplayFlags& f) {
               << " (no display?); the replay itself ran\n";
   }
 }
-
-// --impl calib: the calibration tools' dipole fit (calib::ChainedPoseFit) behind the localizer
-// interface, so that it replays through the runtime like the project's localizers.
-class ChainedFitLocalizer final : public localize::Localizer {
- public:
-  ChainedFitLocalizer(const Rig& rig, std::string algo, Eigen::MatrixXd gain)
-      : fit_(rig), algo_(std::move(algo)), G_(std::move(gain)) {}
-  std::string name() const override { return algo_; }
-  localize::PoseEstimate Solve(const localize::LocalizerInput& in) override {
-    const Eigen::VectorXd* cp = nullptr;
-    if (algo_ == "maglev" && in.currents_A != nullptr && in.currents_A->size() == G_.cols()) {
-      coil_ = G_ * *in.currents_A;
-      cp = &coil_;
-    }
-    const Eigen::Vector3d* given = algo_ == "given-orientation" ? in.given_direction : nullptr;
-    const calib::PoseFitResult r = fit_.Solve(*in.frame, cp, given);
-    localize::PoseEstimate e;
-    e.pose = r.pose;
-    e.status =
-        r.converged ? localize::EstimateStatus::kOk : localize::EstimateStatus::kNotConverged;
-    e.iterations = r.iterations;
-    return e;
-  }
-  void Reset() override {}
-  int cold_starts() const { return fit_.cold_starts(); }
-
- private:
-  calib::ChainedPoseFit fit_;
-  std::string algo_;
-  Eigen::MatrixXd G_;
-  Eigen::VectorXd coil_;
-};
 
 // What the replay's runtime produces, kept for the report, and on the bus (--lcm) or in a log
 // (--out): each calibrated frame with the reference pose at its time, and each estimate.
@@ -726,9 +723,12 @@ void RunReplayImpl(const ReplayFlags& f) {
   if (algo == "given-orientation" && !rec.has_truth()) {
     throw UsageError("--algo given-orientation needs recorded orientations (a tracker channel)");
   }
-  if (f.impl != "lm" && f.impl != "calib") {
-    throw UsageError("--impl: expected lm or calib, got '" + f.impl + "'");
+  if (f.impl == "calib") {
+    throw UsageError(
+        "--impl calib was removed: replay, calibrate, error and the coil test all "
+        "use the runtime's localizer (--impl lm, the default)");
   }
+  if (f.impl != "lm") throw UsageError("--impl: expected lm, got '" + f.impl + "'");
   // The sensor the log's frames came from: the localizer's noise model and, for the runtime's
   // simulated world ("sim NAME"), the conversion window its frames average (the frame message
   // carries none).
@@ -776,7 +776,7 @@ void RunReplayImpl(const ReplayFlags& f) {
     std::mt19937_64 rng(f.seed);
     sensors::SensorFrame frame;
     Eigen::VectorXd c;
-    for (const bus::RecordedSample& s : rec.samples) {
+    for (const sensors::RecordedSample& s : rec.samples) {
       if (!s.has_truth) continue;
       MagnetPose truth = s.truth;
       if (reference != nullptr) reference->TruthAt(s.frame.utime_sample, &truth);
@@ -794,7 +794,7 @@ void RunReplayImpl(const ReplayFlags& f) {
     }
     window_us = 0;
   } else {
-    for (const bus::RecordedSample& s : rec.samples) frames.push_back(s.frame);
+    for (const sensors::RecordedSample& s : rec.samples) frames.push_back(s.frame);
   }
   if (frames.empty()) {
     throw RunError(f.log + ": no frame has a reference pose to simulate readings from");
@@ -812,20 +812,12 @@ void RunReplayImpl(const ReplayFlags& f) {
     out = std::make_unique<bus::LogWriter>(out_file->temp_path());
   }
 
-  // The localizer: the project's (the one factory the levitation runs use) or the calibration
-  // tools' fit, named after the algorithm it runs.
+  // The localizer: the one factory the levitation runs use, named after the algorithm it runs.
   std::unique_ptr<localize::Localizer> localizer;
-  ChainedFitLocalizer* chained = nullptr;
-  if (f.impl == "lm") {
-    try {
-      localizer = MakeLocalizerFactory(f.coil_model_error)(algo, lrig, spec, G);
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(std::string("--impl lm: ") + e.what());
-    }
-  } else {
-    auto c = std::make_unique<ChainedFitLocalizer>(lrig, algo, G);
-    chained = c.get();
-    localizer = std::move(c);
+  try {
+    localizer = MakeLocalizerFactory(f.coil_model_error)(algo, lrig, spec, G);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--algo ") + algo + ": " + e.what());
   }
   std::vector<runtime::NamedLocalizer> localizers;
   localizers.push_back({algo, std::move(localizer)});
@@ -835,10 +827,7 @@ void RunReplayImpl(const ReplayFlags& f) {
   runtime::ReplaySession::RunOptions ro;
   ro.window_us = window_us;
   ro.eddy_model_tau_s = std::isnan(f.eddy_model_ms) ? rig.eddy_tau_s : f.eddy_model_ms * 1e-3;
-  if (cal && !f.simulated) {
-    const calib::ArrayCalibration* c = cal.get();
-    ro.frame_calibration = [c](sensors::SensorFrame* fr) { calib::ApplyCalibration(*c, fr); };
-  }
+  if (cal && !f.simulated) ro.calibration = calib::FrameCalibration(*cal);
   ro.outbox = &outbox;
   ro.description = "replay:" + f.log;
   Progress progress("replay", static_cast<long>(frames.size()));
@@ -898,7 +887,7 @@ void RunReplayImpl(const ReplayFlags& f) {
            {"calibration", f.calibration},
            {"wall_s", wall},
            {"solve_rate_hz", solve_rate},
-           {"cold_starts", chained != nullptr ? chained->cold_starts() : outbox.cold_starts},
+           {"cold_starts", outbox.cold_starts},
            {"log_report", ReportJson(rec.report)},
            {"sensor", sensor_name},
            {"window_us", window_us},
@@ -952,8 +941,8 @@ struct CalibrateFlags {
   bool json = false, no_position = false, no_polynomial = false;
 };
 
-std::vector<bus::RecordedSample> WithTruth(const bus::Recording& rec, const std::string& what) {
-  std::vector<bus::RecordedSample> out;
+std::vector<sensors::RecordedSample> WithTruth(const bus::Recording& rec, const std::string& what) {
+  std::vector<sensors::RecordedSample> out;
   for (const auto& s : rec.samples) {
     if (s.has_truth) out.push_back(s);
   }
@@ -965,7 +954,7 @@ std::vector<bus::RecordedSample> WithTruth(const bus::Recording& rec, const std:
 }
 
 // Frames with at least one valid axis reading.
-std::size_t CountReadable(const std::vector<bus::RecordedSample>& samples) {
+std::size_t CountReadable(const std::vector<sensors::RecordedSample>& samples) {
   std::size_t n = 0;
   for (const auto& s : samples) n += s.frame.num_valid() > 0 ? 1 : 0;
   return n;
@@ -1001,14 +990,14 @@ void RunCalibrate(const CalibrateFlags& f) {
   if (!f.injected.empty()) {
     injected = std::make_unique<calib::ArrayCalibration>(LoadCal(f.injected, rig));
   }
-  const std::vector<bus::RecordedSample> all = WithTruth(rec, f.in);
+  const std::vector<sensors::RecordedSample> all = WithTruth(rec, f.in);
   const std::size_t readable = CountReadable(all);
   if (readable < 20) {
     throw RunError(fmt::format("{}: {} of {} frames with truth have a valid reading (all axes "
                                "invalid, non-finite or saturated); at least 20 are needed to "
                                "calibrate", f.in, readable, all.size()));
   }
-  std::vector<bus::RecordedSample> train, held;
+  std::vector<sensors::RecordedSample> train, held;
   calib::SplitHeldOut(all, f.block, f.every, &train, &held);
   if (held.empty() || train.size() < 20) {
     throw RunError(fmt::format("{}: {} frames with truth are too few to calibrate with held-out validation", f.in,
@@ -1038,8 +1027,10 @@ void RunCalibrate(const CalibrateFlags& f) {
   cal.description = fmt::format("fit from {} ({} data, {} training frames, {} held out)", f.in, f.data,
                                 train.size(), held.size());
   Progress pval("calibrate: held-out validation", static_cast<long>(2 * held.size()));
-  const calib::ErrorSummary before = calib::Summarize(calib::LocalizeAndCompare(
-      rig, held, nullptr, Gp, false, [&](int d, int) { pval.Update(d); }));
+  const localize::LocalizerOptions lo = CalibrationLocalizer(
+      Gp != nullptr ? localize::LocalizerKind::kMaglev : localize::LocalizerKind::kDipole);
+  const calib::ErrorSummary before = calib::Summarize(
+      calib::LocalizeAndCompare(rig, held, nullptr, Gp, lo, [&](int d, int) { pval.Update(d); }));
   // With a calibration the coil model sees the sensors where they are.
   Eigen::MatrixXd G_after;
   if (Gp != nullptr && physical_coils) {
@@ -1050,7 +1041,7 @@ void RunCalibrate(const CalibrateFlags& f) {
     G_after = G;
   }
   const calib::ErrorSummary after = calib::Summarize(calib::LocalizeAndCompare(
-      rig, held, &cal, Gp != nullptr ? &G_after : nullptr, false,
+      rig, held, &cal, Gp != nullptr ? &G_after : nullptr, lo,
       [&](int d, int) { pval.Update(static_cast<long>(held.size()) + d); }));
   pval.Finish();
   if (after.frames == after.failed) {
@@ -1077,14 +1068,15 @@ void RunCalibrate(const CalibrateFlags& f) {
   rms_before = std::sqrt(rms_before / std::max<std::size_t>(1, reports.size()));
   rms_after = std::sqrt(rms_after / std::max<std::size_t>(1, reports.size()));
 
-  json j{{"before", SummaryJson(before)},
-         {"after", SummaryJson(after)},
+  json j{{"before", CalibSummaryJson(before)},
+         {"after", CalibSummaryJson(after)},
          {"data", f.data},
          {"in", f.in},
          {"out", f.out},
          {"training_frames", train.size()},
          {"held_out_frames", held.size()},
-         {"fit_residual_rms_gauss", {{"before", kGaussPerTesla * rms_before}, {"after", kGaussPerTesla * rms_after}}}};
+         {"fit_residual_rms_gauss",
+          {{"before", kGaussPerTesla * rms_before}, {"after", kGaussPerTesla * rms_after}}}};
   if (injected) {
     const calib::ArrayCalibration& inj = *injected;
     double rot = 0, pos = 0, gain = 0, off = 0, rot0 = 0, pos0 = 0, gain0 = 0, off0 = 0;
@@ -1159,7 +1151,7 @@ void RunErrorReport(const ErrorFlags& f) {
   bus::Recording rec = LoadLog(f.in, f.json);
   CheckLogForRig(&rec, rig, f.in);
   CheckDataKind(kind, rec, f.in);
-  const std::vector<bus::RecordedSample> all = WithTruth(rec, f.in);
+  const std::vector<sensors::RecordedSample> all = WithTruth(rec, f.in);
   std::unique_ptr<calib::ArrayCalibration> cal;
   if (!f.calibration.empty()) {
     cal = std::make_unique<calib::ArrayCalibration>(LoadCal(f.calibration, rig));
@@ -1171,8 +1163,12 @@ void RunErrorReport(const ErrorFlags& f) {
     G = ModelGainMatrix(moved, f.coil_model);
   }
   Progress p("error", static_cast<long>(all.size()));
+  const localize::LocalizerOptions lo =
+      CalibrationLocalizer(f.given ? localize::LocalizerKind::kGivenOrientation
+                                   : (G.size() > 0 ? localize::LocalizerKind::kMaglev
+                                                   : localize::LocalizerKind::kDipole));
   const std::vector<calib::FrameError> errors = calib::LocalizeAndCompare(
-      rig, all, cal.get(), G.size() > 0 ? &G : nullptr, f.given, [&](int d, int) { p.Update(d); });
+      rig, all, cal.get(), G.size() > 0 ? &G : nullptr, lo, [&](int d, int) { p.Update(d); });
   p.Finish();
   const calib::ErrorSummary s = calib::Summarize(errors);
   if (s.frames == s.failed) {
@@ -1185,7 +1181,7 @@ void RunErrorReport(const ErrorFlags& f) {
     throw RunError(e.what());
   }
   if (f.json) {
-    json j = SummaryJson(s);
+    json j = CalibSummaryJson(s);
     j["in"] = f.in;
     j["out"] = f.out;
     j["data"] = f.data;
@@ -1221,7 +1217,10 @@ json RelJson(const calib::RelativeError& r) {
 json LocJson(const calib::LocalizationDuringTest& l) {
   return {{"steps", l.steps},
           {"failed", l.failed},
-          {"mean_estimate_mm", {kMmPerM * l.mean_estimate_m(0), kMmPerM * l.mean_estimate_m(1), kMmPerM * l.mean_estimate_m(2)}},
+          {"rejected", l.rejected},
+          {"mean_estimate_mm",
+           {kMmPerM * l.mean_estimate_m(0), kMmPerM * l.mean_estimate_m(1),
+            kMmPerM * l.mean_estimate_m(2)}},
           {"truth_mm", {kMmPerM * l.truth_m(0), kMmPerM * l.truth_m(1), kMmPerM * l.truth_m(2)}},
           {"mean_position_error_mm", kMmPerM * l.mean_position_error_m},
           {"median_position_error_mm", kMmPerM * l.median_position_error_m}};
@@ -1266,14 +1265,18 @@ void PrintAnalysisText(const calib::CoilTestAnalysis& A, double true_err_phys, d
                            "axis readings saturated, {} entries fell back to the model\n",
                            kGaussPerTesla * A.frame_noise_T, kGaussPerTesla * A.predicted_gain_sigma_TpA,
                            100 * A.saturated_fraction, A.fallback_entries);
-  std::cout << "Average estimate of magnet position during the pair steps (Table 4-12), maglev localizer:\n";
+  std::cout
+      << "Average estimate of magnet position during the pair steps (Table 4-12), the runtime's "
+         "maglev localizer:\n";
   auto loc = [](const char* name, const calib::LocalizationDuringTest& l) {
-    std::cout << fmt::format("{:<16} estimate ({:8.3f}, {:8.3f}, {:8.3f}) mm  truth ({:.3f}, {:.3f}, {:.3f}) mm  "
-                             "mean error {:.3f} mm, median {:.3f} mm, {} of {} failed\n",
-                             name, kMmPerM * l.mean_estimate_m(0), kMmPerM * l.mean_estimate_m(1),
-                             kMmPerM * l.mean_estimate_m(2), kMmPerM * l.truth_m(0), kMmPerM * l.truth_m(1),
-                             kMmPerM * l.truth_m(2), kMmPerM * l.mean_position_error_m,
-                             kMmPerM * l.median_position_error_m, l.failed, l.steps);
+    std::cout << fmt::format(
+        "{:<16} estimate ({:8.3f}, {:8.3f}, {:8.3f}) mm  truth ({:.3f}, {:.3f}, {:.3f}) mm  "
+        "mean error {:.3f} mm, median {:.3f} mm, {} of {} failed, {} outside "
+        "the localizer's gates\n",
+        name, kMmPerM * l.mean_estimate_m(0), kMmPerM * l.mean_estimate_m(1),
+        kMmPerM * l.mean_estimate_m(2), kMmPerM * l.truth_m(0), kMmPerM * l.truth_m(1),
+        kMmPerM * l.truth_m(2), kMmPerM * l.mean_position_error_m,
+        kMmPerM * l.median_position_error_m, l.failed, l.steps, l.rejected);
   };
   loc("physical model", A.localize_physical);
   loc("empirical model", A.localize_empirical);
@@ -1330,8 +1333,11 @@ void RunCoilTest(const CoilTestFlags& f) {
     io::AtomicOutput out_file(f.out, inputs, "--out");
     bus::LogWriter writer(out_file.temp_path());
     Progress p("coil-test: simulating", 2 * 2 * 17 * rig.num_coils());
-    const std::int64_t frames = calib::SimulateCoilTest(rig, true_G, o, &writer, [&](int d, int) { p.Update(d); });
+    const std::vector<sensors::RecordedSample> samples =
+        calib::SimulateCoilTest(rig, true_G, o, [&](int d, int) { p.Update(d); });
     p.Finish();
+    bus::WriteSamples(samples, "sim coil-test", "optotrak", &writer);
+    const std::size_t frames = samples.size();
     writer.Close();
     out_file.Commit();
     if (!f.json) std::cout << fmt::format("recorded the coil test ({} frames) to {}\n", frames, f.out);
@@ -1342,9 +1348,11 @@ void RunCoilTest(const CoilTestFlags& f) {
   Progress pa("coil-test: analysing", 3);
   calib::CoilTestAnalysis A;
   try {
-    A = calib::AnalyzeCoilTest(rig, rec, model_G, [&](int d, int) { pa.Update(d); });
+    // The board's sensor (and the simulated test's): the HMC5983.
+    A = calib::AnalyzeCoilTest(rig, rec.samples, model_G, sensors::Hmc5983Gain7(),
+                               [&](int d, int) { pa.Update(d); });
   } catch (const std::invalid_argument& e) {
-    throw RunError(e.what());
+    throw RunError(log + ": " + e.what());
   }
   pa.Finish();
   if (true_G.size() > 0) {
@@ -1508,7 +1516,8 @@ void RegisterReplay(CLI::App& root) {
       ->check(NonNegativeNumber(100));
   cmd->add_option("--algo", f->algo, "auto | dipole | maglev | given-orientation")->capture_default_str();
   cmd->add_option("--calibration", f->calibration, "Apply this array calibration (CAL.yaml)");
-  cmd->add_option("--impl", f->impl, "lm (the project's localizers) | calib (the calibration tools' fit)")
+  cmd->add_option("--impl", f->impl,
+                  "lm: the runtime's localizers (the only one; calib was removed)")
       ->capture_default_str();
   cmd->add_option("--coil-model", f->coil_model, "Empirical coil model (from coil-test --save-model)");
   cmd->add_option("--sensor", f->sensor,

@@ -18,6 +18,7 @@
 #include "magloc/app/commands.h"
 #include "magloc/app/stop_signals.h"
 #include "magloc/bus/lcm_bus.h"
+#include "magloc/calib/calibrated_sensor_array.h"
 #include "magloc/calib/calibration.h"
 #include "magloc/core/units.h"
 #include "magloc/hw/hardware_sensor_array.h"
@@ -481,13 +482,16 @@ void RunSensors(const SensorsFlags& flags) {
                                    flags.calibration, cal->num_sensors(), array.num_sensors()));
     }
   }
+  // Every frame is read through the calibration wrapper (identity without --calibration).
+  calib::CalibratedSensorArray calibrated(
+      &array, cal ? calib::FrameCalibration(*cal) : calib::FrameCalibration());
   if (!stream) {  // --once (the default): command 17
     if (!array.SendCommand(fw::kCommandSnapshot, &error)) throw RunError("sensors: " + error);
     sensors::SensorFrame frame;
     const double start = NowS(), deadline = start + 3.0;
     sensors::ReadStatus s = sensors::ReadStatus::kTimeout;
     while (NowS() < deadline && !StopSignals::Flag().load()) {
-      s = array.Read(&frame, 0.2);
+      s = calibrated.Read(&frame, 0.2);
       if (s != sensors::ReadStatus::kTimeout) break;
     }
     if (s != sensors::ReadStatus::kOk) {
@@ -495,7 +499,6 @@ void RunSensors(const SensorsFlags& flags) {
                      (s == sensors::ReadStatus::kFault ? array.status() + "; " : std::string()) +
                      NoFrameReason(array, NowS() - start));
     }
-    if (cal) calib::ApplyCalibration(*cal, &frame);
     if (flags.json) {
       fmt::print("{}\n", FrameJson(0, frame, array).dump());
     } else {
@@ -517,7 +520,7 @@ void RunSensors(const SensorsFlags& flags) {
   while (!StopSignals::Flag().load()) {
     if (flags.frames > 0 && static_cast<long>(n) >= flags.frames) break;
     if (flags.duration_s > 0 && NowS() - t0 >= flags.duration_s) break;
-    const sensors::ReadStatus s = array.Read(&frame, 0.25);
+    const sensors::ReadStatus s = calibrated.Read(&frame, 0.25);
     if (s == sensors::ReadStatus::kFault) {
       if (n == 0 && array.counters().losses >= kGiveUpLosses) {
         throw RunError(fmt::format("sensors: gave up after {} reconnects: {}",
@@ -539,7 +542,6 @@ void RunSensors(const SensorsFlags& flags) {
       fmt::print(stderr, "magloc sensors: streaming again\n");
       last_status.clear();
     }
-    if (cal) calib::ApplyCalibration(*cal, &frame);
     if (flags.json) {
       const std::string line = FrameJson(n, frame, array).dump();
       std::fwrite(line.data(), 1, line.size(), stdout);

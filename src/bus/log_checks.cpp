@@ -64,7 +64,7 @@ std::string CheckFrameTimes(const Recording& rec, double max_gap_s) {
 
 NonFiniteCounts CountNonFinite(const Recording& rec) {
   NonFiniteCounts c;
-  for (const RecordedSample& s : rec.samples) {
+  for (const sensors::RecordedSample& s : rec.samples) {
     if (s.has_truth && !(s.truth.position_m.allFinite() && s.truth.direction.allFinite())) {
       ++c.truth;
     }

@@ -212,6 +212,42 @@ void LogWriter::Close() {
   log_.reset();
 }
 
+void WriteSamples(const std::vector<sensors::RecordedSample>& samples, const std::string& source,
+                  const std::string& tracker, LogWriter* writer,
+                  const std::function<void(sensors::SensorFrame*)>& calibrate) {
+  lcmt_sensor_frame fmsg;
+  lcmt_magnet_pose pmsg;
+  lcmt_coil_currents cmsg;
+  const std::string pose_channel = PoseChannel(tracker);
+  sensors::SensorFrame calibrated;
+  const Eigen::VectorXd* last_currents = nullptr;
+  const MagnetPose* last_truth = nullptr;
+  for (const sensors::RecordedSample& s : samples) {
+    const std::int64_t t = s.frame.utime_sample;
+    if (s.currents_A.size() > 0 &&
+        (last_currents == nullptr || last_currents->size() != s.currents_A.size() ||
+         *last_currents != s.currents_A)) {
+      CurrentsToLcm(s.currents_A, t, true, &cmsg);
+      writer->Write(kChannelCurrents, t, cmsg);
+      last_currents = &s.currents_A;
+    }
+    if (s.has_truth && (last_truth == nullptr || last_truth->position_m != s.truth.position_m ||
+                        last_truth->direction != s.truth.direction)) {
+      PoseToLcm(s.truth, t, t, tracker, &pmsg);
+      writer->Write(pose_channel, t, pmsg);
+      last_truth = &s.truth;
+    }
+    FrameToLcm(s.frame, t, source, 0, &fmsg);
+    writer->Write(kChannelFrameRaw, t, fmsg);
+    if (calibrate) {
+      calibrated = s.frame;
+      calibrate(&calibrated);
+      FrameToLcm(calibrated, t, source, 0, &fmsg);
+      writer->Write(kChannelFrame, t, fmsg);
+    }
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 std::string LogReadReport::Describe() const {
   std::string s;
@@ -377,11 +413,11 @@ bool LogReader::Next(LogEventView* event) {
 // ---------------------------------------------------------------------------------------------
 bool Recording::has_currents() const {
   return std::any_of(samples.begin(), samples.end(),
-                     [](const RecordedSample& s) { return s.currents_A.size() > 0; });
+                     [](const sensors::RecordedSample& s) { return s.currents_A.size() > 0; });
 }
 bool Recording::has_truth() const {
   return std::any_of(samples.begin(), samples.end(),
-                     [](const RecordedSample& s) { return s.has_truth; });
+                     [](const sensors::RecordedSample& s) { return s.has_truth; });
 }
 
 namespace {
@@ -426,7 +462,7 @@ Recording LoadRecording(LogReader* reader_ptr) { return LoadRecording(reader_ptr
 Recording LoadRecording(LogReader* reader_ptr, const EventTap& tap) {
   LogReader& reader = *reader_ptr;
   Recording rec;
-  std::vector<RecordedSample> raw, calibrated;
+  std::vector<sensors::RecordedSample> raw, calibrated;
   std::map<std::string, std::vector<TimedPose>> refs;
   std::vector<TimedCurrents> currents;
   std::string raw_source, cal_source;
@@ -438,7 +474,7 @@ Recording LoadRecording(LogReader* reader_ptr, const EventTap& tap) {
   while (reader.Next(&ev)) {
     if (tap) tap(ev, &reader);
     if (ev.channel == kChannelFrameRaw || ev.channel == kChannelFrame) {
-      RecordedSample s;
+      sensors::RecordedSample s;
       if (!Decode(ev, &fmsg) || !FrameFromLcm(fmsg, &s.frame)) {
         reader.CountDecodeFailure();
         continue;
@@ -508,7 +544,7 @@ Recording LoadRecording(LogReader* reader_ptr, const EventTap& tap) {
   }
   std::stable_sort(currents.begin(), currents.end(),
                    [](const TimedCurrents& a, const TimedCurrents& b) { return a.utime < b.utime; });
-  for (RecordedSample& s : rec.samples) {
+  for (sensors::RecordedSample& s : rec.samples) {
     const std::int64_t t = s.frame.utime_sample;
     if (!ref_sorted.empty()) {
       auto it = std::upper_bound(ref_sorted.begin(), ref_sorted.end(), t,
@@ -533,7 +569,7 @@ std::int64_t ExportCsv(const Recording& rec, const std::string& csv_path) {
   if (!out) throw std::runtime_error(csv_path + ": cannot open for writing");
   int num_axes = 0;
   int num_coils = 0;
-  for (const RecordedSample& s : rec.samples) {
+  for (const sensors::RecordedSample& s : rec.samples) {
     num_axes = std::max(num_axes, s.frame.num_axes());
     num_coils = std::max(num_coils, static_cast<int>(s.currents_A.size()));
   }
@@ -563,7 +599,7 @@ std::int64_t ExportCsv(const Recording& rec, const std::string& csv_path) {
   out << "\n";
 
   std::int64_t rows = 0;
-  for (const RecordedSample& s : rec.samples) {
+  for (const sensors::RecordedSample& s : rec.samples) {
     out << fmt::format("{:.6f},{},{}", SecondsBetween(t0, s.frame.utime_sample),
                        s.frame.sequence, s.frame.num_valid());
     if (s.has_truth) {

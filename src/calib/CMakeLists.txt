@@ -1,1 +1,1 @@
-magloc_module(calib DEPS magloc_bus magloc_physics magloc_sensors magloc_lcmtypes Ceres::ceres fmt::fmt yaml-cpp)
+magloc_module(calib DEPS magloc_localize magloc_physics magloc_sensors Ceres::ceres fmt::fmt yaml-cpp)

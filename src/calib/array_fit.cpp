@@ -9,7 +9,7 @@
 #include <ceres/ceres.h>
 #include <fmt/format.h>
 
-#include "magloc/calib/pose_fit.h"
+#include "magloc/calib/calibrated_sensor_array.h"
 #include "magloc/core/io.h"
 #include "magloc/core/units.h"
 #include "magloc/physics/coil_field.h"
@@ -109,7 +109,8 @@ void CoilAtSite(const physics::CoilArrayField& coils, const Eigen::VectorXd& cur
 
 }  // namespace
 
-ArrayCalibration FitArrayCalibration(const Rig& rig, const std::vector<bus::RecordedSample>& train,
+ArrayCalibration FitArrayCalibration(const Rig& rig,
+                                     const std::vector<sensors::RecordedSample>& train,
                                      const FitOptions& options,
                                      std::vector<SensorFitReport>* reports,
                                      const std::function<void(int, int)>& progress) {
@@ -142,7 +143,7 @@ ArrayCalibration FitArrayCalibration(const Rig& rig, const std::vector<bus::Reco
       const Eigen::Vector3d at = site.position_m + dp0;
       ceres::Problem problem;
       frames = 0;
-      for (const bus::RecordedSample& smp : train) {
+      for (const sensors::RecordedSample& smp : train) {
         if (!smp.has_truth || s >= smp.frame.num_sensors) continue;
         std::array<bool, 3> valid{};
         int nv = 0;
@@ -217,8 +218,9 @@ ArrayCalibration FitArrayCalibration(const Rig& rig, const std::vector<bus::Reco
   return cal;
 }
 
-void SplitHeldOut(const std::vector<bus::RecordedSample>& all, int block, int every,
-                  std::vector<bus::RecordedSample>* train, std::vector<bus::RecordedSample>* held) {
+void SplitHeldOut(const std::vector<sensors::RecordedSample>& all, int block, int every,
+                  std::vector<sensors::RecordedSample>* train,
+                  std::vector<sensors::RecordedSample>* held) {
   train->clear();
   held->clear();
   block = std::max(1, block);
@@ -229,40 +231,55 @@ void SplitHeldOut(const std::vector<bus::RecordedSample>& all, int block, int ev
   }
 }
 
-std::vector<FrameError> LocalizeAndCompare(const Rig& rig_in, const std::vector<bus::RecordedSample>& samples,
+std::vector<FrameError> LocalizeAndCompare(const Rig& rig_in,
+                                           const std::vector<sensors::RecordedSample>& samples,
                                            const ArrayCalibration* calibration,
-                                           const Eigen::MatrixXd* gain_matrix, bool given_orientation,
+                                           const Eigen::MatrixXd* gain_matrix,
+                                           const localize::LocalizerOptions& options,
                                            const std::function<void(int, int)>& progress) {
   Rig rig = rig_in;
+  const FrameCalibration frame_calibration =
+      calibration != nullptr ? FrameCalibration(*calibration) : FrameCalibration();
   if (calibration != nullptr) ApplyCalibration(*calibration, &rig);
-  ChainedPoseFit fit(rig);
+  const bool uses_coils =
+      options.kind != localize::LocalizerKind::kDipole && gain_matrix != nullptr;
+  localize::LmLocalizer localizer(rig, options, uses_coils ? *gain_matrix : Eigen::MatrixXd());
+  const bool given = options.kind == localize::LocalizerKind::kGivenOrientation;
   std::vector<FrameError> out;
   sensors::SensorFrame frame;
-  Eigen::VectorXd coil;
+  const Eigen::VectorXd no_currents;
   const int total = static_cast<int>(samples.size());
   int done = 0;
-  for (const bus::RecordedSample& s : samples) {
+  for (const sensors::RecordedSample& s : samples) {
     ++done;
     if (progress && done % 50 == 0) progress(done, total);
     if (!s.has_truth) continue;
     frame = s.frame;
-    if (calibration != nullptr) ApplyCalibration(*calibration, &frame);
-    const Eigen::VectorXd* coil_ptr = nullptr;
-    if (gain_matrix != nullptr && s.currents_A.size() == gain_matrix->cols()) {
-      coil = (*gain_matrix) * s.currents_A;
-      coil_ptr = &coil;
-    }
-    const PoseFitResult r =
-        fit.Solve(frame, coil_ptr, given_orientation ? &s.truth.direction : nullptr);
-    FrameError e;
-    e.utime_sample = s.frame.utime_sample;
-    e.truth = s.truth;
-    e.estimate = r.pose;
-    e.ok = r.converged;
-    e.num_valid = r.num_valid;
-    e.position_error_m = (r.pose.position_m - s.truth.position_m).norm();
-    e.orientation_error_rad = AngleBetween(r.pose.direction, s.truth.direction);
-    out.push_back(e);
+    frame_calibration.Apply(&frame);
+    localize::LocalizerInput in;
+    in.frame = &frame;
+    if (uses_coils && s.currents_A.size() == gain_matrix->cols()) in.currents_A = &s.currents_A;
+    if (given) in.given_direction = &s.truth.direction;
+    const localize::PoseEstimate e = localizer.Solve(in);
+    FrameError fe;
+    fe.utime_sample = s.frame.utime_sample;
+    fe.truth = s.truth;
+    fe.estimate = e.pose;
+    fe.status = e.status;
+    fe.reason = e.reason;
+    // kImplausible is a converged fit outside the gates (lm_localizer.h): one that only fails
+    // the residual gate (the raw frames of an uncalibrated array) is a localization with a
+    // biased model, one that left the workspace is none (no magnet in the readings);
+    // kNotConverged and kNoData carry no converged pose.
+    fe.ok = e.status == localize::EstimateStatus::kOk ||
+            e.status == localize::EstimateStatus::kColdStart ||
+            (e.status == localize::EstimateStatus::kImplausible && e.reason == "residual high");
+    fe.accepted = e.status == localize::EstimateStatus::kOk ||
+                  e.status == localize::EstimateStatus::kColdStart;
+    fe.num_valid = frame.num_valid();
+    fe.position_error_m = (e.pose.position_m - s.truth.position_m).norm();
+    fe.orientation_error_rad = AngleBetween(e.pose.direction, s.truth.direction);
+    out.push_back(fe);
   }
   if (progress) progress(total, total);
   return out;
@@ -278,6 +295,7 @@ ErrorSummary Summarize(const std::vector<FrameError>& errors) {
       ++s.failed;
       continue;
     }
+    if (!e.accepted) ++s.rejected;
     pos.push_back(e.position_error_m);
     sum_p += e.position_error_m;
     sum_o += e.orientation_error_rad;
@@ -297,16 +315,16 @@ ErrorSummary Summarize(const std::vector<FrameError>& errors) {
 void WriteErrorCsv(const std::vector<FrameError>& errors, const std::string& path) {
   std::ostringstream out;
   out << "t_s,ok,num_valid,truth_x_mm,truth_y_mm,truth_z_mm,est_x_mm,est_y_mm,est_z_mm,"
-         "position_error_mm,orientation_error_rad\n";
+         "position_error_mm,orientation_error_rad,accepted\n";
   const std::int64_t t0 = errors.empty() ? 0 : errors.front().utime_sample;
   for (const FrameError& e : errors) {
-    out << fmt::format("{:.6f},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.5f},{:.6f}\n",
+    out << fmt::format("{:.6f},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.5f},{:.6f},{}\n",
                        1e-6 * (static_cast<double>(e.utime_sample) - static_cast<double>(t0)),
-                       e.ok ? 1 : 0, e.num_valid,
-                       kMmPerM * e.truth.position_m(0), kMmPerM * e.truth.position_m(1),
-                       kMmPerM * e.truth.position_m(2), kMmPerM * e.estimate.position_m(0),
-                       kMmPerM * e.estimate.position_m(1), kMmPerM * e.estimate.position_m(2),
-                       kMmPerM * e.position_error_m, e.orientation_error_rad);
+                       e.ok ? 1 : 0, e.num_valid, kMmPerM * e.truth.position_m(0),
+                       kMmPerM * e.truth.position_m(1), kMmPerM * e.truth.position_m(2),
+                       kMmPerM * e.estimate.position_m(0), kMmPerM * e.estimate.position_m(1),
+                       kMmPerM * e.estimate.position_m(2), kMmPerM * e.position_error_m,
+                       e.orientation_error_rad, e.accepted ? 1 : 0);
   }
   io::WriteFileAtomic(path, out.str());
 }

@@ -9,13 +9,10 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
-#include "magloc/calib/pose_fit.h"
 #include "magloc/core/io.h"
 #include "magloc/core/units.h"
 #include "magloc/core/validate.h"
-#include "magloc/lcmt_coil_currents.hpp"
-#include "magloc/lcmt_magnet_pose.hpp"
-#include "magloc/lcmt_sensor_frame.hpp"
+#include "magloc/localize/lm_localizer.h"
 #include "magloc/physics/dipole.h"
 #include "magloc/sensors/sensor_model.h"
 
@@ -44,9 +41,9 @@ std::vector<CoilTestStep> CoilTestSequence(int num_coils, double max_A, double s
   return steps;
 }
 
-std::int64_t SimulateCoilTest(const Rig& rig, const Eigen::MatrixXd& true_G,
-                              const CoilTestSimOptions& o, bus::LogWriter* writer,
-                              const std::function<void(int, int)>& progress) {
+std::vector<sensors::RecordedSample> SimulateCoilTest(
+    const Rig& rig, const Eigen::MatrixXd& true_G, const CoilTestSimOptions& o,
+    const std::function<void(int, int)>& progress) {
   const int ns = rig.num_sensors();
   if (true_G.rows() != 3 * ns || true_G.cols() != rig.num_coils()) {
     throw std::invalid_argument("coil test: gain matrix size does not match the rig");
@@ -67,10 +64,8 @@ std::int64_t SimulateCoilTest(const Rig& rig, const Eigen::MatrixXd& true_G,
   so.seed = o.seed;
   sensors::SensorModel sensors(rig, true_G, so);
   const sensors::PoseAt magnet_at = [&o](std::int64_t) { return o.magnet; };
-  lcmt_sensor_frame fmsg;
-  lcmt_magnet_pose pmsg;
-  lcmt_coil_currents cmsg;
-  sensors::SensorFrame frame;
+  std::vector<sensors::RecordedSample> out;
+  out.reserve(2 * steps.size() * static_cast<std::size_t>(std::max(0, o.frames_per_step)));
   std::int64_t frames = 0;
   const double dt = 1.0 / o.rate_hz;
   const int total = 2 * static_cast<int>(steps.size());
@@ -80,23 +75,21 @@ std::int64_t SimulateCoilTest(const Rig& rig, const Eigen::MatrixXd& true_G,
     for (const CoilTestStep& step : steps) {
       // One settling frame time after the step, then the batch.
       const std::int64_t t_step = std::llround(1e6 * dt * static_cast<double>(frames + done));
-      bus::CurrentsToLcm(step.currents_A, t_step, true, &cmsg);
-      writer->Write(bus::kChannelCurrents, t_step, cmsg);
       sensors.PushCurrents(t_step, step.currents_A);
-      if (magnet) {
-        bus::PoseToLcm(o.magnet, t_step, t_step, "optotrak", &pmsg);
-        writer->Write(bus::PoseChannel("optotrak"), t_step, pmsg);
-      }
       for (int f = 0; f < o.frames_per_step; ++f) {
         const std::int64_t t = t_step + std::llround(1e6 * dt * (f + 1));
         sensors.PushCurrents(t, step.currents_A);
-        sensors.Read(t, magnet ? magnet_at : sensors::PoseAt(), &frame);
-        frame.sequence = static_cast<std::uint32_t>(frames);
+        sensors::RecordedSample s;
+        s.utime = t;
+        sensors.Read(t, magnet ? magnet_at : sensors::PoseAt(), &s.frame);
+        s.frame.sequence = static_cast<std::uint32_t>(frames);
         for (int i = 0; i < 3 * ns; ++i) {
-          if (!frame.valid[static_cast<std::size_t>(i)]) frame.field_T(i) = 0.0;
+          if (!s.frame.valid[static_cast<std::size_t>(i)]) s.frame.field_T(i) = 0.0;
         }
-        bus::FrameToLcm(frame, t, "sim coil-test", 0, &fmsg);
-        writer->Write(bus::kChannelFrameRaw, t, fmsg);
+        s.currents_A = step.currents_A;
+        s.has_truth = magnet;
+        if (magnet) s.truth = o.magnet;
+        out.push_back(std::move(s));
         ++frames;
       }
       ++done;
@@ -104,7 +97,7 @@ std::int64_t SimulateCoilTest(const Rig& rig, const Eigen::MatrixXd& true_G,
     }
   }
   if (progress) progress(total, total);
-  return frames;
+  return out;
 }
 
 namespace {
@@ -121,10 +114,9 @@ struct StepAverage {
   int coil_a = -1, coil_b = -1;
 };
 
-std::vector<StepAverage> GroupSteps(const bus::Recording& rec) {
+std::vector<StepAverage> GroupSteps(const std::vector<sensors::RecordedSample>& S) {
   std::vector<StepAverage> out;
   std::size_t k = 0;
-  const auto& S = rec.samples;
   while (k < S.size()) {
     // Frames without currents, or with a non-finite current (a corrupt message), belong to
     // no step.
@@ -201,10 +193,13 @@ RelativeError Finish(const Eigen::Vector3d& err, const Eigen::Vector3d& meas, co
   return r;
 }
 
+// The runtime's maglev localizer (`options`, kind maglev, subtracting G I) on each step's
+// average, warm-started from step to step as it runs on a live frame stream.
 LocalizationDuringTest LocalizeSteps(const Rig& rig, const std::vector<const StepAverage*>& steps,
-                                     const Eigen::MatrixXd& G, const Eigen::VectorXd& offsets_T) {
+                                     const Eigen::MatrixXd& G, const Eigen::VectorXd& offsets_T,
+                                     const localize::LocalizerOptions& options) {
   LocalizationDuringTest out;
-  ChainedPoseFit fit(rig);
+  localize::LmLocalizer localizer(rig, options, G);
   std::vector<double> errs;
   sensors::SensorFrame frame;
   for (const StepAverage* st : steps) {
@@ -215,15 +210,23 @@ LocalizationDuringTest LocalizeSteps(const Rig& rig, const std::vector<const Ste
       frame.valid[static_cast<std::size_t>(i)] = st->valid[static_cast<std::size_t>(i)];
       frame.field_T(i) = st->valid[static_cast<std::size_t>(i)] ? st->mean_T(i) - offsets_T(i) : 0.0;
     }
-    const Eigen::VectorXd coil = G * st->currents_A;
-    const PoseFitResult r = fit.Solve(frame, &coil);
+    localize::LocalizerInput in;
+    in.frame = &frame;
+    in.currents_A = &st->currents_A;
+    const localize::PoseEstimate e = localizer.Solve(in);
     out.truth_m = st->truth.position_m;
-    if (!r.converged) {
+    // As calibration validation counts them (array_fit.h FrameError::ok): no converged fit,
+    // or one that left the workspace, is a failure; one that only fails the residual gate is a
+    // localization the runtime would reject.
+    if (e.status == localize::EstimateStatus::kNotConverged ||
+        e.status == localize::EstimateStatus::kNoData ||
+        (e.status == localize::EstimateStatus::kImplausible && e.reason != "residual high")) {
       ++out.failed;
       continue;
     }
-    out.mean_estimate_m += r.pose.position_m;
-    errs.push_back((r.pose.position_m - st->truth.position_m).norm());
+    if (e.status == localize::EstimateStatus::kImplausible) ++out.rejected;
+    out.mean_estimate_m += e.pose.position_m;
+    errs.push_back((e.pose.position_m - st->truth.position_m).norm());
   }
   if (!errs.empty()) {
     out.mean_estimate_m /= static_cast<double>(errs.size());
@@ -238,9 +241,11 @@ LocalizationDuringTest LocalizeSteps(const Rig& rig, const std::vector<const Ste
 
 }  // namespace
 
-CoilTestAnalysis AnalyzeCoilTest(const Rig& rig, const bus::Recording& rec, const Eigen::MatrixXd& model_G,
+CoilTestAnalysis AnalyzeCoilTest(const Rig& rig,
+                                 const std::vector<sensors::RecordedSample>& samples,
+                                 const Eigen::MatrixXd& model_G, const sensors::SensorSpec& sensor,
                                  const std::function<void(int, int)>& progress) {
-  const std::vector<StepAverage> steps = GroupSteps(rec);
+  const std::vector<StepAverage> steps = GroupSteps(samples);
   const int na = 3 * rig.num_sensors();
   const int nc = rig.num_coils();
   if (model_G.rows() != na || model_G.cols() != nc) {
@@ -252,7 +257,7 @@ CoilTestAnalysis AnalyzeCoilTest(const Rig& rig, const bus::Recording& rec, cons
     (s.magnet ? with : without).push_back(&s);
   }
   if (without.empty() && with.empty()) {
-    throw std::invalid_argument(rec.report.path + ": no coil-test steps (frames with coil currents)");
+    throw std::invalid_argument("no coil-test steps (frames with coil currents)");
   }
   const auto any_valid = [](const StepAverage* st) {
     return std::find(st->valid.begin(), st->valid.end(), true) != st->valid.end();
@@ -260,8 +265,8 @@ CoilTestAnalysis AnalyzeCoilTest(const Rig& rig, const bus::Recording& rec, cons
   if (std::none_of(without.begin(), without.end(), any_valid) &&
       std::none_of(with.begin(), with.end(), any_valid)) {
     throw std::invalid_argument(fmt::format(
-        "{}: 0 of {} coil-test steps have a valid reading (every axis invalid or non-finite)",
-        rec.report.path, without.size() + with.size()));
+        "0 of {} coil-test steps have a valid reading (every axis invalid or non-finite)",
+        without.size() + with.size()));
   }
   CoilTestAnalysis A;
   A.num_steps_without = static_cast<int>(without.size());
@@ -394,8 +399,11 @@ CoilTestAnalysis AnalyzeCoilTest(const Rig& rig, const bus::Recording& rec, cons
     if (s->nonzero == 2) pairs_with.push_back(s);
   }
   const Eigen::VectorXd no_offsets = Eigen::VectorXd::Zero(na);
-  A.localize_physical = LocalizeSteps(rig, pairs_with, model_G, no_offsets);
-  A.localize_empirical = LocalizeSteps(rig, pairs_with, A.empirical_G, without.empty() ? no_offsets : A.baseline_T);
+  const localize::LocalizerOptions lo =
+      localize::RuntimeLocalizerOptions(localize::LocalizerKind::kMaglev, sensor, 0.0);
+  A.localize_physical = LocalizeSteps(rig, pairs_with, model_G, no_offsets, lo);
+  A.localize_empirical = LocalizeSteps(rig, pairs_with, A.empirical_G,
+                                       without.empty() ? no_offsets : A.baseline_T, lo);
   if (progress) progress(3, 3);
   return A;
 }

@@ -5,9 +5,6 @@
 #include <stdexcept>
 
 #include "magloc/core/units.h"
-#include "magloc/lcmt_coil_currents.hpp"
-#include "magloc/lcmt_magnet_pose.hpp"
-#include "magloc/lcmt_sensor_frame.hpp"
 #include "magloc/physics/dipole.h"
 
 namespace magloc::calib {
@@ -117,19 +114,19 @@ void SimulateFrame(const Rig& rig, const ArrayCalibration& errors, const MagnetP
   }
 }
 
-std::vector<bus::RecordedSample> SimulateSession(
+std::vector<sensors::RecordedSample> SimulateSession(
     const Rig& rig, const SessionOptions& o, const ArrayCalibration& errors,
     const CoilFieldFn& coil_field, const std::function<Eigen::VectorXd(double)>& currents_at) {
   if (!(o.rate_hz > 0.0) || !(o.duration_s > 0.0)) {
     throw std::invalid_argument("session: duration and rate must be positive");
   }
   const int n = static_cast<int>(std::floor(o.duration_s * o.rate_hz + 0.5));
-  std::vector<bus::RecordedSample> out(static_cast<std::size_t>(n));
+  std::vector<sensors::RecordedSample> out(static_cast<std::size_t>(n));
   std::mt19937_64 rng(o.seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   for (int k = 0; k < n; ++k) {
     const double t = k / o.rate_hz;
-    bus::RecordedSample& s = out[static_cast<std::size_t>(k)];
+    sensors::RecordedSample& s = out[static_cast<std::size_t>(k)];
     const MagnetPose truth = PathPose(o.path, rig.workspace, t, o.duration_s, o.seed);
     if (currents_at) s.currents_A = currents_at(t);
     s.frame.utime_sample = static_cast<std::int64_t>(std::llround(t * 1e6));
@@ -142,35 +139,6 @@ std::vector<bus::RecordedSample> SimulateSession(
     for (int a = 0; a < 3; ++a) s.truth.position_m(a) += o.tracker_noise_m * n01(rng);
   }
   return out;
-}
-
-void WriteSession(const std::vector<bus::RecordedSample>& samples, const std::string& source,
-                  const std::string& tracker, const ArrayCalibration* calibration,
-                  bus::LogWriter* writer) {
-  lcmt_sensor_frame fmsg;
-  lcmt_magnet_pose pmsg;
-  lcmt_coil_currents cmsg;
-  const std::string pose_channel = bus::PoseChannel(tracker);
-  sensors::SensorFrame calibrated;
-  for (const bus::RecordedSample& s : samples) {
-    const std::int64_t t = s.frame.utime_sample;
-    if (s.currents_A.size() > 0) {
-      bus::CurrentsToLcm(s.currents_A, t, true, &cmsg);
-      writer->Write(bus::kChannelCurrents, t, cmsg);
-    }
-    if (s.has_truth) {
-      bus::PoseToLcm(s.truth, t, t, tracker, &pmsg);
-      writer->Write(pose_channel, t, pmsg);
-    }
-    bus::FrameToLcm(s.frame, t, source, 0, &fmsg);
-    writer->Write(bus::kChannelFrameRaw, t, fmsg);
-    if (calibration != nullptr) {
-      calibrated = s.frame;
-      ApplyCalibration(*calibration, &calibrated);
-      bus::FrameToLcm(calibrated, t, source, 0, &fmsg);
-      writer->Write(bus::kChannelFrame, t, fmsg);
-    }
-  }
 }
 
 }  // namespace magloc::calib

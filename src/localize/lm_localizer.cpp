@@ -1,5 +1,6 @@
 #include "magloc/localize/lm_localizer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -281,6 +282,15 @@ PoseEstimate LmLocalizer::Solve(const LocalizerInput& input) {
   }
   finish(est);
   return est;
+}
+
+LocalizerOptions RuntimeLocalizerOptions(LocalizerKind kind, const sensors::SensorSpec& sensor,
+                                         double coil_model_error_fraction) {
+  LocalizerOptions o;
+  o.kind = kind;
+  o.sensor = sensor;
+  o.coil_model_error_fraction = std::max(1e-4, coil_model_error_fraction);
+  return o;
 }
 
 std::unique_ptr<Localizer> MakeLocalizer(const Rig& rig, const LocalizerOptions& options,

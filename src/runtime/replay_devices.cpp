@@ -305,12 +305,12 @@ RunResult ReplaySession::Run(const Rig& rig, std::vector<sensors::SensorFrame> f
   d.outbox = o.outbox;
   d.publish_tracker = false;
   d.frame_source = o.description;
-  d.frame_calibration = o.frame_calibration;
+  d.calibration = o.calibration;
   RuntimeConfig rc;
   rc.monitor_only = true;
   rc.duration_s = env.span_s() + 0.5;  // the environment steps past the last event
   rc.score_after_s = 0.0;
-  rc.subtract_background = false;  // the frames as the log has them (+ frame_calibration)
+  rc.subtract_background = false;  // the frames as the log has them (+ o.calibration)
   rc.eddy_model_tau_s = o.eddy_model_tau_s;
   Runtime rt(rig, nullptr, rc, d, std::move(localizers));
   return rt.RunLockstep(&env, &clock, o.hook);

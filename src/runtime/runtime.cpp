@@ -143,23 +143,19 @@ Runtime::Runtime(const Rig& model_rig, std::shared_ptr<const physics::CoilArrayF
     controller_->PrepareDesigns(path_, config_.duration_s);
   }
   floor_z_m_ = model_rig.coil_top_z_m() + 0.5 * model_rig.magnet.length_m;
+  // Stage 2: every frame is read through the one calibration wrapper, with the modelled
+  // background added to the devices' own offsets.
+  if (dev_.sensors != nullptr) {
+    calib::FrameCalibration cal = dev_.calibration;
+    if (config_.subtract_background) {
+      cal.AddOffset(calib::UniformFieldOnAxes(model_rig_, config_.controller.background_field_T));
+    }
+    calibrated_sensors_ =
+        std::make_unique<calib::CalibratedSensorArray>(dev_.sensors, std::move(cal));
+  }
 }
 
 Runtime::~Runtime() = default;
-
-void Runtime::CalibrateFrame(sensors::SensorFrame* frame) const {
-  if (config_.subtract_background) {
-    const int n = std::min(frame->num_sensors, model_rig_.num_sensors());
-    for (int s = 0; s < n; ++s) {
-      const Eigen::Vector3d bg = model_rig_.sensors[static_cast<std::size_t>(s)].axes *
-                                 config_.controller.background_field_T;
-      for (int a = 0; a < 3; ++a) {
-        if (frame->valid[static_cast<std::size_t>(3 * s + a)]) frame->field_T(3 * s + a) -= bg(a);
-      }
-    }
-  }
-  if (dev_.frame_calibration) dev_.frame_calibration(frame);
-}
 
 void Runtime::FrameCurrents(LocalizerStage* stage, const sensors::SensorFrame& frame,
                             Eigen::VectorXd* out) {
@@ -404,12 +400,11 @@ RunResult Runtime::RunLockstep(devices::Environment* env, devices::SimClock* clo
         }
       }
     }
-    if (dev_.sensors != nullptr && !stages_.empty() &&
-        dev_.sensors->Read(&frame, 0.0) == sensors::ReadStatus::kOk) {
+    if (calibrated_sensors_ != nullptr && !stages_.empty() &&
+        calibrated_sensors_->Read(&frame, 0.0) == sensors::ReadStatus::kOk) {
       ++res.frames;
       axes += frame.num_axes();
       saturated += frame.num_axes() - frame.num_valid();
-      CalibrateFrame(&frame);
       have_frame = new_frame = true;
       have_frame_truth =
           dev_.truth != nullptr && dev_.truth->TruthAt(frame.utime_sample, &frame_truth);
@@ -586,20 +581,19 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
   // Sensor thread: frames -> calibration -> newest-frame slot.
   long frames = 0, saturated = 0, axes = 0, sensor_faults = 0;
   std::thread sensor_thread;
-  if (dev_.sensors != nullptr && !stages_.empty()) {
+  if (calibrated_sensors_ != nullptr && !stages_.empty()) {
     sensor_thread = std::thread([&] {
       sh.Fifo(rto, rto.priority - 15);
       wait_go();
       sensors::SensorFrame f;
       while (!should_stop()) {
-        const sensors::ReadStatus st = dev_.sensors->Read(&f, 0.05);
+        const sensors::ReadStatus st = calibrated_sensors_->Read(&f, 0.05);
         if (st == sensors::ReadStatus::kEnd) break;
         if (st == sensors::ReadStatus::kFault) ++sensor_faults;
         if (st != sensors::ReadStatus::kOk) continue;
         ++frames;
         axes += f.num_axes();
         saturated += f.num_axes() - f.num_valid();
-        CalibrateFrame(&f);
         if (dev_.outbox != nullptr) dev_.outbox->Frame(f, dev_.frame_source);
         {
           std::lock_guard<std::mutex> lock(sh.frame_mutex);

@@ -126,14 +126,7 @@ runtime::RunResult RunSimulated(const Rig& rig, const LevitationSimConfig& cfg,
   d.frame_source = "sim " + cfg.sensor;
   // The lab's offset calibration (coils on at 0 A, no magnet) also removes the field of the
   // amplifiers' zero offsets.
-  if (const Eigen::VectorXd zero = world.ZeroCurrentOffsets(); zero.size() > 0) {
-    d.frame_calibration = [zero](sensors::SensorFrame* f) {
-      const Eigen::Index n = std::min<Eigen::Index>(zero.size(), f->num_axes());
-      for (Eigen::Index i = 0; i < n; ++i) {
-        if (f->valid[static_cast<std::size_t>(i)]) f->field_T(i) -= zero(i);
-      }
-    };
-  }
+  d.calibration = calib::FrameCalibration(nullptr, world.ZeroCurrentOffsets());
   runtime::RunResult r;
   world.set_taps(std::move(world_taps));
   if (scheduler == Scheduler::kLockstep) {

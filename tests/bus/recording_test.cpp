@@ -70,7 +70,7 @@ TEST(RecordingTest, RoundTripKeepsEveryValueAndPairsTruthAndCurrents) {
   EXPECT_EQ(rec.truth_channel, "MAGLOC_POSE_OPTOTRAK");
   EXPECT_EQ(rec.source, "test");
   for (int k = 0; k < 50; ++k) {
-    const RecordedSample& s = rec.samples[static_cast<std::size_t>(k)];
+    const sensors::RecordedSample& s = rec.samples[static_cast<std::size_t>(k)];
     EXPECT_EQ(s.frame.num_sensors, 16);
     EXPECT_EQ(s.frame.sequence, static_cast<std::uint32_t>(k));
     EXPECT_FALSE(s.frame.valid[5]);
@@ -96,6 +96,52 @@ std::vector<char> ReadBytes(const std::string& path) {
 void WriteBytes(const std::string& path, const std::vector<char>& bytes) {
   std::ofstream out(path, std::ios::binary);
   out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+// The calibration simulators' samples through a log: LoadRecording gives them back (frames,
+// the currents in force, the truth from the tracker channel, and no truth before the first
+// pose); a step's currents and an unchanged pose are written once.
+TEST(RecordingTest, WriteSamplesRoundTripsThroughLoadRecording) {
+  const std::string path = TempPath("samples.lcmlog");
+  std::vector<sensors::RecordedSample> in(6);
+  for (std::size_t k = 0; k < in.size(); ++k) {
+    sensors::RecordedSample& s = in[k];
+    s.frame.Reset(16, 1000 * static_cast<std::int64_t>(k + 1));
+    for (int i = 0; i < 48; ++i) s.frame.field_T(i) = 1e-6 * (static_cast<double>(k) + 0.01 * i);
+    s.frame.valid[5] = k % 2 == 0;
+    s.utime = s.frame.utime_sample;
+    s.currents_A = Eigen::VectorXd::Constant(27, k < 3 ? 0.1 : -0.2);
+    s.has_truth = k >= 2;
+    if (s.has_truth) s.truth.position_m = Eigen::Vector3d(0.01, 0.0, 0.08);
+  }
+  {
+    LogWriter w(path);
+    const auto add_offset = [](sensors::SensorFrame* f) { f->field_T(0) += 1.0; };
+    WriteSamples(in, "sim test", "optotrak", &w, add_offset);
+    // 6 raw + 6 calibrated frames, 2 current steps, 1 pose (unchanged after it appears).
+    EXPECT_EQ(w.events_written(), 6 + 6 + 2 + 1);
+  }
+  const Recording rec = LoadRecording(path);
+  std::remove(path.c_str());
+  EXPECT_EQ(rec.frame_channel, kChannelFrameRaw);
+  ASSERT_EQ(rec.samples.size(), in.size());
+  for (std::size_t k = 0; k < in.size(); ++k) {
+    const sensors::RecordedSample& a = in[k];
+    const sensors::RecordedSample& b = rec.samples[k];
+    EXPECT_EQ(b.frame.utime_sample, a.frame.utime_sample);
+    EXPECT_EQ(b.frame.valid[5], a.frame.valid[5]);
+    for (int i = 0; i < 48; ++i) {  // the raw frame (the message carries 0 for an invalid axis)
+      if (a.frame.valid[static_cast<std::size_t>(i)]) {
+        EXPECT_EQ(b.frame.field_T(i), a.frame.field_T(i)) << k << " " << i;
+      }
+    }
+    ASSERT_EQ(b.currents_A.size(), 27);
+    EXPECT_EQ(b.currents_A, a.currents_A) << k;
+    EXPECT_EQ(b.has_truth, a.has_truth) << k;
+    if (a.has_truth) {
+      EXPECT_EQ(b.truth.position_m, a.truth.position_m);
+    }
+  }
 }
 
 TEST(RecordingTest, TruncatedLogReplaysItsValidPartAndSaysWhereItStopped) {

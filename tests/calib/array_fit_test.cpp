@@ -17,6 +17,12 @@ namespace {
 
 Rig TestRig() { return LoadRig(DefaultRigPath()); }
 
+// The runtime's localizer options for the sessions' HMC5983-like sensors.
+localize::LocalizerOptions Runtime(localize::LocalizerKind kind) {
+  return localize::RuntimeLocalizerOptions(kind, sensors::Hmc5983Gain7(), 0.0);
+}
+const localize::LocalizerOptions kDipole = Runtime(localize::LocalizerKind::kDipole);
+
 TEST(ArrayFitTest, IdealSensorsLocalizeToNoiseLevel) {
   const Rig rig = TestRig();
   SessionOptions o;
@@ -26,8 +32,9 @@ TEST(ArrayFitTest, IdealSensorsLocalizeToNoiseLevel) {
   o.lsb_T = 0.0;
   o.tracker_noise_m = 0.0;
   const auto samples = SimulateSession(rig, o, ArrayCalibration::Identity(rig.num_sensors()));
-  const ErrorSummary e = Summarize(LocalizeAndCompare(rig, samples, nullptr, nullptr));
+  const ErrorSummary e = Summarize(LocalizeAndCompare(rig, samples, nullptr, nullptr, kDipole));
   EXPECT_EQ(e.failed, 0);
+  EXPECT_EQ(e.rejected, 0);
   EXPECT_LT(e.max_position_error_m, 1e-7);  // the model is the truth: exact up to solver tolerance
 }
 
@@ -39,7 +46,7 @@ TEST(ArrayFitTest, RecoversInjectedErrorsAndCutsHeldOutErrorFourfold) {
   o.seed = 11;
   const ArrayCalibration injected = DrawSensorErrors(rig.num_sensors(), 5);
   const auto samples = SimulateSession(rig, o, injected);
-  std::vector<bus::RecordedSample> train, held;
+  std::vector<sensors::RecordedSample> train, held;
   SplitHeldOut(samples, 10, 5, &train, &held);
   ASSERT_EQ(held.size(), 160u);
 
@@ -57,14 +64,17 @@ TEST(ArrayFitTest, RecoversInjectedErrorsAndCutsHeldOutErrorFourfold) {
     // Residual after the fit is at the noise + quantization level (2e-7 and 1.3e-7 T).
     EXPECT_LT(reports[static_cast<std::size_t>(s)].rms_after_T, 3e-7);
   }
-  const ErrorSummary before = Summarize(LocalizeAndCompare(rig, held, nullptr, nullptr));
-  const ErrorSummary after = Summarize(LocalizeAndCompare(rig, held, &fit, nullptr));
+  const ErrorSummary before = Summarize(LocalizeAndCompare(rig, held, nullptr, nullptr, kDipole));
+  const ErrorSummary after = Summarize(LocalizeAndCompare(rig, held, &fit, nullptr, kDipole));
   std::printf("held-out position error: before %.3f mm, after %.3f mm; orientation %.4f -> %.4f rad\n",
               1e3 * before.mean_position_error_m, 1e3 * after.mean_position_error_m,
               before.mean_orientation_error_rad, after.mean_orientation_error_rad);
   EXPECT_GT(before.mean_position_error_m, 4.0 * after.mean_position_error_m);
   EXPECT_GT(before.mean_orientation_error_rad, 2.0 * after.mean_orientation_error_rad);
   EXPECT_EQ(after.failed, 0);
+  // The calibrated frames pass the runtime localizer's gates; the raw ones mostly do not.
+  EXPECT_EQ(after.rejected, 0);
+  EXPECT_GT(before.rejected, before.frames / 2);
 }
 
 // Table 3-5's third calibration source: the magnet moving with the coils on (maglev data). The
@@ -97,9 +107,9 @@ TEST(ArrayFitTest, MaglevDataWithTheRealCoilsReachTheOptotrakCalibration) {
   o.duration_s = 10.0;
   o.rate_hz = 30.0;
   o.seed = 1;
-  auto held_out_after = [&](const std::vector<bus::RecordedSample>& samples,
+  auto held_out_after = [&](const std::vector<sensors::RecordedSample>& samples,
                             const physics::CoilArrayField* model) {
-    std::vector<bus::RecordedSample> train, held;
+    std::vector<sensors::RecordedSample> train, held;
     SplitHeldOut(samples, 10, 5, &train, &held);
     FitOptions fo;
     fo.coils = model;
@@ -111,7 +121,9 @@ TEST(ArrayFitTest, MaglevDataWithTheRealCoilsReachTheOptotrakCalibration) {
       G = physics::GainMatrix(moved, *model);
     }
     const ErrorSummary e =
-        Summarize(LocalizeAndCompare(rig, held, &fit, model != nullptr ? &G : nullptr));
+        Summarize(LocalizeAndCompare(rig, held, &fit, model != nullptr ? &G : nullptr,
+                                     Runtime(model != nullptr ? localize::LocalizerKind::kMaglev
+                                                              : localize::LocalizerKind::kDipole)));
     EXPECT_EQ(e.failed, 0);
     return e.mean_position_error_m;
   };
@@ -132,7 +144,7 @@ TEST(ArrayFitTest, MaglevDataWithTheRealCoilsReachTheOptotrakCalibration) {
 
 TEST(ArrayFitTest, TooFewFramesIsAClearError) {
   const Rig rig = TestRig();
-  std::vector<bus::RecordedSample> few(5);
+  std::vector<sensors::RecordedSample> few(5);
   EXPECT_THROW(FitArrayCalibration(rig, few, FitOptions{}), std::invalid_argument);
 }
 

@@ -79,6 +79,14 @@ TEST(CalibCliTest, ReplayAtRecordedSpeedTakesRecordedTime) {
   std::remove(log.c_str());
 }
 
+TEST(CalibCliTest, ReplayImplCalibIsRemovedWithAClearMessage) {
+  const std::string ref = std::string(MAGLOC_DATA) + "/optotrak_errors5.lcmlog";
+  std::string err;
+  const Result r = Magloc("replay " + ref + " --fast --impl calib", &err);
+  EXPECT_EQ(r.status, 2) << err;
+  EXPECT_NE(err.find("--impl calib was removed"), std::string::npos) << err;
+}
+
 TEST(CalibCliTest, TruncatedReferenceLogReplaysItsValidPart) {
   const std::string ref = std::string(MAGLOC_DATA) + "/optotrak_errors5.lcmlog";
   std::ifstream in(ref, std::ios::binary);
@@ -87,9 +95,10 @@ TEST(CalibCliTest, TruncatedReferenceLogReplaysItsValidPart) {
   const std::string log = Tmp("trunc.lcmlog");
   std::ofstream(log, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2 + 17));
   std::string err;
-  // --impl calib: the project's LM localizer gates every frame of this uncalibrated log (a
-  // replay where nothing converges exits 1); the calibration tools' fit converges on them.
-  Result r = Magloc("replay " + log + " --fast --impl calib --json", &err);
+  // The runtime's localizer gates every frame of this log uncalibrated (a replay where nothing
+  // converges exits 1); with the sensor errors it was made with as the calibration, it localizes.
+  Result r =
+      Magloc("replay " + log + " --fast --json --calibration " + ref + ".injected.yaml", &err);
   ASSERT_EQ(r.status, 0) << err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_FALSE(j["log_report"]["complete"].get<bool>());

@@ -33,14 +33,8 @@ const Identified& RealisticCoilTest() {
     const Eigen::MatrixXd model_G = physics::GainMatrix(rig, physics::MakeCoilArray(rig));
     CoilTestSimOptions o;
     o.frames_per_step = 4;
-    const std::string path = "/tmp/magloc_coil_id_" + std::to_string(::getpid()) + ".lcmlog";
-    {
-      bus::LogWriter w(path);
-      SimulateCoilTest(rig, true_G, o, &w);
-    }
-    const bus::Recording rec = bus::LoadRecording(path);
-    std::remove(path.c_str());
-    out.analysis = AnalyzeCoilTest(rig, rec, model_G);
+    out.analysis =
+        AnalyzeCoilTest(rig, SimulateCoilTest(rig, true_G, o), model_G, sensors::Hmc5983Gain7());
     return out;
   }();
   return id;

@@ -33,16 +33,9 @@ struct Fixture {
   Eigen::MatrixXd model_G = physics::GainMatrix(rig, physics::MakeCoilArray(rig));
 };
 
-CoilTestAnalysis RunAndAnalyze(const Rig& rig, const Eigen::MatrixXd& true_G, const Eigen::MatrixXd& model_G,
-                               const CoilTestSimOptions& o, const std::string& name) {
-  const std::string path = TempPath(name);
-  {
-    bus::LogWriter w(path);
-    SimulateCoilTest(rig, true_G, o, &w);
-  }
-  const bus::Recording rec = bus::LoadRecording(path);
-  std::remove(path.c_str());
-  return AnalyzeCoilTest(rig, rec, model_G);
+CoilTestAnalysis RunAndAnalyze(const Rig& rig, const Eigen::MatrixXd& true_G,
+                               const Eigen::MatrixXd& model_G, const CoilTestSimOptions& o) {
+  return AnalyzeCoilTest(rig, SimulateCoilTest(rig, true_G, o), model_G, sensors::Hmc5983Gain7());
 }
 
 // A build's coils: gain and centre errors (no tilt), the one perturbation model.
@@ -63,7 +56,7 @@ TEST(CoilTestTest, NoiseFreeDataGiveTheTrueGainsExactly) {
   o.frames_per_step = 1;
   o.noise_T = 0.0;
   o.lsb_T = 0.0;
-  const CoilTestAnalysis a = RunAndAnalyze(fx.rig, true_G, fx.model_G, o, "exact.lcmlog");
+  const CoilTestAnalysis a = RunAndAnalyze(fx.rig, true_G, fx.model_G, o);
   EXPECT_EQ(a.fallback_entries, 0);
   EXPECT_LT(GainMatrixRelativeError(a.empirical_G, true_G), 1e-12);
   EXPECT_LT(a.empirical_without.overall, 1e-12);
@@ -77,7 +70,7 @@ TEST(CoilTestTest, PerfectCoilsMakeThePhysicalModelAgreeToNoise) {
   Fixture fx;
   CoilTestSimOptions o;
   o.frames_per_step = 2;
-  const CoilTestAnalysis a = RunAndAnalyze(fx.rig, fx.model_G, fx.model_G, o, "perfect.lcmlog");
+  const CoilTestAnalysis a = RunAndAnalyze(fx.rig, fx.model_G, fx.model_G, o);
   EXPECT_LT(a.physical_without.coil_part_overall, 3e-3);  // noise only
   EXPECT_NEAR(a.physical_without.overall, a.empirical_without.overall, 2e-3);
 }
@@ -88,7 +81,7 @@ TEST(CoilTestTest, EmpiricalModelBeatsThePhysicalOneWithImperfectCoils) {
   const Eigen::MatrixXd true_G = physics::GainMatrix(truth, physics::MakeCoilArray(truth));
   CoilTestSimOptions o;
   o.frames_per_step = 4;
-  const CoilTestAnalysis a = RunAndAnalyze(fx.rig, true_G, fx.model_G, o, "imperfect.lcmlog");
+  const CoilTestAnalysis a = RunAndAnalyze(fx.rig, true_G, fx.model_G, o);
   EXPECT_GT(a.physical_without.overall, 20.0 * a.empirical_without.overall);
   EXPECT_GT(a.physical_with.overall, 20.0 * a.empirical_with.overall);
   // Noise-limited: the gain error is close to the predicted sigma (well under 3x).
@@ -112,11 +105,14 @@ TEST(CoilTestTest, CoilModelYamlRoundTrip) {
   EXPECT_THROW(LoadCoilModel(TempPath("missing.yaml")), std::runtime_error);
 }
 
-TEST(CoilTestTest, LogWithoutCurrentsIsAClearError) {
+TEST(CoilTestTest, SamplesWithoutCurrentsAreAClearError) {
   Fixture fx;
-  bus::Recording empty;
-  empty.report.path = "x.lcmlog";
-  EXPECT_THROW(AnalyzeCoilTest(fx.rig, empty, fx.model_G), std::invalid_argument);
+  std::vector<sensors::RecordedSample> no_currents(3);
+  for (auto& s : no_currents) s.frame.Reset(fx.rig.num_sensors());
+  EXPECT_THROW(AnalyzeCoilTest(fx.rig, no_currents, fx.model_G, sensors::Hmc5983Gain7()),
+               std::invalid_argument);
+  EXPECT_THROW(AnalyzeCoilTest(fx.rig, {}, fx.model_G, sensors::Hmc5983Gain7()),
+               std::invalid_argument);
 }
 
 }  // namespace

@@ -27,6 +27,7 @@
 
 #include "magloc/core/pose.h"
 #include "magloc/localize/localizer.h"
+#include "magloc/sensors/recorded_sample.h"
 #include "magloc/sensors/sensor_array.h"
 
 namespace lcm {
@@ -91,6 +92,16 @@ class LogWriter {
   double flush_interval_s_;
   std::int64_t events_ = 0;
 };
+
+/// Writes samples (calibration sessions, the coil test: calib's simulators) to a log at log
+/// time = frame time: MAGLOC_CURRENTS when a sample's currents differ from the last written,
+/// MAGLOC_POSE_<TRACKER> with its truth when that differs from the last written (`tracker`:
+/// "optotrak" or "velmex"), MAGLOC_FRAME_RAW (source `source`) with every frame, and, when
+/// `calibrate` is given, MAGLOC_FRAME with the frame it calibrates. LoadRecording gives the
+/// same samples back.
+void WriteSamples(const std::vector<sensors::RecordedSample>& samples, const std::string& source,
+                  const std::string& tracker, LogWriter* writer,
+                  const std::function<void(sensors::SensorFrame*)>& calibrate = nullptr);
 
 // ---- Reading ----
 /// How far a log could be read.
@@ -168,17 +179,9 @@ class LogReader {
 };
 
 // ---- A recording loaded into memory ----
-/// One sensor frame with what was in force when it was sampled.
-struct RecordedSample {
-  std::int64_t utime = 0;           ///< Log time of the frame event.
-  sensors::SensorFrame frame;       ///< Raw frame (MAGLOC_FRAME_RAW; MAGLOC_FRAME if no raw).
-  bool has_truth = false;
-  MagnetPose truth;                 ///< Reference pose (tracker if present, else sim truth).
-  Eigen::VectorXd currents_A;       ///< Empty when no currents were recorded.
-};
-
 struct Recording {
-  std::vector<RecordedSample> samples;
+  /// One per frame: MAGLOC_FRAME_RAW, else MAGLOC_FRAME.
+  std::vector<sensors::RecordedSample> samples;
   /// Estimates recorded live, per channel (MAGLOC_POSE_DIPOLE, ...), in log order.
   std::map<std::string, std::vector<localize::PoseEstimate>> estimates;
   std::string frame_channel;        ///< Channel the frames came from.

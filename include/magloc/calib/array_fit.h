@@ -17,9 +17,10 @@
 
 #include <Eigen/Core>
 
-#include "magloc/bus/recording.h"
 #include "magloc/calib/calibration.h"
 #include "magloc/core/rig.h"
+#include "magloc/localize/lm_localizer.h"
+#include "magloc/sensors/recorded_sample.h"
 
 namespace magloc::physics {
 class CoilArrayField;
@@ -52,20 +53,30 @@ struct SensorFitReport {
 
 /// Fits from the samples with truth. `progress(done, total)` is called once per sensor.
 /// @throws std::invalid_argument when fewer than 20 samples have truth.
-ArrayCalibration FitArrayCalibration(const Rig& rig, const std::vector<bus::RecordedSample>& train,
+ArrayCalibration FitArrayCalibration(const Rig& rig,
+                                     const std::vector<sensors::RecordedSample>& train,
                                      const FitOptions& options,
                                      std::vector<SensorFitReport>* reports = nullptr,
                                      const std::function<void(int, int)>& progress = nullptr);
 
 /// Held-out split: samples in blocks of `block`; every `every`-th block is held out.
-void SplitHeldOut(const std::vector<bus::RecordedSample>& all, int block, int every,
-                  std::vector<bus::RecordedSample>* train, std::vector<bus::RecordedSample>* held);
+void SplitHeldOut(const std::vector<sensors::RecordedSample>& all, int block, int every,
+                  std::vector<sensors::RecordedSample>* train,
+                  std::vector<sensors::RecordedSample>* held);
 
 struct FrameError {
   std::int64_t utime_sample = 0;
   MagnetPose truth;
   MagnetPose estimate;
+  /// The localizer's fit converged (a tolerance met, not the iteration limit) inside the
+  /// workspace; the pose and errors below are that fit's. False: no data, not converged, or
+  /// a fit that left the workspace (localize: "outside space").
   bool ok = false;
+  /// Converged and inside the runtime localizer's gates (workspace, residual): an estimate the
+  /// runtime would use. Uncalibrated frames typically fail the residual gate.
+  bool accepted = false;
+  localize::EstimateStatus status = localize::EstimateStatus::kNoData;
+  std::string reason;  ///< The localizer's reason when not accepted ("residual high", ...).
   double position_error_m = 0.0;
   double orientation_error_rad = 0.0;
   int num_valid = 0;
@@ -73,7 +84,8 @@ struct FrameError {
 
 struct ErrorSummary {
   int frames = 0;
-  int failed = 0;
+  int failed = 0;    ///< No converged fit inside the workspace.
+  int rejected = 0;  ///< Converged but outside the gates (counted in the errors below).
   double mean_position_error_m = 0.0;
   double median_position_error_m = 0.0;
   double p95_position_error_m = 0.0;
@@ -81,14 +93,20 @@ struct ErrorSummary {
   double mean_orientation_error_rad = 0.0;
 };
 
-/// Localizes every sample with truth (ChainedPoseFit) after applying `calibration` (null =
-/// raw) to the frame and the rig, subtracting the coil field G I when `gain_matrix` (3S x N,
-/// T/A, nominal axes) is given and the sample has currents; with `given_orientation` the
-/// truth direction is given. `progress(done, total)` every 50 frames.
-std::vector<FrameError> LocalizeAndCompare(const Rig& rig, const std::vector<bus::RecordedSample>& samples,
+/// Localizes every sample with truth with the runtime's localizer (localize::LmLocalizer with
+/// `localizer`, normally localize::RuntimeLocalizerOptions: the options the runtime flies
+/// with), in sample order (warm starts from frame to frame, as live), after the array
+/// calibration `calibration` (null = raw frames) through FrameCalibration, on the rig with the
+/// calibrated sensor positions. `gain_matrix` (3S x N, T/A, at those positions) is the coil
+/// model the maglev localizer subtracts (G I, for samples with currents) and the
+/// given-orientation localizer too when given; the given-orientation localizer gets the truth
+/// direction. `progress(done, total)` every 50 frames.
+/// @throws std::invalid_argument for kind maglev without a gain matrix, or a mis-sized one.
+std::vector<FrameError> LocalizeAndCompare(const Rig& rig,
+                                           const std::vector<sensors::RecordedSample>& samples,
                                            const ArrayCalibration* calibration,
                                            const Eigen::MatrixXd* gain_matrix,
-                                           bool given_orientation = false,
+                                           const localize::LocalizerOptions& localizer,
                                            const std::function<void(int, int)>& progress = nullptr);
 
 ErrorSummary Summarize(const std::vector<FrameError>& errors);

@@ -25,9 +25,11 @@
 
 #include <Eigen/Core>
 
-#include "magloc/bus/recording.h"
 #include "magloc/core/pose.h"
 #include "magloc/core/rig.h"
+#include "magloc/localize/lm_localizer.h"
+#include "magloc/sensors/recorded_sample.h"
+#include "magloc/sensors/sensor_spec.h"
 
 namespace magloc::calib {
 
@@ -55,13 +57,14 @@ struct CoilTestSimOptions {
   CoilTestSimOptions() { magnet.position_m = Eigen::Vector3d(0.005, -0.02, 0.08); }
 };
 
-/// Simulates both runs against the true gain matrix `true_G` (3S x N) and writes them to a log
-/// (the magnet as a dipole in the with-magnet run, none in the other):
-/// MAGLOC_CURRENTS at each step, MAGLOC_FRAME_RAW for each frame, MAGLOC_POSE_OPTOTRAK with the
-/// magnet pose in the with-magnet run. Returns the number of frames.
-std::int64_t SimulateCoilTest(const Rig& rig, const Eigen::MatrixXd& true_G,
-                              const CoilTestSimOptions& options, bus::LogWriter* writer,
-                              const std::function<void(int, int)>& progress = nullptr);
+/// Simulates both runs against the true gain matrix `true_G` (3S x N): the magnet as a dipole
+/// in the with-magnet run, none in the other. One sample per frame, in time order, with the
+/// step's currents, and in the with-magnet run the magnet pose as the tracker's truth (that is
+/// how the analysis tells the runs apart). bus::WriteSamples writes them as a log:
+/// MAGLOC_CURRENTS at each step, MAGLOC_FRAME_RAW for each frame, MAGLOC_POSE_OPTOTRAK.
+std::vector<sensors::RecordedSample> SimulateCoilTest(
+    const Rig& rig, const Eigen::MatrixXd& true_G, const CoilTestSimOptions& options,
+    const std::function<void(int, int)>& progress = nullptr);
 
 struct RelativeError {
   Eigen::Vector3d per_axis = Eigen::Vector3d::Zero();  ///< x, y, z components.
@@ -73,9 +76,11 @@ struct RelativeError {
 
 struct LocalizationDuringTest {
   int steps = 0;
-  int failed = 0;
+  int failed = 0;    ///< No converged fit inside the workspace.
+  int rejected = 0;  ///< Converged, but the runtime localizer's residual gate rejects it.
   Eigen::Vector3d mean_estimate_m = Eigen::Vector3d::Zero();
   Eigen::Vector3d truth_m = Eigen::Vector3d::Zero();
+  /// Over the converged fits (rejected ones included: their pose is the fit's).
   double mean_position_error_m = 0.0;
   double median_position_error_m = 0.0;
 };
@@ -102,10 +107,13 @@ struct CoilTestAnalysis {
   std::vector<Eigen::VectorXd> trace_currents;
 };
 
-/// Analyses a coil-test recording against the physical gain matrix `model_G`.
-/// @throws std::invalid_argument when the log holds no coil-test steps.
-CoilTestAnalysis AnalyzeCoilTest(const Rig& rig, const bus::Recording& recording,
-                                 const Eigen::MatrixXd& model_G,
+/// Analyses the samples of a coil test (SimulateCoilTest, or a recording's) against the
+/// physical gain matrix `model_G`. Table 4-12's localization runs the runtime's maglev localizer
+/// (localize::RuntimeLocalizerOptions for `sensor`, the sensor that read the test) on each pair
+/// step's average. @throws std::invalid_argument when the samples hold no coil-test steps.
+CoilTestAnalysis AnalyzeCoilTest(const Rig& rig,
+                                 const std::vector<sensors::RecordedSample>& samples,
+                                 const Eigen::MatrixXd& model_G, const sensors::SensorSpec& sensor,
                                  const std::function<void(int, int)>& progress = nullptr);
 
 /// Per-entry relative error of a gain matrix against the truth, over entries whose true field

@@ -23,10 +23,10 @@
 
 #include <Eigen/Core>
 
-#include "magloc/bus/recording.h"
 #include "magloc/calib/calibration.h"
 #include "magloc/core/pose.h"
 #include "magloc/core/rig.h"
+#include "magloc/sensors/recorded_sample.h"
 
 namespace magloc::calib {
 
@@ -57,7 +57,7 @@ using CoilFieldFn = std::function<Eigen::Vector3d(const Eigen::VectorXd& current
 /// Simulates a session. `errors` is the true sensor error model (identity for ideal sensors).
 /// `currents_at(t)` gives the coil currents (empty function or vector: coils off).
 /// Each sample's truth is the tracker's reading (true pose + tracker noise).
-std::vector<bus::RecordedSample> SimulateSession(
+std::vector<sensors::RecordedSample> SimulateSession(
     const Rig& rig, const SessionOptions& options, const ArrayCalibration& errors,
     const CoilFieldFn& coil_field = nullptr,
     const std::function<Eigen::VectorXd(double t_s)>& currents_at = nullptr);
@@ -67,13 +67,5 @@ void SimulateFrame(const Rig& rig, const ArrayCalibration& errors, const MagnetP
                    const Eigen::VectorXd& currents_A, const CoilFieldFn& coil_field,
                    double noise_T, double lsb_T, int max_count, std::mt19937_64* rng,
                    sensors::SensorFrame* frame);
-
-/// Writes samples to a log: MAGLOC_FRAME_RAW (source `source`), MAGLOC_POSE_<TRACKER> with
-/// the tracker pose (`tracker` = "optotrak" or "velmex"), MAGLOC_CURRENTS when present, and,
-/// for each sample with a calibrated frame computed by `calibration` (may be null),
-/// MAGLOC_FRAME. Log time = sample time (simulated clock, microseconds from 0).
-void WriteSession(const std::vector<bus::RecordedSample>& samples, const std::string& source,
-                  const std::string& tracker, const ArrayCalibration* calibration,
-                  bus::LogWriter* writer);
 
 }  // namespace magloc::calib

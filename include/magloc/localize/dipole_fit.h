@@ -261,7 +261,10 @@ class FitCore final : public FitCoreBase {
     for (int pass = 0; pass <= options_.max_recentres; ++pass) {
       const auto& summary = solver_.Solve(fn_, &x);
       result->iterations += std::max(summary.iterations, 1);
-      result->converged = summary.status != Solver::HIT_MAX_ITERATIONS;
+      // Converged means a tolerance was met: hitting the iteration limit is not convergence,
+      // and neither is a non-finite cost or solution (TinySolver does not check for those).
+      result->converged = summary.status != Solver::HIT_MAX_ITERATIONS &&
+                          std::isfinite(summary.final_cost) && x.allFinite();
       result->cost = summary.final_cost;
       if constexpr (Residual::kFitDirection) {
         const double turned = std::hypot(x[3], x[4]);

@@ -107,6 +107,14 @@ class LmLocalizer final : public Localizer {
   Eigen::Vector3d last_background_T_ = Eigen::Vector3d::Zero();
 };
 
+/// The options the runtime's localizers fly with, made in this one place for every user (the
+/// levitation runs, replay, calibration validation, the coil test, `record --localizer`):
+/// `kind`, noise weighting and gates from `sensor`'s noise model, and a residual gate that
+/// allows for a coil model wrong by `coil_model_error_fraction` (never below 1e-4); every other
+/// field at its default.
+LocalizerOptions RuntimeLocalizerOptions(LocalizerKind kind, const sensors::SensorSpec& sensor,
+                                         double coil_model_error_fraction);
+
 /// Builds an LmLocalizer for `kind` with default options otherwise.
 std::unique_ptr<Localizer> MakeLocalizer(const Rig& rig, const LocalizerOptions& options,
                                          const Eigen::MatrixXd& gain_matrix = Eigen::MatrixXd());

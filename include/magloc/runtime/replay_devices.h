@@ -208,8 +208,8 @@ class ReplaySession {
   struct RunOptions {
     std::int64_t window_us = 0;  ///< Stamped on frames without a window (ReplaySensorArray).
     double eddy_model_tau_s = 0.0;
-    /// Array calibration applied to every frame (Devices::frame_calibration).
-    std::function<void(sensors::SensorFrame*)> frame_calibration;
+    /// Calibration applied to every frame (Devices::calibration; the log's frames are raw).
+    calib::FrameCalibration calibration;
     Outbox* outbox = nullptr;
     CycleHook hook;  ///< After every frame solved (pacing, progress).
     std::string description = "replay";

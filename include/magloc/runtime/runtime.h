@@ -3,9 +3,12 @@
 //
 // Stages (each a plain single-threaded step; the schedulers decide when and on which thread):
 //   1. sensor source   sensors::SensorArray::Read -> a raw frame (hardware, simulated, replay)
-//   2. calibration     the lab's offset calibration: Earth's field as the model believes it
-//                      (config.controller.background_field_T, on each sensor's axes) removed
-//                      from every valid axis; then the optional array calibration hook
+//   2. calibration     every frame is read through one calib::CalibratedSensorArray: the
+//                      array calibration (Devices::calibration) when there is one, then the
+//                      offsets - the devices' own (Devices::calibration: the amplifiers'
+//                      zero-current field) and Earth's field as the model believes it
+//                      (config.controller.background_field_T, on each sensor's axes) -
+//                      removed from every valid axis (calib/calibrated_sensor_array.h)
 //   3. localizers      each Localizer solves the calibrated frame with the coil currents
 //                      the sensors saw: the measured currents (devices::CurrentMonitor)
 //                      averaged over the frame's conversion window [utime_sample - window/2,
@@ -58,6 +61,7 @@
 #include <string>
 #include <vector>
 
+#include "magloc/calib/calibrated_sensor_array.h"
 #include "magloc/control/coil_driver.h"
 #include "magloc/control/levitation_controller.h"
 #include "magloc/control/setpoint_path.h"
@@ -254,8 +258,11 @@ struct Devices {
   control::Tracker* tracker = nullptr;           ///< Optional (the Optotrak).
   devices::TruthSource* truth = nullptr;         ///< Optional (simulation: scores, envelope).
   Outbox* outbox = nullptr;                      ///< Optional.
-  /// Optional array calibration applied to every frame after the background offset.
-  std::function<void(sensors::SensorFrame*)> frame_calibration;
+  /// The lab's calibration of the frames (calib::FrameCalibration: the array calibration and
+  /// per-axis offsets such as the amplifiers' zero-current field); the runtime adds the
+  /// modelled background (RuntimeConfig::subtract_background) and reads every frame through
+  /// one calib::CalibratedSensorArray. Default: none.
+  calib::FrameCalibration calibration;
   /// Publish tracker poses to the outbox (false when the tracker itself is on the bus).
   bool publish_tracker = true;
   /// Publish commands to the outbox (false when the coil driver itself is on the bus).
@@ -293,7 +300,6 @@ class Runtime {
  private:
   struct LocalizerStage;
   struct Shared;
-  void CalibrateFrame(sensors::SensorFrame* frame) const;
   localize::PoseEstimate Solve(LocalizerStage* stage, const sensors::SensorFrame& frame,
                                Eigen::VectorXd* currents);
   /// The currents the localizers subtract for `frame` (see stage 3) into `out`.
@@ -315,6 +321,8 @@ class Runtime {
   Devices dev_;
   control::SetpointPath path_;
   std::unique_ptr<control::LevitationController> controller_;
+  /// dev_.sensors through the calibration stage (null without a sensor array).
+  std::unique_ptr<calib::CalibratedSensorArray> calibrated_sensors_;
   std::vector<std::unique_ptr<LocalizerStage>> stages_;
   std::int64_t epoch_us_ = 0;
   bool pose_delivered_ = false;

@@ -2,7 +2,8 @@
 magloc_test(recording_test SOURCES ../bus/recording_test.cpp DEPS magloc_bus magloc_lcmtypes fmt::fmt
   LABELS quick TIMEOUT 60)
 magloc_test(calib_test SOURCES calibration_test.cpp array_fit_test.cpp coil_test_test.cpp
-  coil_identification_test.cpp localizer_oracle_test.cpp ../support/autodiff_pose_fit.cpp
+  coil_identification_test.cpp localizer_oracle_test.cpp calibrated_sensor_array_test.cpp
+  ../support/autodiff_pose_fit.cpp
   DEPS magloc_calib
   LABELS quick TIMEOUT 120)
 magloc_test(calib_cli_test SOURCES calib_cli_test.cpp DEPS nlohmann_json::nlohmann_json

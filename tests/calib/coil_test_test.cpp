@@ -64,6 +64,9 @@ TEST(CoilTestTest, NoiseFreeDataGiveTheTrueGainsExactly) {
   EXPECT_GT(a.physical_without.overall, 0.01);
   EXPECT_LT(a.physical_without.overall, 0.2);
   EXPECT_LT(a.localize_empirical.mean_position_error_m, 1e-6);
+  // The runtime's localizer accepts every step of an exact coil model.
+  EXPECT_EQ(a.localize_empirical.failed, 0);
+  EXPECT_EQ(a.localize_empirical.rejected, 0);
 }
 
 TEST(CoilTestTest, PerfectCoilsMakeThePhysicalModelAgreeToNoise) {
@@ -90,6 +93,9 @@ TEST(CoilTestTest, EmpiricalModelBeatsThePhysicalOneWithImperfectCoils) {
   EXPECT_GT(a.predicted_gain_sigma_TpA, 0.0);
   EXPECT_LT(a.localize_empirical.mean_position_error_m, 1e-3);
   EXPECT_GT(a.localize_physical.mean_position_error_m, 2e-3);
+  // A coil model 3 % off leaves residuals its gates reject (a localizer that flies on it would
+  // be told so).
+  EXPECT_GT(a.localize_physical.rejected, a.localize_physical.steps / 2);
 }
 
 TEST(CoilTestTest, CoilModelYamlRoundTrip) {

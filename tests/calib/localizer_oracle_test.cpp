@@ -121,10 +121,10 @@ void ExpectSameSolutions(const Rig& rig, const std::vector<sensors::RecordedSamp
 
 TEST(LocalizerOracleTest, DipoleSolutionsMatchTheAutodiffFit) {
   const Rig rig = TestRig();
-  ExpectSameSolutions(rig, Session(rig, 2.0),
-                      localize::RuntimeLocalizerOptions(LocalizerKind::kDipole,
-                                                        sensors::Hmc5983Gain7(), 0.0),
-                      Eigen::MatrixXd());
+  ExpectSameSolutions(
+      rig, Session(rig, 2.0),
+      localize::RuntimeLocalizerOptions(LocalizerKind::kDipole, sensors::Hmc5983Gain7(), 0.0),
+      Eigen::MatrixXd());
 }
 
 TEST(LocalizerOracleTest, MaglevSolutionsMatchTheAutodiffFit) {
@@ -145,10 +145,9 @@ TEST(LocalizerOracleTest, MaglevSolutionsMatchTheAutodiffFit) {
       if (s.frame.valid[static_cast<std::size_t>(i)]) s.frame.field_T(i) += c(i);
     }
   }
-  ExpectSameSolutions(rig, samples,
-                      localize::RuntimeLocalizerOptions(LocalizerKind::kMaglev,
-                                                        sensors::Hmc5983Gain7(), 0.0),
-                      G);
+  ExpectSameSolutions(
+      rig, samples,
+      localize::RuntimeLocalizerOptions(LocalizerKind::kMaglev, sensors::Hmc5983Gain7(), 0.0), G);
 }
 
 // ChainedPoseFit (the calibration tools' fit this oracle came from) counted Ceres's

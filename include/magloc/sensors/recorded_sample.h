@@ -14,11 +14,11 @@
 namespace magloc::sensors {
 
 struct RecordedSample {
-  std::int64_t utime = 0;           ///< Log time of the frame (microseconds).
-  SensorFrame frame;                ///< Raw frame, before any array calibration.
+  std::int64_t utime = 0;  ///< Log time of the frame (microseconds).
+  SensorFrame frame;       ///< Raw frame, before any array calibration.
   bool has_truth = false;
-  MagnetPose truth;                 ///< Reference pose (tracker if present, else sim truth).
-  Eigen::VectorXd currents_A;       ///< Empty when no currents were recorded.
+  MagnetPose truth;            ///< Reference pose (tracker if present, else sim truth).
+  Eigen::VectorXd currents_A;  ///< Empty when no currents were recorded.
 };
 
 }  // namespace magloc::sensors

@@ -49,7 +49,8 @@ TEST(CalibratedSensorArrayTest, CalibrationThenOffsetOnEveryFrameRead) {
     }
   }
   ListArray list(raw);
-  CalibratedSensorArray array(&list, FrameCalibration(std::make_shared<const ArrayCalibration>(err), offset));
+  CalibratedSensorArray array(
+      &list, FrameCalibration(std::make_shared<const ArrayCalibration>(err), offset));
   EXPECT_EQ(array.num_sensors(), 16);
   EXPECT_NE(array.Describe().find("array calibration and offsets"), std::string::npos);
   sensors::SensorFrame f;

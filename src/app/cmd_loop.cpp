@@ -109,7 +109,7 @@ void RunLoop(const LoopFlags& f) {
     std::string error;
     std::unique_ptr<hw::Transport> transport = hw::MakeTransport(f.sensors, &error);
     if (!transport) throw UsageError("--sensors: " + error);
-    hw::HardwareSensorArray array(std::move(transport));
+    hw::HardwareSensorArray array(std::move(transport), hw::HardwareArrayOptionsFor(cfg.sensor));
     if (!array.Connect(&error)) throw RunError("--sensors " + f.sensors + ": " + error);
     runtime::LcmCoilDriver coils(f.lcm_url, rig);
     runtime::LcmCurrentMonitor monitor(f.lcm_url, rig.num_coils());

@@ -79,6 +79,7 @@ struct SceneFlags {
   std::string faulty_bias;
   std::string currents;
   std::string magnet_model = "dipole";
+  std::string sensor = "hmc5983";  ///< virtual-board --sensor
   int garbage_every = 0;
   int truncate_every = 0;
   std::uint64_t seed = 1;
@@ -158,6 +159,8 @@ struct SceneFlags {
     o.faults.garbage_every_frames = garbage_every;
     o.faults.truncate_every_frames = truncate_every;
     o.faults.seed = seed;
+    o.sensor = sensor;
+    o.wide.seed = seed;
     if (!absent.empty()) {
       std::stringstream ss(absent);
       std::string item;
@@ -604,6 +607,11 @@ void RegisterVirtualBoard(CLI::App& root) {
   auto scene = std::make_shared<SceneFlags>();
   cmd->add_option("--link", *link, "Make PATH a symlink to the pty (removed on exit)")->required();
   scene->Add(cmd);
+  cmd->add_option("--sensor", scene->sensor,
+                  "hmc5983 (the thesis board: 107-byte frames at ~160 Hz) or future (a wide-frame "
+                  "board of section 6.1's sensor: 228-byte frames at 1 kHz)")
+      ->check(CLI::IsMember({"hmc5983", "future"}))
+      ->capture_default_str();
   auto plant = std::make_shared<PlantBoardFlags>();
   cmd->add_flag("--plant", plant->enabled,
                 "Run the simulated rig behind the board: coil currents from MAGLOC_CURRENTS, the "

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <thread>
 
 #include <fmt/format.h>
@@ -20,6 +21,41 @@ std::int64_t WallUtime() {
 constexpr double kWriteTimeout_s = 0.5;
 }  // namespace
 
+std::int64_t BoardClockMap::Observe(std::uint32_t board_us, std::int64_t arrival_utime,
+                                    std::int64_t* delay_us) {
+  std::int64_t board = 0;
+  if (have_) {
+    const auto step = static_cast<std::int32_t>(board_us - last_raw_);
+    if (step < 0 || step > 10000000) {
+      have_ = false;
+      ++restarts_;
+    } else {
+      board = last_board_us_ + step;
+    }
+  }
+  const double bound = static_cast<double>(arrival_utime - board);
+  if (!have_) {
+    offset_us_ = bound;
+    have_ = true;
+  } else {
+    const double risen =
+        offset_us_ + 1e-6 * drift_ppm_ * static_cast<double>(board - last_board_us_);
+    offset_us_ = std::min(risen, bound);
+  }
+  last_raw_ = board_us;
+  last_board_us_ = board;
+  const std::int64_t mapped = board + std::llround(offset_us_);
+  if (delay_us != nullptr) *delay_us = arrival_utime - mapped;
+  return mapped;
+}
+
+HardwareArrayOptions HardwareArrayOptionsFor(const std::string& sensor_name) {
+  HardwareArrayOptions o;
+  if (sensor_name == "hmc5983") o.expect = ExpectFrames::kThesis;
+  if (sensor_name == "future") o.expect = ExpectFrames::kWide;
+  return o;
+}
+
 HardwareSensorArray::HardwareSensorArray(std::unique_ptr<Transport> transport,
                                          HardwareArrayOptions options)
     : transport_(std::move(transport)), options_(options), status_("not connected") {
@@ -37,6 +73,8 @@ bool HardwareSensorArray::Connect(std::string* error) {
   }
   ++counters_.connects;
   decoder_.Reset();
+  clock_map_.Reset();
+  have_wide_sequence_ = false;
   buffer_pos_ = buffer_len_ = 0;
   line_accumulator_.clear();
   last_frame_s_ = NowS();
@@ -89,7 +127,11 @@ sensors::ReadStatus HardwareSensorArray::Pump(Want want, RawFrame* raw, std::str
       std::this_thread::sleep_for(std::chrono::duration<double>(wait));
       continue;
     }
-    // Consume what is buffered first.
+    // Frames already decoded, then what is buffered.
+    if (want == Want::kFrame && decoder_.Pop(raw)) {
+      last_frame_s_ = NowS();
+      return sensors::ReadStatus::kOk;
+    }
     while (buffer_pos_ < buffer_len_) {
       const std::uint8_t b = buffer_[buffer_pos_++];
       if (want == Want::kFrame) {
@@ -138,17 +180,55 @@ sensors::ReadStatus HardwareSensorArray::ReadLine(std::string* line, double time
 
 sensors::ReadStatus HardwareSensorArray::Read(sensors::SensorFrame* frame, double timeout_s) {
   RawFrame raw;
-  const sensors::ReadStatus s = Pump(Want::kFrame, &raw, nullptr, timeout_s);
-  if (s != sensors::ReadStatus::kOk) return s;
-  ConvertFrame(raw, options_.lsb_per_gauss, frame, &conversion_);
-  frame->utime_sample = WallUtime();
-  frame->sequence = sequence_++;
-  status_ = "receiving frames";
-  return s;
+  const double deadline = NowS() + timeout_s;
+  for (;;) {
+    const sensors::ReadStatus s =
+        Pump(Want::kFrame, &raw, nullptr, std::max(0.0, deadline - NowS()));
+    if (s != sensors::ReadStatus::kOk) return s;
+    const std::int64_t arrival = WallUtime();
+    const bool wide = raw.kind == FrameKind::kWide;
+    if ((options_.expect == ExpectFrames::kThesis && wide) ||
+        (options_.expect == ExpectFrames::kWide && !wide)) {
+      ++counters_.unexpected_kind;
+      status_ = wide ? "dropping wide frames (expected the thesis board's)"
+                     : "dropping thesis frames (expected wide frames)";
+      continue;
+    }
+    ConvertFrame(raw, options_.lsb_per_gauss, frame, &conversion_);
+    if (wide) {
+      if (have_wide_sequence_) {
+        const std::uint32_t gap = raw.sequence - last_wide_sequence_;
+        if (gap > 1 && gap < 0x80000000u) counters_.missed_conversions += gap - 1;
+      }
+      have_wide_sequence_ = true;
+      last_wide_sequence_ = raw.sequence;
+      std::int64_t delay = 0;
+      const std::int64_t end = clock_map_.Observe(raw.window_end_us, arrival, &delay);
+      counters_.delay_sum_us += static_cast<double>(delay);
+      counters_.delay_max_us = std::max(counters_.delay_max_us, delay);
+      frame->window_us = raw.window_us;
+      frame->utime_sample = end - static_cast<std::int64_t>(raw.window_us / 2);
+    } else {
+      frame->window_us = 0;
+      frame->utime_sample = arrival;
+    }
+    frame->sequence = sequence_++;
+    status_ = "receiving frames";
+    return s;
+  }
 }
 
 std::string HardwareSensorArray::Describe() const {
   const DecoderCounters& d = decoder_.counters();
+  if (d.wide_frames > 0 && d.frames == 0) {
+    return fmt::format(
+        "wide x16 via {}: {}; wide frames {}, missed conversions {}, faults: garbage {} B, "
+        "truncated {}, bad stop {}, bad terminator {}, bad crc {}, bad header {}, overflow "
+        "axes {}, losses {}",
+        transport_->Describe(), status_, d.wide_frames, counters_.missed_conversions,
+        d.garbage_bytes, d.truncated_frames, d.bad_stop, d.bad_terminator, d.bad_checksum,
+        d.bad_header, conversion_.overflow_axes, counters_.losses);
+  }
   return fmt::format(
       "hmc5983 x16 via {}: {}; frames {}, faults: garbage {} B, truncated {}, bad stop {}, "
       "bad terminator {}, overflow axes {}, losses {}",

@@ -85,7 +85,8 @@ class VirtualBoard::PtyPort final : public fw::SerialPort {
   }
 
   std::size_t Write(const std::uint8_t* data, std::size_t n) override {
-    const bool frame = n == fw::kFrameBytes && data[0] == 'S';
+    const bool frame =
+        (n == fw::kFrameBytes && data[0] == 'S') || (n == fw::kWideFrameBytes && data[0] == 'W');
     if (frame) {
       ++frames_;
       if (faults_.garbage_every_frames > 0 && frames_ % faults_.garbage_every_frames == 0) {
@@ -142,6 +143,14 @@ VirtualBoard::VirtualBoard(BoardFieldFn field, VirtualBoardOptions options)
     SimHmc5983* chip = i >= 0 && i < fw::kNumSensors ? bus_->chip(i) : nullptr;
     if (chip) chip->set_bias_gauss(kWeakBiasFraction * options_.chip.bias_gauss);
   }
+  if (options_.sensor != "hmc5983") {
+    if (options_.sensor != "future") {
+      throw std::invalid_argument("virtual board: sensor '" + options_.sensor +
+                                  "' (known: hmc5983, future)");
+    }
+    options_.wide.spec = sensors::SensorSpecByName(options_.sensor);
+    wide_ = std::make_unique<SimWideSensors>(&clock_, f, options_.wide);
+  }
 }
 
 VirtualBoard::~VirtualBoard() = default;
@@ -154,7 +163,7 @@ void VirtualBoard::Run(Pty* pty, const std::atomic<bool>& stop) {
   config.board.self_test = options_.self_test;
   config.check_connection_while_streaming = true;
   config.connection_check_interval_us = 2000;  // notice a host leaving before the next opens
-  fw::Firmware firmware(hal, config);
+  fw::Firmware firmware(hal, config, wide_.get());
   // The firmware polls DRDY with short sleeps; the default 50 us timer slack would stretch
   // every one of them (and the frame period with them).
   ::prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);

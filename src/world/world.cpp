@@ -182,6 +182,9 @@ World::World(const Rig& model_rig, const WorldConfig& config)
   optotrak_ = std::make_unique<control::SimulatedOptotrak>(config_.optotrak, config_.seed);
   const double dt = config_.plant_dt_s;
   dt_us_ = std::llround(dt * 1e6);
+  // Also without the array: the virtual board's chips read FieldAtSensor, up to a few thousand
+  // times a second.
+  plant_gain_ = physics::GainMatrix(plant_rig_, *plant_coils_);
   if (config_.sensors_enabled) {
     sensors::SensorModelOptions so;
     so.spec = spec_;
@@ -191,9 +194,8 @@ World::World(const Rig& model_rig, const WorldConfig& config)
     so.eddy_tau_s = config_.eddy_tau_s;
     so.amplifier = config_.amplifier_errors;
     // The lagged currents over the longest window and then some.
-    so.history_capacity = static_cast<int>(
-        std::max(64L, 2 * StepsPer(spec_.conversion_window_s + 4e-3, dt)));
-    plant_gain_ = physics::GainMatrix(plant_rig_, *plant_coils_);
+    so.history_capacity =
+        static_cast<int>(std::max(64L, 2 * StepsPer(spec_.conversion_window_s + 4e-3, dt)));
     array_ = std::make_unique<sensors::SensorModel>(plant_rig_, plant_gain_, so);
   }
   opt_steps_ = StepsPer(1.0 / config_.optotrak.rate_hz, dt);
@@ -390,7 +392,7 @@ Eigen::Vector3d World::FieldAtSensor(int s) const {
                                    config_.plant.background_field_T);
   const control::CoilVector& I = amps_->currents_A();
   if (plant_gain_.size() == 0) {
-    // No array was built (sensors disabled): evaluate the coils here.
+    // A rig without sensors in its gain matrix: evaluate the coils here.
     for (int i = 0; i < plant_coils_->num_coils(); ++i) {
       if (I[i] == 0.0) continue;
       b += I[i] * (site.axes * plant_coils_->FieldPerAmp(i, site.position_m));

@@ -5,6 +5,10 @@
 //
 // The field the chips see comes from a callback (board frame, tesla, at sensor s, time t), so
 // the board does not care whether it is a dipole, a cylinder magnet, coils, or all of them.
+// The board is the thesis board (16 simulated HMC5983 on the firmware's SPI, 107-byte frames)
+// unless `VirtualBoardOptions::sensor` names a wide-frame sensor ("future"): then sixteen
+// SimWideSensors of that spec stand in for the chips and the firmware streams wide frames
+// (228 bytes, the window's board time and length in each).
 // A host closing the pty is treated like unplugging the board: the firmware goes back to
 // waiting for a connection and greets the next host (the real Due would need a reset to leave
 // streaming; a replug is the equivalent).
@@ -23,6 +27,7 @@
 #include "magloc/core/pose.h"
 #include "magloc/core/rig.h"
 #include "magloc/hw/sim_hmc5983.h"
+#include "magloc/hw/sim_wide_sensors.h"
 #include "magloc_fw/firmware.h"
 
 namespace magloc::hw {
@@ -49,6 +54,9 @@ struct VirtualBoardOptions {
   bool self_test = true;
   std::uint32_t poll_interval_us = 100;
   FaultInjection faults;
+  /// "hmc5983" (the thesis board) or "future" (wide frames; `wide.spec` is set from it).
+  std::string sensor = "hmc5983";
+  SimWideOptions wide;  ///< With a wide sensor: sampling and noise seed.
 };
 
 /// A pty master with raw-mode slave; `slave_path()` is what a host opens.
@@ -71,7 +79,8 @@ class Pty {
 
 class VirtualBoard {
  public:
-  /// `clock` defaults to a RealTimeClock owned by the board.
+  /// `clock` defaults to a RealTimeClock owned by the board. @throws std::invalid_argument
+  /// for an unknown or unusable `options.sensor`.
   VirtualBoard(BoardFieldFn field, VirtualBoardOptions options = {});
   ~VirtualBoard();
 
@@ -80,6 +89,8 @@ class VirtualBoard {
 
   std::uint32_t frames_sent() const { return frames_sent_.load(); }
   SimSensorBus& bus() { return *bus_; }
+  /// The wide sensors (null on the thesis board).
+  SimWideSensors* wide() { return wide_.get(); }
 
  private:
   class PtyPort;
@@ -87,6 +98,7 @@ class VirtualBoard {
   VirtualBoardOptions options_;
   RealTimeClock clock_;
   std::unique_ptr<SimSensorBus> bus_;
+  std::unique_ptr<SimWideSensors> wide_;
   std::atomic<std::uint32_t> frames_sent_{0};
 };
 

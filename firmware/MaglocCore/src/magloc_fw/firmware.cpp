@@ -54,12 +54,18 @@ int ParseCommand(const char* line, int length) {
   return v <= kMaxCommand ? v : -1;
 }
 
-Firmware::Firmware(const Hal& hal, const FirmwareConfig& config)
-    : hal_(hal), config_(config), board_(hal.spi, hal.gpio, hal.clock, config.board) {
+Firmware::Firmware(const Hal& hal, const FirmwareConfig& config, WideSensors* wide)
+    : hal_(hal), config_(config), board_(hal.spi, hal.gpio, hal.clock, config.board), wide_(wide) {
   line_[0] = '\0';
 }
 
-void Firmware::Setup() { board_.Begin(); }
+void Firmware::Setup() {
+  if (wide_ != nullptr) {
+    wide_->Begin();
+  } else {
+    board_.Begin();
+  }
+}
 
 void Firmware::Poll() {
   const bool check = state_ != State::kStreaming || config_.check_connection_while_streaming;
@@ -123,16 +129,34 @@ void Firmware::Do(Action action, int command) {
       line_overflow_ = false;
       break;
     case Action::kReadSensor:
-      SendSensor(command);
+      if (wide_ != nullptr) {
+        SendWideSensor(command);
+      } else {
+        SendSensor(command);
+      }
       break;
     case Action::kTimingTest:
-      SendTimingTest();
+      if (wide_ != nullptr) {
+        SendError();
+      } else {
+        SendTimingTest();
+      }
       break;
     case Action::kSnapshot:
+      if (wide_ != nullptr) {
+        if (WaitWide()) SendWideFrame();
+        break;
+      }
       board_.Snapshot(counts_);
       SendFrame(counts_);
       break;
     case Action::kStartStream:
+      if (wide_ != nullptr) {
+        // Drop a conversion that completed before the command: the stream starts fresh.
+        wide_->Take(&wide_reading_);
+        if (WaitWide()) SendWideFrame();
+        break;
+      }
       board_.TriggerAll();
       // Fall through to the first frame of the stream.
       board_.WaitAllReady();
@@ -140,12 +164,20 @@ void Firmware::Do(Action action, int command) {
       SendFrame(counts_);
       break;
     case Action::kStreamFrame:
+      if (wide_ != nullptr) {
+        if (WaitWide()) SendWideFrame();
+        break;
+      }
       board_.WaitAllReady();
       board_.ReadAll(counts_, true);
       SendFrame(counts_);
       break;
     case Action::kSelfTest:
-      SendSelfTest();
+      if (wide_ != nullptr) {
+        SendError();
+      } else {
+        SendSelfTest();
+      }
       break;
     case Action::kError:
       SendError();
@@ -154,6 +186,10 @@ void Firmware::Do(Action action, int command) {
 }
 
 void Firmware::SendGreeting() {
+  if (wide_ != nullptr) {
+    SendWideGreeting();
+    return;
+  }
   WriteText("magloc sensor array: 16 x HMC5983 on SPI, firmware 0.1\n");
   WriteText("sensors present: ");
   int n = 0;
@@ -316,9 +352,80 @@ void Firmware::SendFrame(const int16_t counts[kNumSensors][3]) {
 }
 
 void Firmware::SendError() {
+  if (wide_ != nullptr) {
+    WriteText("error: command '");
+    WriteText(line_overflow_ ? "(too long)" : line_);
+    WriteText("' is not available on this board; send 0..15, 17 or 18 and a newline\n");
+    return;
+  }
   WriteText("error: unknown command '");
   WriteText(line_overflow_ ? "(too long)" : line_);
   WriteText("'; send 0..15, 16, 17, 18 or 19 and a newline\n");
+}
+
+bool Firmware::WaitWide() {
+  const WideSensorInfo info = wide_->Info();
+  // Three periods and the HMC5983 path's 20 ms DRDY allowance: a stopped sensor, not a slow one.
+  const uint32_t timeout_us = 3 * info.period_us + 20000;
+  const uint32_t t0 = hal_.clock->Micros();
+  while (!wide_->Take(&wide_reading_)) {
+    if (static_cast<uint32_t>(hal_.clock->Micros() - t0) > timeout_us) return false;
+    hal_.clock->DelayMicros(config_.board.poll_interval_us);
+  }
+  return true;
+}
+
+void Firmware::SendWideFrame() {
+  const WideSensorInfo info = wide_->Info();
+  WideFrameHeader h;
+  h.kind = info.kind;
+  h.sequence = wide_reading_.sequence;
+  h.window_end_us = wide_reading_.window_end_us;
+  h.window_us = wide_reading_.window_us;
+  h.lsb_pT = info.lsb_pT;
+  h.max_count = info.max_count;
+  BuildWideFrame(h, wide_reading_.counts, wide_frame_);
+  WriteBytes(wide_frame_, kWideFrameBytes);
+  ++frames_sent_;
+}
+
+void Firmware::SendWideSensor(int i) {
+  WriteText("sensor ");
+  WriteInt(i);
+  if (!WaitWide()) {
+    WriteText(": no conversion [timeout]\n");
+    return;
+  }
+  WriteText(": x ");
+  WriteInt(wide_reading_.counts[i][0]);
+  WriteText(" y ");
+  WriteInt(wide_reading_.counts[i][1]);
+  WriteText(" z ");
+  WriteInt(wide_reading_.counts[i][2]);
+  WriteText(" counts (sensor axes, ");
+  WriteInt(static_cast<int32_t>(wide_->Info().lsb_pT));
+  WriteText(" pT/LSB)\n");
+}
+
+void Firmware::SendWideGreeting() {
+  const WideSensorInfo info = wide_->Info();
+  WriteText("magloc sensor array: 16 wide-frame sensors (kind ");
+  WriteInt(static_cast<int32_t>(info.kind));
+  WriteText("), firmware 0.1\n");
+  WriteText("sensors present: 16/16\n");
+  WriteText("wide frames: ");
+  WriteInt(static_cast<int32_t>(kWideFrameBytes));
+  WriteText(" bytes, ");
+  WriteInt(static_cast<int32_t>(info.lsb_pT));
+  WriteText(" pT/LSB, valid counts up to +-");
+  WriteInt(info.max_count);
+  WriteText(", a conversion every ");
+  WriteInt(static_cast<int32_t>(info.period_us));
+  WriteText(" us\n");
+  WriteText(
+      "commands (decimal + newline): 0..15 read one sensor; 17 one wide snapshot; "
+      "18 continuous wide snapshots until reset\n");
+  WriteText("ready\n");
 }
 
 void Firmware::WriteBytes(const uint8_t* data, size_t n) {

@@ -18,12 +18,20 @@
 //
 // A line is the bytes up to '\n' or '\r'; empty lines are ignored; lines longer than
 // kMaxLineLength are answered with the error.
+//
+// Two boards, one interpreter. By default the firmware drives the thesis board (16 HMC5983 on
+// SPI) and its snapshots are the 107-byte frames. Given a WideSensors (a wide-frame board,
+// magloc_fw/wide_sensors.h), snapshots are wide frames (228 bytes, with the sensors' LSB and
+// each conversion's window and board time), the greeting says so, 0..15 print that sensor's
+// counts of the next conversion, and 16 and 19 (HMC5983 timing and bias-strap self-test) are
+// answered with an error line. The state table is the same for both.
 #pragma once
 
 #include <stdint.h>
 
 #include "magloc_fw/hal.h"
 #include "magloc_fw/sensor_board.h"
+#include "magloc_fw/wide_sensors.h"
 
 namespace magloc {
 namespace fw {
@@ -82,7 +90,9 @@ struct FirmwareConfig {
 
 class Firmware {
  public:
-  Firmware(const Hal& hal, const FirmwareConfig& config);
+  /// `wide` (borrowed, may be null): the board's sensors are wide-frame sensors, not the
+  /// HMC5983 chips on hal.spi.
+  Firmware(const Hal& hal, const FirmwareConfig& config, WideSensors* wide = nullptr);
 
   /// Initializes the chips (Arduino setup()).
   void Setup();
@@ -102,6 +112,11 @@ class Firmware {
   void SendTimingTest();
   void SendSelfTest();
   void SendFrame(const int16_t counts[kNumSensors][3]);
+  /// Waits (polling every board.poll_interval_us) for the next wide conversion.
+  bool WaitWide();
+  void SendWideFrame();
+  void SendWideSensor(int i);
+  void SendWideGreeting();
   void SendError();
   void WriteText(const char* s);
   void WriteInt(int32_t v);
@@ -120,6 +135,9 @@ class Firmware {
   uint32_t bytes_dropped_ = 0;
   int16_t counts_[kNumSensors][3];
   uint8_t frame_[kFrameBytes];
+  WideSensors* wide_;
+  WideReading wide_reading_;
+  uint8_t wide_frame_[kWideFrameBytes];
 };
 
 }  // namespace fw

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -61,6 +62,8 @@ struct LoopFlags {
   std::string lcm_url = kDefaultLcmUrl;
   std::uint64_t seed = 1;
   bool json = false;
+  std::int64_t frame_time_offset_us = 0;
+  bool board_clock_is_host = false;
 };
 
 void RunLoop(const LoopFlags& f) {
@@ -109,7 +112,10 @@ void RunLoop(const LoopFlags& f) {
     std::string error;
     std::unique_ptr<hw::Transport> transport = hw::MakeTransport(f.sensors, &error);
     if (!transport) throw UsageError("--sensors: " + error);
-    hw::HardwareSensorArray array(std::move(transport), hw::HardwareArrayOptionsFor(cfg.sensor));
+    hw::HardwareArrayOptions ao = hw::HardwareArrayOptionsFor(cfg.sensor);
+    ao.frame_time_offset_us = f.frame_time_offset_us;
+    ao.board_clock_is_host = f.board_clock_is_host;
+    hw::HardwareSensorArray array(std::move(transport), ao);
     if (!array.Connect(&error)) throw RunError("--sensors " + f.sensors + ": " + error);
     runtime::LcmCoilDriver coils(f.lcm_url, rig);
     runtime::LcmCurrentMonitor monitor(f.lcm_url, rig.num_coils());
@@ -194,6 +200,13 @@ void RegisterLevitate(CLI::App& root) {
                   "lcm (MAGLOC_POSE_OPTOTRAK from the Optotrak bridge), sim, or none "
                   "(default: sim with --coils sim, else lcm)");
   AddLevitationOptions(cmd, &f->o);
+  cmd->add_option("--frame-time-offset-us", f->frame_time_offset_us,
+                  "Diagnostic: shift the sample time of wide frames by this much (us; the timing "
+                  "the window-averaged coil subtraction depends on)")
+      ->capture_default_str();
+  cmd->add_flag("--board-clock-is-host", f->board_clock_is_host,
+                "Wide frames: the board's clock is this host's CLOCK_REALTIME (virtual-board "
+                "--host-clock); else it is mapped from the frames' arrival");
   cmd->footer(
       "Real time (SCHED_FIFO and locked memory where permitted). Stops at --duration, on a\n"
       "failure (truth from MAGLOC_TRUTH when a simulated plant publishes it, else the\n"
@@ -240,8 +253,19 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
         world.coil_driver().Command(control::CoilVector(c), m.utime);
         ++res.commands;
       });
-  hw::VirtualBoard board([&world](int s, double) { return world.FieldAtSensor(s); },
-                         std::move(board_options));
+  // The wide sensors on the host clock read the plant's history at their own times; the
+  // HMC5983 chips read the state now.
+  const bool exact = board_options.sensor != "hmc5983" && board_options.wide_host_clock;
+  if (exact) {
+    board_options.wide.window_mean = [&world](double t0_s, double t1_s, Eigen::VectorXd* m) {
+      world.MeanFieldAtSensors(std::llround(t0_s * 1e6), std::llround(t1_s * 1e6), m);
+    };
+  }
+  hw::VirtualBoard board(
+      [&world, exact](int s, double t_s) {
+        return exact ? world.FieldAtSensorAt(s, std::llround(t_s * 1e6)) : world.FieldAtSensor(s);
+      },
+      std::move(board_options));
   hw::Pty pty;
   hw::CreateLink(pty.slave_path(), link);
   std::atomic<bool> board_stop{false};
@@ -253,7 +277,8 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
   res.realtime = runtime::SetThreadFifo(kBridgePriority, &why);
   if (!res.realtime) res.warning = why;
   world.set_epoch_us(clock.NowMicros());
-  const long measured_every = std::max<long>(1, 1000 / world.step_us());  // ~1 kHz
+  const long measured_every = std::max<long>(
+      1, std::lround(1e6 / (p.measured_rate_hz * static_cast<double>(world.step_us()))));
   long steps = 0;
   localize::PoseEstimate e;
   constexpr std::int64_t kMaxLagUs = 5000;

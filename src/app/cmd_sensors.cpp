@@ -80,6 +80,8 @@ struct SceneFlags {
   std::string currents;
   std::string magnet_model = "dipole";
   std::string sensor = "hmc5983";  ///< virtual-board --sensor
+  double view_delay_ms = 0.0;      ///< virtual-board --view-delay-ms
+  bool host_clock = false;         ///< virtual-board --host-clock
   int garbage_every = 0;
   int truncate_every = 0;
   std::uint64_t seed = 1;
@@ -161,6 +163,8 @@ struct SceneFlags {
     o.faults.seed = seed;
     o.sensor = sensor;
     o.wide.seed = seed;
+    o.wide.view_delay_s = 1e-3 * view_delay_ms;
+    o.wide_host_clock = host_clock;
     if (!absent.empty()) {
       std::stringstream ss(absent);
       std::string item;
@@ -612,6 +616,14 @@ void RegisterVirtualBoard(CLI::App& root) {
                   "board of section 6.1's sensor: 228-byte frames at 1 kHz)")
       ->check(CLI::IsMember({"hmc5983", "future"}))
       ->capture_default_str();
+  cmd->add_option("--view-delay-ms", scene->view_delay_ms,
+                  "--sensor future: the sensors read the field this long ago (ms; with --plant "
+                  "and --host-clock, from the plant's history)")
+      ->check(CLI::Range(0.0, 20.0))
+      ->capture_default_str();
+  cmd->add_flag("--host-clock", scene->host_clock,
+                "--sensor future: the board's clock is the host's CLOCK_REALTIME (levitate "
+                "--board-clock-is-host)");
   auto plant = std::make_shared<PlantBoardFlags>();
   cmd->add_flag("--plant", plant->enabled,
                 "Run the simulated rig behind the board: coil currents from MAGLOC_CURRENTS, the "
@@ -630,6 +642,10 @@ void RegisterVirtualBoard(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--coil-model-error", plant->coil_model_error,
                   "With --plant: how the real coils differ from the model (none|realistic|FRACTION)")
+      ->capture_default_str();
+  cmd->add_option("--measured-rate-hz", plant->measured_rate_hz,
+                  "With --plant: MAGLOC_CURRENTS_MEASURED rate (Hz; at most one per plant step)")
+      ->check(CLI::Range(10.0, 1e5))
       ->capture_default_str();
   cmd->add_option("--latency-ms", plant->latency_ms,
                   "With --plant: command -> current applied at the amplifiers (ms)")

@@ -118,6 +118,7 @@ struct PlantBoardFlags {
   std::string coil_model_error = "realistic";
   double latency_ms = 0.5;
   double supply_V = 48.0;
+  double measured_rate_hz = 1000.0;  ///< MAGLOC_CURRENTS_MEASURED rate (at most the plant's).
 };
 struct PlantBoardResult {
   long commands = 0, bad_commands = 0, steps = 0;
@@ -133,8 +134,8 @@ struct PlantBoardResult {
 };
 /// Runs the plant, its bus bridge and the virtual board on `link` until `stop`: takes
 /// MAGLOC_CURRENTS, integrates the magnet and the coils, feeds the 16 chips the field at their
-/// positions, publishes MAGLOC_CURRENTS_MEASURED (1 kHz), MAGLOC_POSE_OPTOTRAK and MAGLOC_TRUTH
-/// (800 Hz).
+/// positions, publishes MAGLOC_CURRENTS_MEASURED (flags.measured_rate_hz), MAGLOC_POSE_OPTOTRAK and
+/// MAGLOC_TRUTH (800 Hz).
 PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& flags,
                                hw::VirtualBoardOptions board_options, std::uint64_t seed,
                                const std::string& link, const std::atomic<bool>& stop);

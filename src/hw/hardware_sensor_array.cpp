@@ -203,11 +203,20 @@ sensors::ReadStatus HardwareSensorArray::Read(sensors::SensorFrame* frame, doubl
       have_wide_sequence_ = true;
       last_wide_sequence_ = raw.sequence;
       std::int64_t delay = 0;
-      const std::int64_t end = clock_map_.Observe(raw.window_end_us, arrival, &delay);
+      std::int64_t end = 0;
+      if (options_.board_clock_is_host) {
+        const auto behind =
+            static_cast<std::int32_t>(static_cast<std::uint32_t>(arrival) - raw.window_end_us);
+        end = arrival - behind;
+        delay = behind;
+      } else {
+        end = clock_map_.Observe(raw.window_end_us, arrival, &delay);
+      }
       counters_.delay_sum_us += static_cast<double>(delay);
       counters_.delay_max_us = std::max(counters_.delay_max_us, delay);
       frame->window_us = raw.window_us;
-      frame->utime_sample = end - static_cast<std::int64_t>(raw.window_us / 2);
+      frame->utime_sample =
+          end - static_cast<std::int64_t>(raw.window_us / 2) + options_.frame_time_offset_us;
     } else {
       frame->window_us = 0;
       frame->utime_sample = arrival;

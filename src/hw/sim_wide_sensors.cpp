@@ -23,6 +23,8 @@ std::string SimWideOptions::Validate() const {
   if (!(sample_interval_s > 0.0) || !std::isfinite(sample_interval_s)) {
     return "sample_interval_s: must be > 0";
   }
+  if (!std::isfinite(time_offset_s)) return "time_offset_s: must be finite";
+  if (!(view_delay_s >= 0.0) || !std::isfinite(view_delay_s)) return "view_delay_s: must be >= 0";
   return "";
 }
 
@@ -49,7 +51,7 @@ void SimWideSensors::Sample(double t_s, Vec48* b) const {
 }
 
 void SimWideSensors::Begin() {
-  const double t = clock_->Now_s();
+  const double t = Now_s();
   window_start_s_ = t;
   last_t_s_ = t;
   Sample(t, &last_b_);
@@ -62,9 +64,15 @@ void SimWideSensors::Begin() {
 
 void SimWideSensors::Update() {
   if (!running_) return;
-  const double t = clock_->Now_s();
+  const double t = Now_s();
   const double end = window_start_s_ + window_s_;
   if (t - last_t_s_ < options_.sample_interval_s && t < end) return;
+  if (options_.window_mean) {
+    // The means come whole from the callback: only the window ends matter.
+    while (t >= window_start_s_ + window_s_) Finish();
+    last_t_s_ = t;
+    return;
+  }
   if (t - window_start_s_ > kMaxBacklogPeriods * period_s_) {
     // Starved for a long time: the conversions in between are lost, the next one starts now.
     const double skipped = std::floor((t - window_start_s_) / period_s_);
@@ -98,7 +106,12 @@ void SimWideSensors::Integrate(double t0, double t1, const Vec48& b0, const Vec4
 
 void SimWideSensors::Finish() {
   const double we = window_start_s_ + window_s_;
-  const Vec48 mean = acc_ / window_s_;
+  Vec48 mean = acc_ / window_s_;
+  if (options_.window_mean) {
+    Eigen::VectorXd m;
+    options_.window_mean(window_start_s_, we, &m);
+    if (m.size() == mean.size()) mean = m;
+  }
   const sensors::SensorSpec& spec = options_.spec;
   sensors::ApplyReadingErrors(spec, sensors::NoiseModel{}, mean, mean, &rng_, &scratch_, &counts_);
   static const int kSign[3] = {1, -1, -1};  // chip axes = (x, -y, -z) of the board (eq. 3-3)

@@ -149,6 +149,13 @@ VirtualBoard::VirtualBoard(BoardFieldFn field, VirtualBoardOptions options)
                                   "' (known: hmc5983, future)");
     }
     options_.wide.spec = sensors::SensorSpecByName(options_.sensor);
+    if (options_.wide_host_clock) {
+      const double realtime_s =
+          1e-6 * static_cast<double>(std::chrono::duration_cast<std::chrono::microseconds>(
+                                         std::chrono::system_clock::now().time_since_epoch())
+                                         .count());
+      options_.wide.time_offset_s = realtime_s - clock_.Now_s();
+    }
     wide_ = std::make_unique<SimWideSensors>(&clock_, f, options_.wide);
   }
 }

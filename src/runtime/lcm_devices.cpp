@@ -1,6 +1,9 @@
 #include "magloc/runtime/lcm_devices.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <thread>
 
 #include "magloc/bus/recording.h"
 #include "magloc/lcmt_coil_currents.hpp"
@@ -61,17 +64,15 @@ bool LcmTracker::Read(localize::PoseEstimate* out, double timeout_s) {
 // ---- LcmCurrentMonitor -----------------------------------------------------------------------
 
 LcmCurrentMonitor::LcmCurrentMonitor(const std::string& url, int num_coils, double history_s,
-                                     std::string channel)
-    : bus_(url), num_coils_(num_coils), history_us_(std::llround(history_s * 1e6)) {
+                                     std::string channel, double max_wait_s, double max_rate_hz)
+    : bus_(url),
+      num_coils_(num_coils),
+      max_wait_us_(std::llround(max_wait_s * 1e6)),
+      history_(num_coils, std::max(16, static_cast<int>(std::lround(history_s * max_rate_hz)))) {
   bus_.Subscribe<magloc::lcmt_coil_currents>(channel, [this](const magloc::lcmt_coil_currents& m) {
-    Eigen::VectorXd c = bus::CurrentsFromLcm(m);
+    const Eigen::VectorXd c = bus::CurrentsFromLcm(m);
     if (c.size() != num_coils_) return;
-    if (!history_.empty() && m.utime < history_.back().first) return;  // out of order
-    history_.emplace_back(m.utime, std::move(c));
-    while (!history_.empty() && history_.back().first - history_.front().first > history_us_) {
-      history_.pop_front();
-    }
-    ++received_;
+    if (history_.Push(m.utime, c)) ++received_;  // an out-of-order sample is ignored
   });
 }
 
@@ -79,33 +80,37 @@ void LcmCurrentMonitor::PumpLocked() { bus_.Handle(0.0); }
 
 bool LcmCurrentMonitor::Currents(std::int64_t from_utime, std::int64_t to_utime,
                                  Eigen::VectorXd* currents_A) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  std::unique_lock<std::mutex> lock(mutex_);
   PumpLocked();
   if (history_.empty()) return false;
-  // The newest at or before `to` (the oldest if `to` precedes the history).
-  auto newest_before = [&](std::int64_t t) -> const Eigen::VectorXd& {
-    for (auto it = history_.rbegin(); it != history_.rend(); ++it) {
-      if (it->first <= t) return it->second;
+  constexpr std::int64_t kSilentUs = 50000;
+  // Only a real window waits: an instant (a frame stamped when it arrived, the controller's
+  // look at the currents now) takes the newest. The lock is released while waiting, so the
+  // controller's calls never wait for a localizer's.
+  if (to_utime > from_utime && to_utime > history_.newest_utime() &&
+      history_.newest_utime() > to_utime - kSilentUs && max_wait_us_ > 0) {
+    ++waits_.waits;
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto limit = t0 + std::chrono::microseconds(max_wait_us_);
+    while (to_utime > history_.newest_utime() && std::chrono::steady_clock::now() < limit) {
+      lock.unlock();
+      std::this_thread::sleep_for(std::chrono::microseconds(50));
+      lock.lock();
+      PumpLocked();
     }
-    return history_.front().second;
-  };
-  if (to_utime <= from_utime) {
-    *currents_A = newest_before(to_utime);
-    return true;
+    waits_.waited_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (to_utime > history_.newest_utime()) ++waits_.uncovered;
   }
-  Eigen::VectorXd sum = Eigen::VectorXd::Zero(num_coils_);
-  long n = 0;
-  for (const auto& [t, c] : history_) {
-    if (t >= from_utime && t <= to_utime) {
-      sum += c;
-      ++n;
-    }
-  }
-  *currents_A = n > 0 ? Eigen::VectorXd(sum / static_cast<double>(n)) : newest_before(to_utime);
-  return true;
+  if (currents_A->size() != num_coils_) currents_A->resize(num_coils_);
+  return history_.Average(from_utime, std::max(from_utime, to_utime), currents_A);
 }
 
 long LcmCurrentMonitor::received() const { return received_; }
+
+LcmCurrentMonitor::WaitCounters LcmCurrentMonitor::wait_counters() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return waits_;
+}
 
 // ---- LcmTruthSource --------------------------------------------------------------------------
 

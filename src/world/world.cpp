@@ -403,4 +403,85 @@ Eigen::Vector3d World::FieldAtSensor(int s) const {
   return b;
 }
 
+void World::StateAt(std::int64_t utime, Eigen::VectorXd* currents_A, MagnetPose* pose) const {
+  const Stamped* a = Find(utime);
+  const std::size_t cap = history_.size();
+  const std::size_t newest = (history_head_ + cap - 1) % cap;
+  const auto idx = static_cast<std::size_t>(a - history_.data());
+  const Stamped* b = idx == newest ? a : &history_[(idx + 1) % cap];
+  double w = 0.0;
+  if (b != a && b->utime > a->utime && utime > a->utime) {
+    w = std::min(1.0,
+                 static_cast<double>(utime - a->utime) / static_cast<double>(b->utime - a->utime));
+  }
+  const int n = plant_rig_.num_coils();
+  currents_A->resize(n);
+  for (int i = 0; i < n; ++i)
+    (*currents_A)[i] = (1.0 - w) * a->currents_A[i] + w * b->currents_A[i];
+  *pose = a->pose;
+  pose->position_m = (1.0 - w) * a->pose.position_m + w * b->pose.position_m;
+}
+
+Eigen::Vector3d World::FieldAtSensorAt(int s, std::int64_t utime) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (s < 0 || s >= plant_rig_.num_sensors() || history_count_ == 0 ||
+      plant_gain_.rows() < 3 * plant_rig_.num_sensors()) {
+    return Eigen::Vector3d::Zero();
+  }
+  Eigen::VectorXd I;
+  MagnetPose p;
+  StateAt(utime, &I, &p);
+  const SensorSite& site = plant_rig_.sensors[static_cast<std::size_t>(s)];
+  return site.axes * (physics::CylinderMagnetField(model_rig_.magnet, p, site.position_m) +
+                      config_.plant.background_field_T) +
+         plant_gain_.middleRows<3>(3 * s) * I;
+}
+
+void World::MeanFieldAtSensors(std::int64_t t0, std::int64_t t1, Eigen::VectorXd* out) const {
+  std::unique_lock<std::mutex> lock(mutex_);
+  const int ns = plant_rig_.num_sensors();
+  out->setZero(3 * ns);
+  if (history_count_ == 0 || plant_gain_.rows() < 3 * ns) return;
+  if (t1 < t0) std::swap(t0, t1);
+  // Mean current: trapezoids between the window's ends and every step inside it.
+  Eigen::VectorXd I0, I1, sum = Eigen::VectorXd::Zero(plant_rig_.num_coils());
+  MagnetPose p0, p1, pm;
+  StateAt(t0, &I0, &p0);
+  StateAt(t1, &I1, &p1);
+  Eigen::VectorXd mean_I = I0;
+  if (t1 > t0) {
+    const std::size_t cap = history_.size();
+    const std::size_t first = (history_head_ + cap - history_count_) % cap;
+    std::int64_t prev_t = t0;
+    Eigen::VectorXd prev_I = I0;
+    for (std::size_t k = 0; k < history_count_; ++k) {
+      const Stamped& h = history_[(first + k) % cap];
+      if (h.utime <= t0) continue;
+      if (h.utime >= t1) break;
+      Eigen::VectorXd c(plant_rig_.num_coils());
+      for (int i = 0; i < c.size(); ++i) c[i] = h.currents_A[i];
+      sum += 0.5 * static_cast<double>(h.utime - prev_t) * (prev_I + c);
+      prev_t = h.utime;
+      prev_I = c;
+    }
+    sum += 0.5 * static_cast<double>(t1 - prev_t) * (prev_I + I1);
+    mean_I = sum / static_cast<double>(t1 - t0);
+  }
+  Eigen::VectorXd unused;
+  StateAt(t0 + (t1 - t0) / 2, &unused, &pm);
+  // The field evaluations need no lock (the rig and the gain are fixed): the plant loop must
+  // not wait for them.
+  lock.unlock();
+  *out = plant_gain_ * mean_I;
+  for (int s = 0; s < ns; ++s) {
+    const SensorSite& site = plant_rig_.sensors[static_cast<std::size_t>(s)];
+    const Eigen::Vector3d b =
+        (physics::CylinderMagnetField(model_rig_.magnet, p0, site.position_m) +
+         4.0 * physics::CylinderMagnetField(model_rig_.magnet, pm, site.position_m) +
+         physics::CylinderMagnetField(model_rig_.magnet, p1, site.position_m)) /
+        6.0;
+    out->segment<3>(3 * s) += site.axes * (b + config_.plant.background_field_T);
+  }
+}
+
 }  // namespace magloc::world

@@ -63,6 +63,13 @@ enum class ExpectFrames { kAny, kThesis, kWide };
 struct HardwareArrayOptions {
   double lsb_per_gauss = 230.0;  ///< Thesis frames: gain code 7 (the firmware's default).
   ExpectFrames expect = ExpectFrames::kAny;
+  /// Added to every wide frame's sample time (us): a diagnostic for the timing the
+  /// window-averaged coil subtraction depends on; 0 in use.
+  std::int64_t frame_time_offset_us = 0;
+  /// Wide frames: the board's clock is this host's CLOCK_REALTIME (low 32 bits of its
+  /// microseconds; a board synchronized to the host, or the virtual board with
+  /// VirtualBoardOptions::wide_host_clock), so no BoardClockMap is needed.
+  bool board_clock_is_host = false;
   double backoff_initial_s = 0.1;
   double backoff_max_s = 2.0;
   double stall_timeout_s = 2.0;   ///< No frame this long while streaming = device lost.

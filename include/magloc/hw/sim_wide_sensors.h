@@ -20,6 +20,7 @@
 #include <cstdint>
 #include <functional>
 #include <random>
+#include <string>
 
 #include <Eigen/Core>
 
@@ -36,6 +37,16 @@ struct SimWideOptions {
   /// Longest time between two field samples (s).
   double sample_interval_s = 250e-6;
   std::uint64_t seed = 1;
+  /// The sensors' time (s) = the clock's Now_s() + time_offset_s - view_delay_s: the windows,
+  /// the field callback's time and the window ends in the frames are all on it. An offset
+  /// puts the sensors on another time base (the host's CLOCK_REALTIME, so the plant's history
+  /// can be read at exact times); a delay makes them read a field that is already known.
+  double time_offset_s = 0.0;
+  double view_delay_s = 0.0;
+  /// Optional: the exact mean field (T, 3 x 16, board frame, sensor axes) over a window
+  /// [t0_s, t1_s] of the sensors' time. When set, a finished window takes it instead of the
+  /// trapezoid over samples (a plant with a history knows the mean better than samples do).
+  std::function<void(double t0_s, double t1_s, Eigen::VectorXd* mean_T)> window_mean;
   /// "" or "field: what is wrong" (a spec the wide frame cannot carry: no LSB, no count
   /// limit, no rate, a window longer than the period; a non-positive sample interval).
   std::string Validate() const;
@@ -59,6 +70,7 @@ class SimWideSensors final : public fw::WideSensors {
   const sensors::ReadingCounts& reading_counts() const { return counts_; }
 
  private:
+  double Now_s() const { return clock_->Now_s() + options_.time_offset_s - options_.view_delay_s; }
   void Sample(double t_s, Eigen::Matrix<double, 3 * fw::kFrameSensors, 1>* b) const;
   void Integrate(double t0, double t1, const Eigen::Matrix<double, 3 * fw::kFrameSensors, 1>& b0,
                  const Eigen::Matrix<double, 3 * fw::kFrameSensors, 1>& b1);

@@ -57,6 +57,10 @@ struct VirtualBoardOptions {
   /// "hmc5983" (the thesis board) or "future" (wide frames; `wide.spec` is set from it).
   std::string sensor = "hmc5983";
   SimWideOptions wide;  ///< With a wide sensor: sampling and noise seed.
+  /// With a wide sensor: the sensors keep the host's CLOCK_REALTIME (wide.time_offset_s is set
+  /// at construction), so the field callback gets CLOCK_REALTIME seconds and the frames carry
+  /// its low 32 bits of microseconds: a board whose clock is synchronized to the host's.
+  bool wide_host_clock = false;
 };
 
 /// A pty master with raw-mode slave; `slave_path()` is what a host opens.

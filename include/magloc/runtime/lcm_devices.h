@@ -27,6 +27,7 @@
 #include "magloc/control/tracker.h"
 #include "magloc/devices/devices.h"
 #include "magloc/runtime/runtime.h"
+#include "magloc/sensors/current_history.h"
 
 namespace magloc::runtime {
 
@@ -68,22 +69,39 @@ class LcmTracker final : public control::Tracker {
   long received_ = 0;
 };
 
+/// MAGLOC_CURRENTS_MEASURED as a CurrentMonitor. The samples go into a sensors::CurrentHistory
+/// (linear between samples, held beyond the ends), so Currents(t0, t1) is the exact mean of
+/// that model over the window, whatever the bridge's rate. A window (from < to; an instant
+/// never waits) that ends after the newest sample waits up to `max_wait_s` for the sample that
+/// covers it (the bridge publishes a sample 1-2 ms after it flowed; without the wait the window's
+/// end is the held newest value, which the coil subtraction of a fast sensor cannot afford); when
+/// the bridge has been silent for 50 ms it does not wait.
 class LcmCurrentMonitor final : public devices::CurrentMonitor {
  public:
+  /// `history_s` at up to `max_rate_hz` samples a second.
   explicit LcmCurrentMonitor(const std::string& url, int num_coils, double history_s = 0.5,
-                             std::string channel = bus::channels::kCurrentsMeasured);
+                             std::string channel = bus::channels::kCurrentsMeasured,
+                             double max_wait_s = 0.004, double max_rate_hz = 8000.0);
   bool Currents(std::int64_t from_utime, std::int64_t to_utime,
                 Eigen::VectorXd* currents_A) override;
   long received() const;
+  /// Windows that ended after the newest sample: all of them, and those still uncovered after
+  /// the wait; the total time waited (s).
+  struct WaitCounters {
+    long waits = 0, uncovered = 0;
+    double waited_s = 0.0;
+  };
+  WaitCounters wait_counters() const;
 
  private:
   void PumpLocked();
-  std::mutex mutex_;
+  mutable std::mutex mutex_;
   bus::LcmBus bus_;
   int num_coils_;
-  std::int64_t history_us_;
-  std::deque<std::pair<std::int64_t, Eigen::VectorXd>> history_;
+  std::int64_t max_wait_us_;
+  sensors::CurrentHistory history_;
   long received_ = 0;
+  WaitCounters waits_;
 };
 
 class LcmTruthSource final : public devices::TruthSource {

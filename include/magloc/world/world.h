@@ -159,6 +159,15 @@ class World final : public devices::Environment {
   /// The field (T) the board's sensor `s` sees now on its ideal axes: magnet (cylinder) +
   /// coils x currents + background (for the virtual board's chips).
   Eigen::Vector3d FieldAtSensor(int s) const;
+  /// The same at `utime` (shared time base) from the world's history: currents and magnet
+  /// position interpolated linearly between plant steps, the direction of the step before;
+  /// held beyond the history's ends (a time after the newest step is the newest state).
+  Eigen::Vector3d FieldAtSensorAt(int s, std::int64_t utime) const;
+  /// The mean over [t0_utime, t1_utime] of that field at every sensor (3S, T): G times the
+  /// exact mean of the currents (linear between plant steps), the magnet's field by Simpson's
+  /// rule (window start, middle, end), plus the background. Out is resized.
+  void MeanFieldAtSensors(std::int64_t t0_utime, std::int64_t t1_utime,
+                          Eigen::VectorXd* field_T) const;
 
  private:
   class ArrayDevice;
@@ -173,6 +182,8 @@ class World final : public devices::Environment {
     MagnetPose pose;
   };
   const Stamped* Find(std::int64_t utime) const;  // locked
+  /// Currents and pose at `utime`, interpolated between steps (locked; history not empty).
+  void StateAt(std::int64_t utime, Eigen::VectorXd* currents_A, MagnetPose* pose) const;
 
   Rig model_rig_, plant_rig_;
   WorldConfig config_;

@@ -21,6 +21,24 @@ def frame(counts):
     return b"START" + body + b"STOP\n" + b"\0"
 
 
+def crc16_ccitt(data):
+    crc = 0xFFFF
+    for b in data:
+        crc ^= b << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+    return crc
+
+
+def wide_frame(counts, sequence=0, end_us=0, window_us=1000, lsb_pT=5000, max_count=2000000,
+               kind=1):
+    """One 228-byte wide frame (firmware/MaglocCore/src/magloc_fw/frame.h)."""
+    head = b"WIDE" + struct.pack(">BBBBIIIIi", 1, kind, 16, 0, sequence, end_us, window_us,
+                                 lsb_pT, max_count)
+    body = head + b"".join(struct.pack(">iii", *c) for c in counts)
+    return body + struct.pack(">H", crc16_ccitt(body)) + b"STOP\n" + b"\0"
+
+
 def write(sub, name, data):
     d = os.path.join(HERE, "corpus", sub)
     os.makedirs(d, exist_ok=True)
@@ -42,6 +60,23 @@ def decoder_seeds(rng):
     f1, f2 = frame(rand_counts()), frame(rand_counts())
     write("frame_decoder_fuzzer", "garbage_truncated_reset",
           b"\x41" + f1 + b"xxSTAR" + f1[:50] + f2 + b"START" + f2[5:100] + b"STOP\n\x01" + f1)
+
+    def rand_wide():
+        return [[rng.randint(-2000001, 2000000) for _ in range(3)] for _ in range(16)]
+
+    w = [wide_frame(rand_wide(), sequence=k, end_us=(0xFFFFFC18 + 1000 * k) & 0xFFFFFFFF) for k in range(4)]
+    write("frame_decoder_fuzzer", "wide_greeting_frames",
+          b"\x02" + b"magloc sensor array: 16 wide-frame sensors (kind 1)\nready\n" + b"".join(w))
+    over = rand_wide()
+    over[2] = [-2000002, 2000001, -2147483648]
+    write("frame_decoder_fuzzer", "wide_overflow_and_bad_header",
+          b"\x20" + wide_frame(over) + wide_frame(rand_wide(), max_count=0) +
+          wide_frame(rand_wide(), lsb_pT=0) + w[0])
+    bad_crc = bytearray(w[1])
+    bad_crc[60] ^= 0x40
+    write("frame_decoder_fuzzer", "mixed_kinds_damaged",
+          b"\x31" + f1 + w[0] + b"WID" + w[1][:100] + f2 + w[2] + bytes(bad_crc) + b"xxWIDE" +
+          f1[:30] + w[3] + f2)
 
 
 def csv_seeds(rng):

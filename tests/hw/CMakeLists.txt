@@ -1,6 +1,8 @@
 # Tests for src/hw: frame decoder (hand-built and fuzzed), simulated chips, firmware in the loop.
 magloc_test(hw_frame_decoder_test SOURCES frame_decoder_test.cpp DEPS magloc_hw TIMEOUT 60
   LABELS quick)
+magloc_test(hw_wide_frame_test SOURCES wide_frame_test.cpp DEPS magloc_hw TIMEOUT 60
+  LABELS quick)
 magloc_test(hw_decoder_fuzz_test SOURCES decoder_fuzz_test.cpp DEPS magloc_hw TIMEOUT 60
   LABELS quick)
 magloc_test(hw_sim_hmc5983_test SOURCES sim_hmc5983_test.cpp DEPS magloc_hw TIMEOUT 60

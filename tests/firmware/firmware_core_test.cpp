@@ -7,7 +7,9 @@
 
 #include <gtest/gtest.h>
 
+#include "magloc/hw/frame_decoder.h"
 #include "magloc/hw/sim_hmc5983.h"
+#include "magloc/hw/sim_wide_sensors.h"
 #include "magloc_fw/firmware.h"
 #include "magloc_fw/frame.h"
 #include "magloc_fw/hmc5983.h"
@@ -408,6 +410,88 @@ TEST(FirmwareInterpreter, AbsentChipReadsOverflow) {
     EXPECT_EQ(static_cast<unsigned char>(f[5 + 18 + 2 * a + 1]), 0x00);
   }
   EXPECT_EQ(static_cast<unsigned char>(f[5 + 24 + 1]), 50);  // sensor 4 still reads
+}
+
+}  // namespace
+}  // namespace magloc::fw
+
+namespace magloc::fw {
+namespace {
+
+// A wide-frame board: the same interpreter over 16 simulated future sensors (no noise, so the
+// counts are exact) reading a field that ramps linearly in time: a window's mean is the
+// field at its centre.
+Eigen::Vector3d RampField(int s, double t_s) {
+  return Eigen::Vector3d(1e-4 * (s + 1), -2e-4 + 3e-3 * t_s, 5e-5 * s);
+}
+
+struct WideRig {
+  WideRig() : bus(&clock, [](int, double) { return Eigen::Vector3d::Zero(); }) {
+    hw::SimWideOptions o;
+    o.spec = sensors::FutureSensor();
+    o.spec.noise_floor_T = 0.0;
+    o.sample_interval_s = 100e-6;
+    sensors_.reset(new hw::SimWideSensors(&clock, RampField, o));
+    hal = {&bus, &bus, &clock, &serial};
+    config.board.poll_interval_us = 50;
+    firmware.reset(new Firmware(hal, config, sensors_.get()));
+    firmware->Setup();
+    serial.connected = true;
+    firmware->Poll();
+  }
+  hw::ManualClock clock;
+  hw::SimSensorBus bus;
+  FakeSerial serial;
+  Hal hal{};
+  FirmwareConfig config;
+  std::unique_ptr<hw::SimWideSensors> sensors_;
+  std::unique_ptr<Firmware> firmware;
+};
+
+TEST(WideBoard, GreetsSnapshotsStreamsAndRefusesTheHmcCommands) {
+  WideRig r;
+  const std::string g = r.serial.Take();
+  EXPECT_NE(g.find("wide frames: 228 bytes, 5000 pT/LSB, valid counts up to +-2000000"),
+            std::string::npos)
+      << g;
+  EXPECT_EQ(g.substr(g.size() - 6), "ready\n");
+  for (const char* hmc_only : {"16\n", "19\n"}) {
+    r.serial.Send(hmc_only);
+    r.firmware->Poll();
+    EXPECT_EQ(r.serial.Take().rfind("error: command '", 0), 0u) << hmc_only;
+  }
+  r.serial.Send("17\n");
+  r.firmware->Poll();
+  const std::string f = r.serial.Take();
+  ASSERT_EQ(f.size(), 228u);
+  EXPECT_EQ(f.substr(0, 4), "WIDE");
+  EXPECT_EQ(f.substr(222), std::string("STOP\n") + '\0');
+  // Stream and decode: consecutive conversions, 1 ms windows, counts of the window's mean.
+  r.serial.Send("18\n");
+  for (int i = 0; i < 40; ++i) r.firmware->Poll();
+  const std::string s = r.serial.Take();
+  hw::FrameDecoder dec;
+  std::vector<hw::RawFrame> frames;
+  dec.Feed(reinterpret_cast<const std::uint8_t*>(s.data()), s.size(),
+           [&](const hw::RawFrame& x) { frames.push_back(x); });
+  ASSERT_GE(frames.size(), 30u);
+  EXPECT_EQ(dec.counters().faults(), 0u);
+  for (std::size_t k = 1; k < frames.size(); ++k) {
+    EXPECT_EQ(frames[k].sequence, frames[k - 1].sequence + 1) << "no conversion lost";
+    EXPECT_EQ(frames[k].window_end_us - frames[k - 1].window_end_us, 1000u);
+  }
+  for (const hw::RawFrame& x : frames) {
+    EXPECT_EQ(x.window_us, 1000u);
+    const double centre_s = 1e-6 * (static_cast<double>(x.window_end_us) - 500.0);
+    for (int sensor : {0, 7, 15}) {
+      const Eigen::Vector3d b = RampField(sensor, centre_s);
+      const double lsb = 5e-9;
+      // Sensor axes: x, -y, -z of the board; one count for rounding.
+      EXPECT_NEAR(x.counts[sensor][0], b.x() / lsb, 1.0);
+      EXPECT_NEAR(x.counts[sensor][1], -b.y() / lsb, 1.0);
+      EXPECT_NEAR(x.counts[sensor][2], -b.z() / lsb, 1.0);
+    }
+  }
 }
 
 }  // namespace

@@ -86,6 +86,7 @@ void RunLoop(const LoopFlags& f) {
     throw UsageError("--tracker none: the controller follows the Optotrak (--localizer optotrak)");
   }
   LevitationResult r;
+  nlohmann::json link_figures;  // the live board's link and the current monitor
   auto outbox = std::make_unique<runtime::LcmOutbox>(f.lcm_url, f.o.no_realtime ? 0 : 50);
   StopSignals signals;
   const runtime::CycleHook hook = LoopStatusHook(!f.json);
@@ -154,6 +155,12 @@ void RunLoop(const LoopFlags& f) {
                  cfg.control_source, cfg.duration_s);
     }
     r = rt.RunRealtime(nullptr, &StopSignals::Flag(), hook);
+    link_figures = hw::LinkFiguresJson(array);
+    const runtime::LcmCurrentMonitor::WaitCounters w = monitor.wait_counters();
+    link_figures["current_monitor"] = {{"received", monitor.received()},
+                                       {"window_waits", w.waits},
+                                       {"windows_uncovered", w.uncovered},
+                                       {"waited_ms", 1e3 * w.waited_s}};
     if (monitor.received() == 0) {
       r.failure += r.failure.empty() ? "" : "; ";
       r.failure += "no MAGLOC_CURRENTS_MEASURED arrived (is the amplifier bridge running?)";
@@ -167,6 +174,7 @@ void RunLoop(const LoopFlags& f) {
     j["sensors"] = f.sensors;
     j["coils"] = f.coils;
     j["tracker"] = tracker;
+    if (!link_figures.is_null()) j["link"] = link_figures;
     std::cout << j.dump(2) << "\n";
   } else {
     PrintSummary(cfg, r);

@@ -49,6 +49,29 @@ std::int64_t BoardClockMap::Observe(std::uint32_t board_us, std::int64_t arrival
   return mapped;
 }
 
+nlohmann::json LinkFiguresJson(const HardwareSensorArray& array) {
+  const DecoderCounters& d = array.decoder_counters();
+  const ConversionCounters& c = array.conversion_counters();
+  const HardwareCounters& h = array.counters();
+  const std::uint64_t wide = d.wide_frames;
+  return {{"frames", d.frames},
+          {"wide_frames", wide},
+          {"preamble_bytes", d.preamble_bytes},
+          {"garbage_bytes", d.garbage_bytes},
+          {"truncated_frames", d.truncated_frames},
+          {"bad_stop", d.bad_stop},
+          {"bad_terminator", d.bad_terminator},
+          {"bad_checksum", d.bad_checksum},
+          {"bad_header", d.bad_header},
+          {"overflow_axes", c.overflow_axes},
+          {"out_of_range_axes", c.out_of_range_axes},
+          {"losses", h.losses},
+          {"unexpected_kind", h.unexpected_kind},
+          {"missed_conversions", h.missed_conversions},
+          {"delay_mean_us", wide > 0 ? h.delay_sum_us / static_cast<double>(wide) : 0.0},
+          {"delay_max_us", h.delay_max_us}};
+}
+
 HardwareArrayOptions HardwareArrayOptionsFor(const std::string& sensor_name) {
   HardwareArrayOptions o;
   if (sensor_name == "hmc5983") o.expect = ExpectFrames::kThesis;

@@ -61,7 +61,8 @@ Bytes HandWide(int seed, std::uint32_t sequence = 7, std::uint32_t end_us = 1234
 Bytes HandThesis(int seed) {
   Bytes b = {'S', 'T', 'A', 'R', 'T'};
   for (int s = 0; s < 16; ++s) {
-    for (int a = 0; a < 3; ++a) PutBe(&b, static_cast<std::uint16_t>(seed * 50 + 3 * s + a - 900), 2);
+    for (int a = 0; a < 3; ++a)
+      PutBe(&b, static_cast<std::uint16_t>(seed * 50 + 3 * s + a - 900), 2);
   }
   for (char c : std::string("STOP\n")) b.push_back(static_cast<std::uint8_t>(c));
   b.push_back(0);
@@ -138,12 +139,18 @@ TEST(WideFrame, RoundTrip) {
 
 TEST(WideFrame, MixedKindsWithGarbageAreAllFoundAndCounted) {
   FrameDecoder d;
-  const Bytes b = Cat({{'h', 'i', '\n'}, HandThesis(1), HandWide(1), {'x', 'W', 'I', 'S'},
-                       HandWide(2), HandThesis(2), {'S', 'T', 'W', 'I', 'D'}, HandThesis(3),
+  const Bytes b = Cat({{'h', 'i', '\n'},
+                       HandThesis(1),
+                       HandWide(1),
+                       {'x', 'W', 'I', 'S'},
+                       HandWide(2),
+                       HandThesis(2),
+                       {'S', 'T', 'W', 'I', 'D'},
+                       HandThesis(3),
                        HandWide(3)});
   const auto frames = Decode(&d, b);
   ASSERT_EQ(frames.size(), 6u);
-  const FrameKind order[6] = {FrameKind::kThesis, FrameKind::kWide, FrameKind::kWide,
+  const FrameKind order[6] = {FrameKind::kThesis, FrameKind::kWide,   FrameKind::kWide,
                               FrameKind::kThesis, FrameKind::kThesis, FrameKind::kWide};
   for (int i = 0; i < 6; ++i) EXPECT_EQ(frames[i].kind, order[i]) << i;
   EXPECT_EQ(frames[2].counts[15][2], WideCount(2, 15, 2));
@@ -259,8 +266,8 @@ TEST(WideFrame, ConvertsWithItsOwnLsbAndLimit) {
   raw.kind = FrameKind::kWide;
   raw.lsb_pT = 5000;  // 0.05 mG
   raw.max_count = 2000000;
-  raw.counts[0] = {20000, 20000, 20000};           // 1 G on each sensor axis
-  raw.counts[1] = {-2000002, 2000000, -2000001};   // overflow code, highest, lowest valid
+  raw.counts[0] = {20000, 20000, 20000};          // 1 G on each sensor axis
+  raw.counts[1] = {-2000002, 2000000, -2000001};  // overflow code, highest, lowest valid
   raw.counts[2] = {2000001, 70000, 0};
   sensors::SensorFrame f;
   ConversionCounters c;

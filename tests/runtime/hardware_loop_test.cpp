@@ -1,7 +1,8 @@
 // The hardware loop rehearsed end to end, as two processes on one machine:
 //   magloc virtual-board --link PATH --plant --lcm URL     (the plant behind the firmware core)
 //   magloc levitate --sensors serial:PATH --coils lcm --tracker lcm --lcm URL --duration 5
-// The frames go through the firmware core, the 107-byte frames, the pty and the decoder; the
+// The frames go through the firmware core, the 107-byte frames (the second test: the wide
+// frames of the future sensor), the pty and the decoder; the
 // currents and the Optotrak over udpm on loopback. Stability is checked against the plant's
 // MAGLOC_TRUTH (levitate scores against it). Real time on a shared machine: the loop asks for
 // the 6th allocation row, as `demo` does, so the tilt is passively stable and a control cycle
@@ -107,6 +108,67 @@ TEST(HardwareLoopTest, LevitatesThroughTheVirtualBoardAndTheBusForFiveSeconds) {
   // rehearsal delivered 2854 of a stable run, so the bound asks only for well over a third.
   EXPECT_GT(j["localization_error_mm"]["optotrak"]["estimates"].get<long>(), 1500);
   EXPECT_EQ(j["watchdog_trips"].get<int>(), 0);
+}
+
+// Maglev in the loop with the future sensor, over the wide frames: the virtual board's 16
+// simulated future sensors (+-100 G, 0.05 mG, 1 kHz, 1 ms windows) behind the firmware core,
+// 228-byte frames carrying each window's time and length, the pty, the decoder; the
+// controller follows the maglev localizer, which subtracts G times the measured currents
+// averaged over each frame's window. That subtraction must be right to about 1e-4 of the coil
+// field, so the rehearsal removes what the pty cannot give: the coils are exact (no coil-model
+// error), the board's clock is the host's (--host-clock: a synchronized board; mapping a free
+// board clock from arrival times is off by the link's smallest delay), the sensors read the
+// plant's history 0.5 ms back, exactly averaged over their windows, and the amplifier bridge
+// reports every plant step (8 kHz). Same skip policy as above.
+TEST(HardwareLoopTest, MaglevInTheLoopWithTheFutureSensorForFiveSeconds) {
+  TempDir dir("magloc_wide_");
+  ASSERT_TRUE(dir.ok());
+  const std::string link = dir.Path("due"), board_log = dir.Path("board.log");
+  ChildProcess board(
+      {MAGLOC_BIN, "virtual-board", "--link", link, "--plant", "--lcm", kUrl, "--path", "circle",
+       "--coil-model-error", "none", "--no-self-test", "--sensor", "future", "--host-clock",
+       "--view-delay-ms", "0.5", "--measured-rate-hz", "8000"},
+      board_log);
+  ASSERT_TRUE(board.ok());
+  ASSERT_TRUE(WaitForPath(link)) << "the board never made its link";
+  const magloc::test::CliResult run =
+      RunShell(std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
+               " --coils lcm --tracker lcm --lcm '" + kUrl +
+               "' --localizer maglev --sensor future --board-clock-is-host --path circle "
+               "--duration 5 --coil-model-error none --allocation-rows 6 "
+               "--field-along-axis-mT 0.3 --json");
+  const int board_status = board.Stop();
+  const long plant_resyncs = PlantResyncs(board_log);
+  ASSERT_FALSE(run.out.empty()) << "levitate printed nothing (status " << run.status << ")\n"
+                                << run.err;
+  const nlohmann::json j = nlohmann::json::parse(run.out);
+  const nlohmann::json& maglev = j["localization_error_mm"]["maglev"];
+  const std::string figures =
+      "deadlines: " + j["deadlines"].dump() + "\nenvironment: " + j["environment"].dump() +
+      "\nplant bridge resyncs: " + std::to_string(plant_resyncs) + "\nmaglev: " + maglev.dump() +
+      "\nlevitate stderr: " + run.err + "\nboard: " + magloc::test::ReadFile(board_log);
+  if (!j["stable"].get<bool>()) {
+    std::string slow = TooSlow(j);
+    if (slow.empty() && plant_resyncs > 0) {
+      slow = "machine too slow for real time: the plant bridge stalled " +
+             std::to_string(plant_resyncs) + " times";
+    }
+    if (!slow.empty()) {
+      GTEST_SKIP() << slow << "; " << j["failure"].get<std::string>() << "\n" << figures;
+    }
+  }
+  EXPECT_TRUE(j["stable"].get<bool>()) << j["failure"].get<std::string>() << "\n" << figures;
+  EXPECT_EQ(run.status, 0) << run.err;
+  EXPECT_EQ(board_status, 0);
+  EXPECT_TRUE(j["truth_scored"].get<bool>());
+  EXPECT_GE(j["sim_time_s"].get<double>(), 4.9);
+  EXPECT_LT(j["tracking_error_mm"]["rms"].get<double>(), 1.0) << figures;
+  // Wide frames at about 1 kHz reached the maglev localizer, and it is what flies.
+  EXPECT_GT(j["frames"].get<long>(), 2500) << figures;
+  EXPECT_GT(maglev["estimates"].get<long>(), 2500) << figures;
+  EXPECT_GT(maglev["good_fraction"].get<double>(), 0.9) << figures;
+  EXPECT_LT(maglev["rms"].get<double>(), 1.0) << figures;
+  EXPECT_EQ(j["watchdog_trips"].get<int>(), 0) << figures;
 }
 
 TEST(HardwareLoopTest, WithoutTheAmplifierBridgeItSaysSo) {

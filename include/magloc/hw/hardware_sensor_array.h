@@ -25,6 +25,8 @@
 #include <memory>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "magloc/hw/frame_decoder.h"
 #include "magloc/hw/transport.h"
 #include "magloc/sensors/sensor_array.h"
@@ -75,6 +77,11 @@ struct HardwareArrayOptions {
   double stall_timeout_s = 2.0;   ///< No frame this long while streaming = device lost.
   bool stream = true;             ///< Send command 18 on every (re)connect.
 };
+
+/// The link's figures as JSON: frames of each kind, decoder faults, conversion counters,
+/// device losses, and for wide frames the missed conversions and the arrival delay beyond the
+/// smallest one (mean, max, us).
+nlohmann::json LinkFiguresJson(const class HardwareSensorArray& array);
 
 /// The options for a board of sensor `sensor_name`: "hmc5983" expects thesis frames, "future"
 /// wide frames, anything else either kind.

@@ -8,7 +8,8 @@
 //      period, W the window, t0 = Begin()), by the trapezoid rule over samples taken whenever
 //      Update() runs and a sample is due (every `sample_interval_s`, and at each window end;
 //      the field between samples is interpolated linearly, so a window's ends need no sample
-//      of their own). The mean then gets the spec's noise floor, quantization, ADC overflow and
+//      of their own), or exactly from SimWideOptions::window_mean when one is given (a plant
+//      with a history). The mean then gets the spec's noise floor, quantization, ADC overflow and
 //      rated-range masking (sensors::ApplyReadingErrors, the one reading model) and becomes
 //      counts on the chip's axes (x, -y, -z of the board: eq. 3-3); an overflowed axis reads
 //      the spec's overflow code.

@@ -18,6 +18,7 @@
 #include "magloc/app/commands.h"
 #include "magloc/app/stop_signals.h"
 #include "magloc/bus/lcm_bus.h"
+#include "magloc/calib/calibrated_sensor_array.h"
 #include "magloc/calib/calibration.h"
 #include "magloc/core/units.h"
 #include "magloc/hw/hardware_sensor_array.h"
@@ -79,6 +80,9 @@ struct SceneFlags {
   std::string faulty_bias;
   std::string currents;
   std::string magnet_model = "dipole";
+  std::string sensor = "hmc5983";  ///< virtual-board --sensor
+  double view_delay_ms = 0.0;      ///< virtual-board --view-delay-ms
+  bool host_clock = false;         ///< virtual-board --host-clock
   int garbage_every = 0;
   int truncate_every = 0;
   std::uint64_t seed = 1;
@@ -158,6 +162,10 @@ struct SceneFlags {
     o.faults.garbage_every_frames = garbage_every;
     o.faults.truncate_every_frames = truncate_every;
     o.faults.seed = seed;
+    o.sensor = sensor;
+    o.wide.seed = seed;
+    o.wide.view_delay_s = 1e-3 * view_delay_ms;
+    o.wide_host_clock = host_clock;
     if (!absent.empty()) {
       std::stringstream ss(absent);
       std::string item;
@@ -481,13 +489,16 @@ void RunSensors(const SensorsFlags& flags) {
                                    flags.calibration, cal->num_sensors(), array.num_sensors()));
     }
   }
+  // Every frame is read through the calibration wrapper (identity without --calibration).
+  calib::CalibratedSensorArray calibrated(
+      &array, cal ? calib::FrameCalibration(*cal) : calib::FrameCalibration());
   if (!stream) {  // --once (the default): command 17
     if (!array.SendCommand(fw::kCommandSnapshot, &error)) throw RunError("sensors: " + error);
     sensors::SensorFrame frame;
     const double start = NowS(), deadline = start + 3.0;
     sensors::ReadStatus s = sensors::ReadStatus::kTimeout;
     while (NowS() < deadline && !StopSignals::Flag().load()) {
-      s = array.Read(&frame, 0.2);
+      s = calibrated.Read(&frame, 0.2);
       if (s != sensors::ReadStatus::kTimeout) break;
     }
     if (s != sensors::ReadStatus::kOk) {
@@ -495,7 +506,6 @@ void RunSensors(const SensorsFlags& flags) {
                      (s == sensors::ReadStatus::kFault ? array.status() + "; " : std::string()) +
                      NoFrameReason(array, NowS() - start));
     }
-    if (cal) calib::ApplyCalibration(*cal, &frame);
     if (flags.json) {
       fmt::print("{}\n", FrameJson(0, frame, array).dump());
     } else {
@@ -517,7 +527,7 @@ void RunSensors(const SensorsFlags& flags) {
   while (!StopSignals::Flag().load()) {
     if (flags.frames > 0 && static_cast<long>(n) >= flags.frames) break;
     if (flags.duration_s > 0 && NowS() - t0 >= flags.duration_s) break;
-    const sensors::ReadStatus s = array.Read(&frame, 0.25);
+    const sensors::ReadStatus s = calibrated.Read(&frame, 0.25);
     if (s == sensors::ReadStatus::kFault) {
       if (n == 0 && array.counters().losses >= kGiveUpLosses) {
         throw RunError(fmt::format("sensors: gave up after {} reconnects: {}",
@@ -539,7 +549,6 @@ void RunSensors(const SensorsFlags& flags) {
       fmt::print(stderr, "magloc sensors: streaming again\n");
       last_status.clear();
     }
-    if (cal) calib::ApplyCalibration(*cal, &frame);
     if (flags.json) {
       const std::string line = FrameJson(n, frame, array).dump();
       std::fwrite(line.data(), 1, line.size(), stdout);
@@ -604,6 +613,19 @@ void RegisterVirtualBoard(CLI::App& root) {
   auto scene = std::make_shared<SceneFlags>();
   cmd->add_option("--link", *link, "Make PATH a symlink to the pty (removed on exit)")->required();
   scene->Add(cmd);
+  cmd->add_option("--sensor", scene->sensor,
+                  "hmc5983 (the thesis board: 107-byte frames at ~160 Hz) or future (a wide-frame "
+                  "board of section 6.1's sensor: 228-byte frames at 1 kHz)")
+      ->check(CLI::IsMember({"hmc5983", "future"}))
+      ->capture_default_str();
+  cmd->add_option("--view-delay-ms", scene->view_delay_ms,
+                  "--sensor future: the sensors read the field this long ago (ms; with --plant "
+                  "and --host-clock, from the plant's history)")
+      ->check(CLI::Range(0.0, 20.0))
+      ->capture_default_str();
+  cmd->add_flag("--host-clock", scene->host_clock,
+                "--sensor future: the board's clock is the host's CLOCK_REALTIME (levitate "
+                "--board-clock-is-host)");
   auto plant = std::make_shared<PlantBoardFlags>();
   cmd->add_flag("--plant", plant->enabled,
                 "Run the simulated rig behind the board: coil currents from MAGLOC_CURRENTS, the "
@@ -621,6 +643,10 @@ void RegisterVirtualBoard(CLI::App& root) {
   AddCoilModelErrorOption(
       cmd, &plant->coil_model_error,
       "With --plant: how the real coils differ from the model (none|realistic|FRACTION)")
+      ->capture_default_str();
+  cmd->add_option("--measured-rate-hz", plant->measured_rate_hz,
+                  "With --plant: MAGLOC_CURRENTS_MEASURED rate (Hz; at most one per plant step)")
+      ->check(CLI::Range(10.0, 1e5))
       ->capture_default_str();
   cmd->add_option("--latency-ms", plant->latency_ms,
                   "With --plant: command -> current applied at the amplifiers (ms)")

@@ -1,6 +1,8 @@
 // Replay of a recorded log (see replay.h).
 #include "magloc/replay/replay.h"
 
+#include "magloc/calib/calibrated_sensor_array.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -16,6 +18,7 @@
 
 #include "magloc/bus/channels.h"
 #include "magloc/bus/log_checks.h"
+#include "magloc/calib/calibrated_sensor_array.h"
 #include "magloc/calib/sim_session.h"
 #include "magloc/core/units.h"
 #include "magloc/lcmt_magnet_pose.hpp"
@@ -258,10 +261,7 @@ ReplayResult RunReplay(const bus::Recording& rec, const runtime::ReplayStreams& 
   runtime::ReplaySession::RunOptions ro;
   ro.window_us = result.window_us;
   ro.eddy_model_tau_s = std::isnan(cfg.eddy_model_ms) ? rig.eddy_tau_s : cfg.eddy_model_ms * 1e-3;
-  if (calibrated) {
-    const calib::ArrayCalibration* c = io.calibration;
-    ro.frame_calibration = [c](sensors::SensorFrame* fr) { calib::ApplyCalibration(*c, fr); };
-  }
+  if (calibrated) ro.calibration = calib::FrameCalibration(*io.calibration);
   ro.outbox = &outbox;
   ro.description = description;
   const long total = static_cast<long>(frames.size());

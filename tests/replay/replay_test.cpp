@@ -58,7 +58,7 @@ Log MakeLog(const Rig& rig, int n, int odd) {
   log.rec.source = "test";
   for (int k = 0; k < n; ++k) {
     const std::int64_t t = 1000000 + 10000 * static_cast<std::int64_t>(k);
-    bus::RecordedSample s;
+    sensors::RecordedSample s;
     s.utime = t;
     s.frame.Reset(rig.num_sensors(), t);
     s.has_truth = true;

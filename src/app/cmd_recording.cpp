@@ -29,6 +29,7 @@
 #include "magloc/calib/array_fit.h"
 #include "magloc/calib/calibrated_sensor_array.h"
 #include "magloc/calib/calibration.h"
+#include "magloc/calib/calibration_run.h"
 #include "magloc/calib/coil_identification.h"
 #include "magloc/calib/coil_test.h"
 #include "magloc/calib/sim_session.h"
@@ -711,13 +712,6 @@ std::vector<sensors::RecordedSample> WithTruth(const bus::Recording& rec, const 
   return out;
 }
 
-// Frames with at least one valid axis reading.
-std::size_t CountReadable(const std::vector<sensors::RecordedSample>& samples) {
-  std::size_t n = 0;
-  for (const auto& s : samples) n += s.frame.num_valid() > 0 ? 1 : 0;
-  return n;
-}
-
 void CheckDataKind(calib::DataKind kind, const bus::Recording& rec, const std::string& path) {
   if (kind == calib::DataKind::kMaglev && !rec.has_currents()) {
     throw UsageError(path + ": --data maglev needs coil currents in the log (MAGLOC_CURRENTS)");
@@ -748,126 +742,90 @@ void RunCalibrate(const CalibrateFlags& f) {
   if (!f.injected.empty()) {
     injected = std::make_unique<calib::ArrayCalibration>(LoadCal(f.injected, rig));
   }
-  const std::vector<sensors::RecordedSample> all = WithTruth(rec, f.in);
-  const std::size_t readable = CountReadable(all);
-  if (readable < 20) {
-    throw RunError(fmt::format("{}: {} of {} frames with truth have a valid reading (all axes "
-                               "invalid, non-finite or saturated); at least 20 are needed to "
-                               "calibrate", f.in, readable, all.size()));
-  }
-  std::vector<sensors::RecordedSample> train, held;
-  calib::SplitHeldOut(all, f.block, f.every, &train, &held);
-  if (held.empty() || train.size() < 20) {
-    throw RunError(fmt::format("{}: {} frames with truth are too few to calibrate with held-out validation", f.in,
-                               all.size()));
-  }
-  calib::FitOptions fo;
-  fo.fit_position = !f.no_position;
-  fo.fit_polynomial = !f.no_polynomial;
+  calib::CalibrationRunConfig cfg;
+  cfg.kind = kind;
+  cfg.block_frames = f.block;
+  cfg.every_blocks = f.every;
+  cfg.fit_position = !f.no_position;
+  cfg.fit_polynomial = !f.no_polynomial;
+  if (const std::string e = cfg.Validate(); !e.empty()) throw UsageError(e);
+  // The coil model: the rig's (or identified) coils move their field with the calibrated
+  // sensor positions; a measured gain matrix (coil-test --save-model) cannot, and is used as is.
   std::unique_ptr<physics::CoilArrayField> coils;
-  Eigen::MatrixXd G;
-  const Eigen::MatrixXd* Gp = nullptr;
+  calib::CoilModelForFit coil_model;
   if (kind == calib::DataKind::kMaglev) {
     coils = std::make_unique<physics::CoilArrayField>(MakeCoils(rig));
-    fo.coils = coils.get();
-    G = ModelGainMatrix(rig, f.coil_model);
-    Gp = &G;
+    coil_model.coils = coils.get();
+    const Eigen::MatrixXd G = ModelGainMatrix(rig, f.coil_model);
+    const physics::CoilArrayField* c = coils.get();
+    coil_model.gain = [physical_coils, G, c](const Rig& at) {
+      return physical_coils ? physics::GainMatrix(at, *c) : G;
+    };
   }
   Progress pfit("calibrate: fitting sensors", rig.num_sensors());
-  std::vector<calib::SensorFitReport> reports;
-  calib::ArrayCalibration cal;
+  std::unique_ptr<Progress> pval;
+  calib::CalibrationRunProgress progress;
+  progress.fit = ProgressFn(&pfit);
+  progress.validate = [&](int done, int total) {
+    if (!pval) {
+      pfit.Finish();
+      pval = std::make_unique<Progress>("calibrate: held-out validation", total);
+    }
+    pval->Update(done);
+  };
+  calib::CalibrationRunResult run;
   try {
-    cal = calib::FitArrayCalibration(rig, train, fo, &reports, ProgressFn(&pfit));
-  } catch (const std::invalid_argument& e) {
-    throw RunError(e.what());
+    run = calib::RunCalibration(rig, WithTruth(rec, f.in), cfg, coil_model, f.in, progress);
+  } catch (const calib::CalibrationRunFailed& e) {
+    throw RunError(std::string(e.what()) + "; calibration not written");
   }
-  pfit.Finish();
-  cal.description = fmt::format("fit from {} ({} data, {} training frames, {} held out)", f.in, f.data,
-                                train.size(), held.size());
-  Progress pval("calibrate: held-out validation", static_cast<long>(2 * held.size()));
-  const localize::LocalizerOptions lo = CalibrationLocalizer(
-      Gp != nullptr ? localize::LocalizerKind::kMaglev : localize::LocalizerKind::kDipole);
-  const calib::ErrorSummary before = calib::Summarize(
-      calib::LocalizeAndCompare(rig, held, nullptr, Gp, lo, [&](int d, int) { pval.Update(d); }));
-  // With a calibration the coil model sees the sensors where they are.
-  Eigen::MatrixXd G_after;
-  if (Gp != nullptr && physical_coils) {
-    Rig moved = rig;
-    calib::ApplyCalibration(cal, &moved);
-    G_after = physics::GainMatrix(moved, *coils);
-  } else if (Gp != nullptr) {
-    G_after = G;
-  }
-  const calib::ErrorSummary after = calib::Summarize(calib::LocalizeAndCompare(
-      rig, held, &cal, Gp != nullptr ? &G_after : nullptr, lo,
-      [&](int d, int) { pval.Update(static_cast<long>(held.size()) + d); }));
-  pval.Finish();
-  if (after.frames == after.failed) {
-    throw RunError(fmt::format("{}: 0 of {} held-out frames localized with the fitted calibration "
-                               "({} without it); calibration not written", f.in, after.frames,
-                               before.frames - before.failed));
-  }
-  int unfitted = 0;
-  for (const auto& r : reports) unfitted += r.frames == 0 ? 1 : 0;
-  if (unfitted > 0) {
-    std::cerr << fmt::format("warning: {} of {} sensors had no valid readings and are left "
-                             "uncalibrated\n", unfitted, reports.size());
+  if (pval) pval->Finish();
+  calib::ArrayCalibration& cal = run.calibration;
+  cal.description = fmt::format("fit from {} ({} data, {} training frames, {} held out)", f.in,
+                                f.data, run.training_frames, run.held_out_frames);
+  if (run.unfitted_sensors > 0) {
+    std::cerr << fmt::format(
+        "warning: {} of {} sensors had no valid readings and are left "
+        "uncalibrated\n",
+        run.unfitted_sensors, run.reports.size());
   }
   try {
     calib::SaveCalibration(cal, f.out);
   } catch (const std::runtime_error& e) {
     throw RunError(e.what());
   }
-  double rms_before = 0, rms_after = 0;
-  for (const auto& r : reports) {
-    rms_before += r.rms_before_T * r.rms_before_T;
-    rms_after += r.rms_after_T * r.rms_after_T;
-  }
-  rms_before = std::sqrt(rms_before / std::max<std::size_t>(1, reports.size()));
-  rms_after = std::sqrt(rms_after / std::max<std::size_t>(1, reports.size()));
+  const calib::ErrorSummary& before = run.before;
+  const calib::ErrorSummary& after = run.after;
+  const double rms_before = run.fit_rms_before_T, rms_after = run.fit_rms_after_T;
 
   json j{{"before", CalibSummaryJson(before)},
          {"after", CalibSummaryJson(after)},
          {"data", f.data},
          {"in", f.in},
          {"out", f.out},
-         {"training_frames", train.size()},
-         {"held_out_frames", held.size()},
+         {"training_frames", run.training_frames},
+         {"held_out_frames", run.held_out_frames},
          {"fit_residual_rms_gauss",
           {{"before", kGaussPerTesla * rms_before}, {"after", kGaussPerTesla * rms_after}}}};
   if (injected) {
-    const calib::ArrayCalibration& inj = *injected;
-    double rot = 0, pos = 0, gain = 0, off = 0, rot0 = 0, pos0 = 0, gain0 = 0, off0 = 0;
-    int ns = std::min(inj.num_sensors(), cal.num_sensors());
-    for (int s = 0; s < ns; ++s) {
-      const auto& a = inj.sensors[static_cast<std::size_t>(s)];
-      const auto& b = cal.sensors[static_cast<std::size_t>(s)];
-      rot += (a.rotation - b.rotation).squaredNorm();
-      rot0 += a.rotation.squaredNorm();
-      pos += (a.position_offset_m - b.position_offset_m).squaredNorm();
-      pos0 += a.position_offset_m.squaredNorm();
-      for (int k = 0; k < 3; ++k) {
-        const auto& x = a.axes[static_cast<std::size_t>(k)];
-        const auto& y = b.axes[static_cast<std::size_t>(k)];
-        gain += (x.gain - y.gain) * (x.gain - y.gain);
-        gain0 += (x.gain - 1) * (x.gain - 1);
-        off += (x.offset_T - y.offset_T) * (x.offset_T - y.offset_T);
-        off0 += x.offset_T * x.offset_T;
-      }
-    }
-    const double m = 3.0 * ns;
+    const calib::CalibrationComparison c = calib::CompareCalibrations(*injected, cal);
+    const auto pair = [](double injected_v, double residual_v) {
+      return json{{"injected", injected_v}, {"residual", residual_v}};
+    };
     j["recovered_vs_injected_rms"] = {
-        {"rotation_deg", {{"injected", std::sqrt(rot0 / m) * 180 / kPi}, {"residual", std::sqrt(rot / m) * 180 / kPi}}},
-        {"position_mm", {{"injected", kMmPerM * std::sqrt(pos0 / m)}, {"residual", kMmPerM * std::sqrt(pos / m)}}},
-        {"gain", {{"injected", std::sqrt(gain0 / m)}, {"residual", std::sqrt(gain / m)}}},
+        {"rotation_deg",
+         pair(c.rotation_injected_rad * 180 / kPi, c.rotation_residual_rad * 180 / kPi)},
+        {"position_mm", pair(kMmPerM * c.position_injected_m, kMmPerM * c.position_residual_m)},
+        {"gain", pair(c.gain_injected, c.gain_residual)},
         {"offset_gauss",
-         {{"injected", kGaussPerTesla * std::sqrt(off0 / m)}, {"residual", kGaussPerTesla * std::sqrt(off / m)}}}};
+         pair(kGaussPerTesla * c.offset_injected_T, kGaussPerTesla * c.offset_residual_T)}};
   }
   if (f.json) {
     std::cout << j.dump(2) << "\n";
   } else {
-    std::cout << fmt::format("calibrated {} sensors from {} ({} frames, {} held out) -> {}\n", rig.num_sensors(),
-                             f.in, train.size(), held.size(), f.out);
+    std::cout << fmt::format("calibrated {} sensors from {} ({} frames, {} held out) -> {}\n",
+                             rig.num_sensors(), f.in, run.training_frames, run.held_out_frames,
+                             f.out);
     // A figure over no frame is "-", never 0.
     const auto mm = [](const calib::ErrorSummary& e) {
       return e.frames > e.failed ? fmt::format("{:9.4f}", kMmPerM * e.mean_position_error_m)

@@ -3,6 +3,7 @@ magloc_test(recording_test SOURCES ../bus/recording_test.cpp DEPS magloc_bus mag
   LABELS quick TIMEOUT 60)
 magloc_test(calib_test SOURCES calibration_test.cpp array_fit_test.cpp coil_test_test.cpp
   coil_identification_test.cpp localizer_oracle_test.cpp calibrated_sensor_array_test.cpp
+  calibration_run_test.cpp
   ../support/autodiff_pose_fit.cpp
   DEPS magloc_calib
   LABELS quick TIMEOUT 120)

@@ -1,0 +1,128 @@
+// calib::RunCalibration (the pipeline of `magloc calibrate`) on simulated sessions: the split,
+// the fit and the held-out validation through the runtime's localizer; the refusals that keep
+// a figure from being computed over nothing; and CompareCalibrations against hand-computed rms.
+#include "magloc/calib/calibration_run.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "magloc/calib/sim_session.h"
+#include "magloc/core/rig.h"
+
+namespace magloc::calib {
+namespace {
+
+Rig TestRig() { return LoadRig(DefaultRigPath()); }
+
+std::vector<sensors::RecordedSample> Session(const Rig& rig, const ArrayCalibration& errors,
+                                             double duration_s) {
+  SessionOptions o;
+  o.duration_s = duration_s;
+  o.rate_hz = 20.0;
+  o.seed = 7;
+  return SimulateSession(rig, o, errors);
+}
+
+TEST(CalibrationRunTest, FitsOnTheTrainingBlocksAndCutsTheHeldOutError) {
+  const Rig rig = TestRig();
+  const ArrayCalibration injected = DrawSensorErrors(rig.num_sensors(), 3);
+  const auto samples = Session(rig, injected, 25.0);  // 500 frames
+  ASSERT_EQ(samples.size(), 500u);
+  CalibrationRunConfig cfg;
+  cfg.block_frames = 10;
+  cfg.every_blocks = 5;  // 50 blocks, every 5th held out: 10 blocks of 10
+  int fit_calls = 0, last_validate = 0, validate_total = 0;
+  CalibrationRunProgress progress;
+  progress.fit = [&](int, int) { ++fit_calls; };
+  progress.validate = [&](int done, int total) {
+    EXPECT_GE(done, last_validate);  // one count over both passes, never back
+    last_validate = done;
+    validate_total = total;
+  };
+  const CalibrationRunResult r = RunCalibration(rig, samples, cfg, {}, "session", progress);
+  EXPECT_EQ(r.held_out_frames, 100u);
+  EXPECT_EQ(r.training_frames, 400u);
+  EXPECT_EQ(fit_calls, rig.num_sensors());
+  EXPECT_EQ(validate_total, 200);
+  EXPECT_EQ(r.before.frames, 100);
+  EXPECT_EQ(r.after.frames, 100);
+  EXPECT_EQ(r.after.failed, 0);
+  EXPECT_EQ(r.unfitted_sensors, 0);
+  EXPECT_GT(r.before.mean_position_error_m, 4.0 * r.after.mean_position_error_m);
+  EXPECT_LT(r.fit_rms_after_T, 0.5 * r.fit_rms_before_T);
+  const CalibrationComparison c = CompareCalibrations(injected, r.calibration);
+  EXPECT_EQ(c.sensors, rig.num_sensors());
+  EXPECT_LT(c.rotation_residual_rad, 0.3 * c.rotation_injected_rad);
+  EXPECT_LT(c.gain_residual, 0.3 * c.gain_injected);
+  EXPECT_LT(c.offset_residual_T, 0.3 * c.offset_injected_T);
+}
+
+TEST(CalibrationRunTest, FramesWithoutOneValidReadingAreRefusedWithTheirCount) {
+  const Rig rig = TestRig();
+  auto samples = Session(rig, ArrayCalibration::Identity(rig.num_sensors()), 5.0);
+  for (auto& s : samples) {
+    s.frame.field_T.setConstant(std::numeric_limits<double>::quiet_NaN());
+    s.frame.valid.fill(false);
+  }
+  try {
+    RunCalibration(rig, samples, CalibrationRunConfig{}, {}, "nan.lcmlog");
+    FAIL() << "no exception";
+  } catch (const CalibrationRunFailed& e) {
+    EXPECT_NE(std::string(e.what()).find("nan.lcmlog: 0 of 100 frames"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(CalibrationRunTest, TooFewFramesToHoldOutAreRefused) {
+  const Rig rig = TestRig();
+  const auto samples = Session(rig, ArrayCalibration::Identity(rig.num_sensors()), 1.5);  // 30
+  CalibrationRunConfig cfg;
+  cfg.block_frames = 5;
+  cfg.every_blocks = 2;  // 6 blocks of 5, every 2nd held out: 15 to train, below the fit's 20
+  std::vector<sensors::RecordedSample> train, held;
+  SplitHeldOut(samples, cfg.block_frames, cfg.every_blocks, &train, &held);
+  ASSERT_LT(train.size(), 20u);
+  ASSERT_GE(samples.size(), 20u);  // readable enough: it is the split that leaves too few
+  EXPECT_THROW(RunCalibration(rig, samples, cfg, {}, "short"), CalibrationRunFailed);
+}
+
+TEST(CalibrationRunTest, ConfigAndMaglevWithoutCoilModelAreUsageErrors) {
+  CalibrationRunConfig cfg;
+  EXPECT_EQ(cfg.Validate(), "");
+  cfg.block_frames = 0;
+  EXPECT_NE(cfg.Validate().find("--block"), std::string::npos);
+  cfg.block_frames = 10;
+  cfg.every_blocks = 1;
+  EXPECT_NE(cfg.Validate().find("--every"), std::string::npos);
+  const Rig rig = TestRig();
+  const auto samples = Session(rig, ArrayCalibration::Identity(rig.num_sensors()), 2.0);
+  CalibrationRunConfig maglev;
+  maglev.kind = DataKind::kMaglev;
+  EXPECT_THROW(RunCalibration(rig, samples, maglev, {}, "m"), std::invalid_argument);
+}
+
+TEST(CalibrationRunTest, ComparisonIsTheRmsPerComponentOverTheSharedSensors) {
+  ArrayCalibration a = ArrayCalibration::Identity(2);
+  ArrayCalibration b = ArrayCalibration::Identity(3);
+  a.sensors[0].axes[0].gain = 1.3;  // injected gain error 0.3 on 1 of 6 components
+  b.sensors[0].axes[0].gain = 1.2;  // 0.1 left
+  a.sensors[1].position_offset_m = {0.0, 0.0, 2e-3};  // 2 mm on 1 of 6 components, all left
+  a.sensors[1].rotation = {0.0, 0.06, 0.0};
+  b.sensors[1].rotation = {0.0, 0.06, 0.0};  // recovered exactly
+  const CalibrationComparison c = CompareCalibrations(a, b);
+  EXPECT_EQ(c.sensors, 2);
+  EXPECT_NEAR(c.gain_injected, std::sqrt(0.09 / 6.0), 1e-12);
+  EXPECT_NEAR(c.gain_residual, std::sqrt(0.01 / 6.0), 1e-12);
+  EXPECT_NEAR(c.position_injected_m, std::sqrt(4e-6 / 6.0), 1e-15);
+  EXPECT_NEAR(c.position_residual_m, c.position_injected_m, 1e-15);
+  EXPECT_NEAR(c.rotation_injected_rad, std::sqrt(0.0036 / 6.0), 1e-12);
+  EXPECT_EQ(c.rotation_residual_rad, 0.0);
+  EXPECT_EQ(c.offset_injected_T, 0.0);
+  EXPECT_EQ(CompareCalibrations(ArrayCalibration::Identity(0), b).sensors, 0);
+}
+
+}  // namespace
+}  // namespace magloc::calib

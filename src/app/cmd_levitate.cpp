@@ -37,6 +37,7 @@
 #include "magloc/runtime/recording_outbox.h"
 #include "magloc/sensors/sensor_spec.h"
 #include "magloc/sim/alternation_timing.h"
+#include "magloc/sim/in_place_coil_test.h"
 #include "magloc/sim/study.h"
 
 namespace magloc::app {
@@ -103,58 +104,42 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
       throw UsageError(std::string("--coil-model: ") + e.what());
     }
   }
-  const int frames = CoilTestFrames(o.coil_model, identify ? 10 : 9);
-  // The coil test of section 4.2.2, run in place on the same (perturbed) plant coils the
-  // levitation sim will use, read by the run's own sensor model.
-  Rig plant_rig = rig;
-  plant_rig.coils = PerturbCoils(rig.coils, cfg->coil_error, cfg->seed);
-  const Eigen::MatrixXd plant_G =
-      physics::GainMatrix(plant_rig, physics::MakeCoilArray(plant_rig, cfg->plant_field));
-  const Eigen::MatrixXd model_G =
-      physics::GainMatrix(rig, physics::MakeCoilArray(rig, cfg->model_field));
-  const sensors::SensorSpec spec = sensors::SensorSpecByName(cfg->sensor);
-  calib::CoilTestSimOptions t;
-  t.frames_per_step = frames;
-  t.rate_hz = spec.rate_Hz > 0 ? spec.rate_Hz : 1000.0;
-  t.noise_T = spec.noise_floor_T;
-  t.lsb_T = spec.lsb_T;
-  t.max_count = spec.lsb_T > 0 ? spec.max_count : 1 << 30;
-  t.range_T = spec.range_T;
-  t.overload_offset_sigma_T = spec.overload_offset_sigma_T;
-  t.set_reset_period_s = spec.set_reset_period_s;
-  t.seed = cfg->seed + 7919;
-  const calib::CoilTestAnalysis a =
-      calib::AnalyzeCoilTest(rig, calib::SimulateCoilTest(rig, plant_G, t), model_G, spec);
+  sim::InPlaceCoilTestConfig t;
+  t.frames_per_step = CoilTestFrames(o.coil_model, identify ? 10 : 9);
+  t.empirical = empirical;
+  t.sensor = cfg->sensor;
+  t.coil_error = cfg->coil_error;
+  t.seed = cfg->seed;
+  t.plant_field = cfg->plant_field;
+  t.model_field = cfg->model_field;
+  sim::InPlaceCoilTestResult r;
+  try {
+    r = sim::RunInPlaceCoilTest(rig, t);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--coil-model: ") + e.what());
+  }
   if (empirical) {
     if (!quiet) {
-      fmt::print(stderr, "coil model: in-place coil test ({} frames/step, {} sensor): empirical G "
+      fmt::print(stderr,
+                 "coil model: in-place coil test ({} frames/step, {} sensor): empirical G "
                  "off the plant by {:.2e} (physical model {:.2e})\n",
-                 frames, cfg->sensor, calib::GainMatrixRelativeError(a.empirical_G, plant_G),
-                 calib::GainMatrixRelativeError(model_G, plant_G));
+                 t.frames_per_step, cfg->sensor, r.empirical_G_error, r.physical_G_error);
     }
-    return std::make_shared<const Eigen::MatrixXd>(a.empirical_G);
+    return r.empirical_G;
   }
-  calib::CoilIdentificationOptions io;
-  io.field = cfg->model_field;
-  const calib::CoilIdentification id = calib::IdentifyCoils(rig, a, io);
-  cfg->model_coils = id.Specs();
+  cfg->model_coils = r.identified_coils;
   if (!quiet) {
-    Rig id_rig = rig;
-    id_rig.coils = cfg->model_coils;
-    const Eigen::MatrixXd id_G =
-        physics::GainMatrix(id_rig, physics::MakeCoilArray(id_rig, cfg->model_field));
-    const calib::CoilParameterError e = calib::CompareCoils(id, plant_rig.coils);
-    const calib::CoilParameterError e0 = calib::CompareCoils(rig.coils, plant_rig.coils);
+    const calib::CoilParameterError& e = r.identified_vs_plant;
+    const calib::CoilParameterError& e0 = r.nominal_vs_plant;
     fmt::print(stderr,
                "coil model: in-place coil test ({} frames/step, {} sensor), coils identified "
                "({} failed): gain rms {:.2e} (nominal {:.2e}), centre rms {:.3f} mm ({:.3f}), "
                "tilt rms {:.3f} deg ({:.3f}); {}/{} within 3 sigma; G off the plant by {:.2e} "
                "(empirical {:.2e}, physical {:.2e})\n",
-               frames, cfg->sensor, id.failed, e.gain_rms, e0.gain_rms, e.centre_rms_m * 1e3,
-               e0.centre_rms_m * 1e3, e.tilt_rms_rad * 180 / kPi, e0.tilt_rms_rad * 180 / kPi,
-               e.within_3_sigma, e.coils, calib::GainMatrixRelativeError(id_G, plant_G),
-               calib::GainMatrixRelativeError(a.empirical_G, plant_G),
-               calib::GainMatrixRelativeError(model_G, plant_G));
+               t.frames_per_step, cfg->sensor, r.failed_coils, e.gain_rms, e0.gain_rms,
+               e.centre_rms_m * 1e3, e0.centre_rms_m * 1e3, e.tilt_rms_rad * 180 / kPi,
+               e0.tilt_rms_rad * 180 / kPi, e.within_3_sigma, e.coils, r.identified_G_error,
+               r.empirical_G_error, r.physical_G_error);
   }
   return nullptr;
 }

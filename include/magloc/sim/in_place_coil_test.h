@@ -1,0 +1,54 @@
+// The coil test of section 4.2.2 run in place on a simulated plant (`--coil-model
+// calibrated[:FRAMES]` / `empirical[:FRAMES]` on `sim levitate`, `demo`, `levitate --sensors
+// sim`, the study): the plant's (perturbed) coils driven step by step, read by the run's own
+// sensor model, analysed, and either each coil identified (gain, centre, tilt) or the measured
+// gain matrix kept as the lab's coil model. The figures say how far each model is from the
+// plant; the caller prints them.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "magloc/calib/coil_identification.h"
+#include "magloc/core/coil_model_error.h"
+#include "magloc/core/rig.h"
+#include "magloc/physics/coil_field.h"
+
+namespace magloc::sim {
+
+struct InPlaceCoilTestConfig {
+  int frames_per_step = 32;
+  /// True: keep the measured gain matrix (empirical); false: identify every coil.
+  bool empirical = false;
+  std::string sensor = "hmc5983";  ///< The run's sensor (sensors::SensorSpecByName).
+  CoilModelError coil_error;       ///< The plant's coils: the nominal ones perturbed so.
+  std::uint64_t seed = 1;          ///< The run's seed (coil perturbation; the test's noise).
+  physics::CoilModelKind plant_field = physics::CoilModelKind::kTable;
+  physics::CoilModelKind model_field = physics::CoilModelKind::kTable;
+  /// "" when usable, else "key: what is wrong".
+  std::string Validate() const;
+};
+
+struct InPlaceCoilTestResult {
+  /// The measured gain matrix (3S x N, T/A): the coil model when `empirical`.
+  std::shared_ptr<const Eigen::MatrixXd> empirical_G;
+  /// The identified coils (a coil that failed keeps its nominal parameters); empty when
+  /// `empirical`.
+  std::vector<CoilSpec> identified_coils;
+  int failed_coils = 0;
+  calib::CoilParameterError identified_vs_plant;  ///< When identified.
+  calib::CoilParameterError nominal_vs_plant;
+  /// Relative error of each gain matrix against the plant's (calib::GainMatrixRelativeError).
+  double identified_G_error = 0.0;  ///< When identified.
+  double empirical_G_error = 0.0;
+  double physical_G_error = 0.0;  ///< The nominal coils' model.
+};
+
+/// @throws std::invalid_argument for an invalid config or an unknown sensor.
+InPlaceCoilTestResult RunInPlaceCoilTest(const Rig& rig, const InPlaceCoilTestConfig& config);
+
+}  // namespace magloc::sim

@@ -58,4 +58,31 @@ InPlaceCoilTestResult RunInPlaceCoilTest(const Rig& rig, const InPlaceCoilTestCo
   return r;
 }
 
+std::string BoardCoilTestConfig::Validate() const {
+  if (frames_per_step < 1 || frames_per_step > 1000) {
+    return fmt::format("--frames-per-step: expected 1..1000, got {}", frames_per_step);
+  }
+  return "";
+}
+
+BoardCoilTestRun SimulateBoardCoilTest(const Rig& rig, const BoardCoilTestConfig& config,
+                                       const std::function<void(int, int)>& progress) {
+  if (const std::string e = config.Validate(); !e.empty()) throw std::invalid_argument(e);
+  BoardCoilTestRun run;
+  Rig plant_rig = rig;
+  plant_rig.coils = PerturbCoils(rig.coils, config.coil_error, config.seed);
+  run.plant_coils = plant_rig.coils;
+  run.plant_G = physics::GainMatrix(
+      plant_rig, physics::MakeCoilArray(plant_rig, physics::CoilModelKind::kExact));
+  calib::CoilTestSimOptions o;
+  o.frames_per_step = config.frames_per_step;
+  o.seed = config.seed;
+  const sensors::SensorSpec hmc = sensors::Hmc5983Gain7();
+  o.range_T = hmc.range_T;
+  o.overload_offset_sigma_T = hmc.overload_offset_sigma_T;
+  o.set_reset_period_s = hmc.set_reset_period_s;
+  run.samples = calib::SimulateCoilTest(rig, run.plant_G, o, progress);
+  return run;
+}
+
 }  // namespace magloc::sim

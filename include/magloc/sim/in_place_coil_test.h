@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -17,6 +18,7 @@
 #include "magloc/core/coil_model_error.h"
 #include "magloc/core/rig.h"
 #include "magloc/physics/coil_field.h"
+#include "magloc/sensors/recorded_sample.h"
 
 namespace magloc::sim {
 
@@ -50,5 +52,27 @@ struct InPlaceCoilTestResult {
 
 /// @throws std::invalid_argument for an invalid config or an unknown sensor.
 InPlaceCoilTestResult RunInPlaceCoilTest(const Rig& rig, const InPlaceCoilTestConfig& config);
+
+/// The board's coil test on a simulated plant (`magloc coil-test --source sim`): the plant's
+/// coils are the rig's perturbed by `coil_error` (seeded), their field computed exactly, and the
+/// board's sensor reads every step (the HMC5983 at gain 7: rated range masked, post-overload
+/// offsets, set/reset; calib::CoilTestSimOptions' rate, noise and quantization).
+struct BoardCoilTestConfig {
+  int frames_per_step = 8;
+  CoilModelError coil_error;
+  std::uint64_t seed = 1;
+  /// "" when usable, else "--flag: what is wrong".
+  std::string Validate() const;
+};
+
+struct BoardCoilTestRun {
+  std::vector<sensors::RecordedSample> samples;  ///< What the board recorded.
+  std::vector<CoilSpec> plant_coils;             ///< The truth, for scoring an analysis.
+  Eigen::MatrixXd plant_G;                       ///< 3S x N (T/A), exact field.
+};
+
+/// `progress(done, total)` per simulated step. @throws std::invalid_argument for a bad config.
+BoardCoilTestRun SimulateBoardCoilTest(const Rig& rig, const BoardCoilTestConfig& config,
+                                       const std::function<void(int, int)>& progress = nullptr);
 
 }  // namespace magloc::sim

@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <thread>
 
 #include <fmt/format.h>
@@ -32,12 +33,17 @@
 #include "magloc/lcmt_coil_currents.hpp"
 #include "magloc/physics/coil_field.h"
 #include "magloc/runtime/lcm_devices.h"
+#include "magloc/runtime/scoped_fifo.h"
 
 namespace magloc::app {
 
 namespace {
 
 constexpr int kBridgePriority = 70;  ///< The plant bridge's SCHED_FIFO priority.
+/// liblcm's reader threads of the LCM devices `levitate` reads from: above the runtime's
+/// localizer and estimator threads (75 and below), under its controller (80). Their work per
+/// message is a few microseconds; what waits on them is the localizer (measured currents).
+constexpr int kLoopReaderPriority = 78;
 
 runtime::CycleHook LoopStatusHook(bool enabled) {
   if (!enabled) return nullptr;
@@ -118,11 +124,17 @@ void RunLoop(const LoopFlags& f) {
     ao.board_clock_is_host = f.board_clock_is_host;
     hw::HardwareSensorArray array(std::move(transport), ao);
     if (!array.Connect(&error)) throw RunError("--sensors " + f.sensors + ": " + error);
+    // The LCM devices are built under SCHED_FIFO so that the reader threads liblcm starts
+    // for them inherit it (scoped_fifo.h): as SCHED_OTHER threads they were starved by the
+    // loop's FIFO threads and delivered the measured currents milliseconds late.
+    std::optional<runtime::ScopedThreadFifo> readers;
+    if (!f.o.no_realtime) readers.emplace(kLoopReaderPriority);
     runtime::LcmCoilDriver coils(f.lcm_url, rig);
     runtime::LcmCurrentMonitor monitor(f.lcm_url, rig.num_coils());
     runtime::LcmTruthSource truth(f.lcm_url);
     std::unique_ptr<runtime::LcmTracker> lcm_tracker;
     if (tracker == "lcm") lcm_tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
+    readers.reset();
     const LocalizerFactory factory = MakeLocalizerFactory(
         cfg.coil_error.gain_sigma, ResolveCoilModel(rig, f.o, &cfg, f.json));
     // The lab's model: the nominal coils, or identified ones (coil-test --save-coils).
@@ -249,6 +261,9 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
     outbox.Truth(s.pose, u);
   };
   world.set_taps(taps);
+  // The commands' reader thread (liblcm's) inherits SCHED_FIFO from this scope, above the
+  // plant loop: a SCHED_OTHER reader is starved by the bridge's FIFO threads (scoped_fifo.h).
+  std::optional<runtime::ScopedThreadFifo> readers(std::in_place, kBridgePriority + 4);
   bus::LcmBus commands(p.lcm_url);
   PlantBoardResult res;
   commands.Subscribe<magloc::lcmt_coil_currents>(
@@ -261,6 +276,7 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
         world.coil_driver().Command(control::CoilVector(c), m.utime);
         ++res.commands;
       });
+  readers.reset();
   // The wide sensors on the host clock read the plant's history at their own times; the
   // HMC5983 chips read the state now.
   const bool exact = board_options.sensor != "hmc5983" && board_options.wide_host_clock;

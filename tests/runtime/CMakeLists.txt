@@ -35,6 +35,10 @@ add_dependencies(replay_cli_test magloc)
 # linear currents.
 magloc_test(replay_devices_test SOURCES replay_devices_test.cpp DEPS magloc_runtime
   LABELS quick TIMEOUT 30)
+# ScopedThreadFifo: inherited SCHED_FIFO, and liblcm's udpm reader threads started inside it
+# (skips where SCHED_FIFO is not permitted, and does nothing in a sanitizer build).
+magloc_test(scoped_fifo_test SOURCES scoped_fifo_test.cpp DEPS magloc_runtime
+  LABELS "threads;lcm" TIMEOUT 30)
 # The lossless recorder of a run (every call from every thread reaches the log; udpm on
 # loopback for the forwarding).
 magloc_test(recording_outbox_test SOURCES recording_outbox_test.cpp DEPS magloc_runtime

@@ -122,11 +122,14 @@ TEST(HardwareLoopTest, LevitatesThroughTheVirtualBoardAndTheBusForFiveSeconds) {
 // reports every plant step (8 kHz). Same skip policy as above, plus the bridge's currents
 // stalling (more than 10 windows still uncovered after the monitor's 4 ms wait).
 //
-// Disabled: on this 2-core machine (2026-12-19, other builds beside it) the loop fell in every
-// one of 8 attempts, 0.03-0.65 s after the start, mostly with the watchdog (no good maglev
-// pose for 50 ms) during the pick-up, when the currents ramp from 0 to hover; the maglev
-// localizer was 35-95 % good then. Run it with --gtest_also_run_disabled_tests.
-TEST(HardwareLoopTest, DISABLED_MaglevInTheLoopWithTheFutureSensorForFiveSeconds) {
+// It was disabled until 2026-12-22: it fell in most attempts on this 2-core machine under
+// load, in the pick-up, because liblcm's reader threads (one per LCM device, started when it
+// subscribes) ran SCHED_OTHER beside the loop's SCHED_FIFO threads and the CPU hogs, so the
+// measured currents came late and the localizer waited for them or went without. With the LCM
+// devices built under runtime::ScopedThreadFifo (both processes), two busy loops beside it:
+// 8 of 8 runs held (before: 6 of 8, the two others with 22 and 30 windows uncovered), and a
+// 30 s run waited for currents 3 times (3.9 ms in all) against 580 times (163 ms) before.
+TEST(HardwareLoopTest, MaglevInTheLoopWithTheFutureSensorForFiveSeconds) {
   TempDir dir("magloc_wide_");
   ASSERT_TRUE(dir.ok());
   const std::string link = dir.Path("due"), board_log = dir.Path("board.log");

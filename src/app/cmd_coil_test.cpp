@@ -206,7 +206,7 @@ void RunCoilTest(const CoilTestFlags& f) {
   }
   // Each coil's gain, centre and tilt from the same data (a physical model of the real coils).
   json ident;
-  if (!f.save_coils.empty() || true_coils.size() > 0) {
+  if (!f.save_coils.empty() || !true_coils.empty()) {
     const calib::CoilIdentification id = calib::IdentifyCoils(WithCoilModel(rig, f.coil_model), A);
     if (!f.save_coils.empty()) {
       try {

@@ -105,9 +105,11 @@ void RunRecordLevitation(const RecordFlags& f) {
   auto inject = [&errors](sensors::SensorFrame* frame) {
     for (int s = 0; s < std::min(frame->num_sensors, errors.num_sensors()); ++s) {
       bool ok = true;
-      for (int a = 0; a < 3; ++a) ok = ok && frame->valid[static_cast<std::size_t>(3 * s + a)];
+      for (std::size_t a = 0; a < 3; ++a)
+        ok = ok && frame->valid[3 * static_cast<std::size_t>(s) + a];
       if (!ok) {
-        for (int a = 0; a < 3; ++a) frame->valid[static_cast<std::size_t>(3 * s + a)] = false;
+        for (std::size_t a = 0; a < 3; ++a)
+          frame->valid[3 * static_cast<std::size_t>(s) + a] = false;
         continue;
       }
       frame->field_T.segment<3>(3 * s) =

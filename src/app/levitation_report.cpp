@@ -17,8 +17,10 @@ using nlohmann::json;
 
 namespace {
 
+// With nothing scored (count 0) the figures are null, never a 0 computed over nothing.
 json StatsJson(const runtime::ErrorStats& s, double scale) {
-  return json{{"rms", s.rms * scale}, {"max", s.max * scale}};
+  if (s.count == 0) return json{{"rms", nullptr}, {"max", nullptr}, {"count", 0}};
+  return json{{"rms", s.rms * scale}, {"max", s.max * scale}, {"count", s.count}};
 }
 
 struct StepQuantiles {
@@ -174,8 +176,14 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
   fmt::print("  tracking error  rms {:.3f} mm, max {:.3f} mm; orientation rms {:.4f} rad\n",
              r.tracking_m.rms * 1e3, r.tracking_m.max * 1e3, r.orientation_rad.rms);
   for (const auto& [name, st] : r.localizers) {
-    fmt::print("  {:<18} localization rms {:.3f} mm, max {:.3f} mm, good {}/{}\n", name,
-               st.position_m.rms * 1e3, st.position_m.max * 1e3, st.good, st.estimates);
+    if (st.position_m.count == 0) {
+      fmt::print("  {:<18} localization: no estimate scored against the truth, good {}/{}\n", name,
+                 st.good, st.estimates);
+    } else {
+      fmt::print("  {:<18} localization rms {:.3f} mm, max {:.3f} mm over {} scored, good {}/{}\n",
+                 name, st.position_m.rms * 1e3, st.position_m.max * 1e3, st.position_m.count,
+                 st.good, st.estimates);
+    }
     for (const auto& [why, count] : st.rejected) fmt::print("      rejected {:>6}  {}\n", count, why);
   }
   fmt::print("  saturated axes {:.1f}%, control {:.0f} Hz, max |I| {:.2f} A, watchdog trips {}, "

@@ -230,6 +230,30 @@ TEST(HostileCli, SerialSourceOfGarbageGivesUpWithTheReason) {
 }
 
 // ---- 3. Exit 0 on garbage ------------------------------------------------------------------
+// A localizer flown alongside whose estimates were all rejected (the HMC5983 saturates in the
+// coils' field: "outside space") has no error figure: null with count 0 in --json, said in
+// words in the summary, never "rms 0.000 mm".
+TEST(HostileCli, ALocalizerWithNothingScoredHasNoErrorFigure) {
+  Result r = Magloc("sim levitate --lockstep --duration 2 --alongside maglev --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  const nlohmann::json& m = j["localization_error_mm"]["maglev"];
+  ASSERT_GT(m["estimates"].get<long>(), 100) << m.dump();
+  ASSERT_EQ(m["good_fraction"].get<double>(), 0.0) << m.dump();
+  EXPECT_EQ(m["count"].get<long>(), 0) << m.dump();
+  EXPECT_TRUE(m["rms"].is_null()) << m.dump();
+  EXPECT_TRUE(m["max"].is_null()) << m.dump();
+  // The Optotrak that flew it is scored, with its count.
+  const nlohmann::json& o = j["localization_error_mm"]["optotrak"];
+  EXPECT_GT(o["count"].get<long>(), 1000) << o.dump();
+  EXPECT_GT(o["rms"].get<double>(), 0.0) << o.dump();
+  r = Magloc("sim levitate --lockstep --duration 2 --alongside maglev");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("maglev             localization: no estimate scored"), std::string::npos)
+      << r.out;
+  EXPECT_EQ(r.out.find("maglev             localization rms"), std::string::npos) << r.out;
+}
+
 TEST(HostileCli, CalibrateOnUnusableFramesFailsAndKeepsTheOutput) {
   const std::string out = Dir() + "existing_cal.yaml";
   for (const auto& [name, field, valid] :

@@ -94,7 +94,7 @@ struct LogSpec {
 };
 
 std::string WriteLog(const std::string& name, const LogSpec& spec) {
-  const std::string path = Dir() + name;
+  std::string path = Dir() + name;
   LogWriter w(path);
   magloc::lcmt_sensor_frame f;
   magloc::lcmt_magnet_pose p;
@@ -130,7 +130,7 @@ std::string WriteLog(const std::string& name, const LogSpec& spec) {
 
 std::string SimLog() {
   static const std::string path = [] {
-    const std::string p = Dir() + "sim.lcmlog";
+    std::string p = Dir() + "sim.lcmlog";
     const Result r = Magloc("record --source sim --path optotrak --duration 2 --rate 40 --out " + p);
     if (r.status != 0) ADD_FAILURE() << r.err;
     return p;

@@ -22,6 +22,9 @@ else
 fi
 [ ${#files[@]} -gt 0 ] || { echo "tidy: no changed C++ sources"; exit 0; }
 echo "tidy: ${#files[@]} file(s): ${files[*]}"
+# One clang-tidy per file, two at a time (2 cores; xargs exits non-zero if any file fails).
 # clang-tidy's "N warnings generated" lines are the headers' suppressed ones: not shown.
-clang-tidy-14 -p build --quiet --warnings-as-errors='*' "${files[@]}" 2> >(grep -v ' warnings generated\.$' >&2)
+printf '%s\0' "${files[@]}" |
+  xargs -0 -P "${MAGLOC_TIDY_JOBS:-2}" -n 1 clang-tidy-14 -p build --quiet --warnings-as-errors='*' \
+  2> >(grep -v ' warnings generated\.$' >&2)
 echo "tidy: clean"

@@ -18,18 +18,6 @@
 
 namespace magloc::sim {
 
-namespace {
-
-physics::CoilArrayField MakeCoils(const Rig& rig) {
-  try {
-    return physics::MakeCoilArray(rig, physics::CoilModelKind::kTable);
-  } catch (const std::exception&) {
-    return physics::MakeCoilArray(rig, physics::CoilModelKind::kExact);
-  }
-}
-
-}  // namespace
-
 std::function<Eigen::VectorXd(double)> WanderingCurrents(int n, double amp_A, std::uint64_t seed) {
   std::mt19937_64 rng(seed ^ 0xC0115ULL);
   std::uniform_real_distribution<double> ph(0.0, 2.0 * kPi), fr(0.1, 0.6);
@@ -100,12 +88,13 @@ SessionRecording RecordSession(const Rig& rig, const SessionRecordingConfig& con
     // coil_error (the same seeded draw as sim levitate and coil-test --coil-model-error).
     Rig plant_rig = rig;
     plant_rig.coils = PerturbCoils(rig.coils, config.coil_error, o.seed);
-    auto plant_coils = std::make_shared<physics::CoilArrayField>(MakeCoils(plant_rig));
+    auto plant_coils = std::make_shared<physics::CoilArrayField>(physics::MakeCoilArray(plant_rig));
     coil_fn = [plant_coils](const Eigen::VectorXd& I, const Eigen::Vector3d& at) {
       return plant_coils->Field(I, at);
     };
     currents_fn = WanderingCurrents(rig.num_coils(), config.current_amplitude_A, o.seed);
-    model_coils = std::make_shared<physics::CoilArrayField>(MakeCoils(rig));  // the lab's model
+    model_coils =
+        std::make_shared<physics::CoilArrayField>(physics::MakeCoilArray(rig));  // the lab's model
   }
   const std::vector<sensors::RecordedSample> samples =
       calib::SimulateSession(rig, o, out.injected, coil_fn, currents_fn);

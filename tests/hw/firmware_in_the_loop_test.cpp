@@ -37,6 +37,9 @@ constexpr bool kInstrumented = true;
 #else
 constexpr bool kInstrumented = false;
 #endif
+// A frame count a test asks for: a fifth of it under a sanitizer, where the count says how
+// slow the instrumentation is (each frame is still checked against the truth).
+constexpr int AtLeastFrames(int n) { return kInstrumented ? n / 5 : n; }
 
 double NowS() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -148,7 +151,7 @@ TEST(FirmwareInTheLoop, SaturatedAxesAreMarkedNotRead) {
   std::string error;
   ASSERT_TRUE(array.Connect(&error)) << error;
   sensors::SensorFrame f;
-  ASSERT_GT(ReadAndCheck(&array, rig, scene, 0.5), 20);
+  ASSERT_GT(ReadAndCheck(&array, rig, scene, 0.5), AtLeastFrames(20));
   ASSERT_EQ(array.Read(&f, 1.0), sensors::ReadStatus::kOk);
   EXPECT_FALSE(f.valid[3 * 5 + 2]);
   EXPECT_GT(array.conversion_counters().overflow_axes, 0u);
@@ -168,9 +171,9 @@ TEST(FirmwareInTheLoop, GarbageAndTruncatedFramesAreSurvivedAndCounted) {
   ASSERT_TRUE(array.Connect(&error)) << error;
   const int frames = ReadAndCheck(&array, rig, scene, 1.5);
   const DecoderCounters& c = array.decoder_counters();
-  EXPECT_GT(frames, 80);
+  EXPECT_GT(frames, AtLeastFrames(80));
   EXPECT_GT(c.garbage_bytes, 0u);
-  EXPECT_GT(c.truncated_frames, 10u);
+  EXPECT_GT(c.truncated_frames, kInstrumented ? 0u : 10u);
   // About 1 in 7 frames is cut; the good ones all arrive.
   const double sent = static_cast<double>(board.board.frames_sent());
   EXPECT_GT(static_cast<double>(c.frames), 0.75 * sent - 5);
@@ -193,7 +196,7 @@ TEST(FirmwareInTheLoop, VanishedDeviceIsReportedAndReconnected) {
   {
     BoardThread board(MakeMagnetSceneField(rig, scene), Fast());
     CreateLink(board.pty.slave_path(), link);
-    EXPECT_GT(ReadAndCheck(&array, rig, scene, 1.5), 50);
+    EXPECT_GT(ReadAndCheck(&array, rig, scene, 1.5), AtLeastFrames(50));
     RemoveLink(board.pty.slave_path(), link);
   }  // the board is gone: pty closed (like an unplug)
   const double t0 = NowS();
@@ -211,7 +214,7 @@ TEST(FirmwareInTheLoop, VanishedDeviceIsReportedAndReconnected) {
   {
     BoardThread board(MakeMagnetSceneField(rig, scene), Fast());
     CreateLink(board.pty.slave_path(), link);
-    EXPECT_GT(ReadAndCheck(&array, rig, scene, 2.0), 50);
+    EXPECT_GT(ReadAndCheck(&array, rig, scene, 2.0), AtLeastFrames(50));
     EXPECT_GE(array.counters().connects, 2u);
     RemoveLink(board.pty.slave_path(), link);
   }

@@ -149,8 +149,12 @@ class FakeEnv final : public devices::Environment, public sensors::SensorArray,
  public:
   std::int64_t step_us() const override { return 1000; }
   std::int64_t utime() const override { return t_.load(); }
+  // A frame whenever the time enters a new 4 ms slot: after a resynchronization (a real-time
+  // environment that fell behind the clock jumps to it) the next slot still gets its frame.
   void Sample() override {
-    if ((t_.load() / 1000) % 4 == 0) {
+    const std::int64_t slot = t_.load() / 4000;
+    if (slot != last_slot_) {
+      last_slot_ = slot;
       std::lock_guard<std::mutex> lock(m_);
       pending_ = true;
       frame_.Reset(16, t_.load());
@@ -201,6 +205,7 @@ class FakeEnv final : public devices::Environment, public sensors::SensorArray,
  private:
   std::atomic<std::int64_t> t_{0};
   std::int64_t epoch_ = 0, window_us_ = 0;
+  std::int64_t last_slot_ = -1;  ///< Touched by the environment's thread only.
   std::mutex m_;
   bool pending_ = false;
   sensors::SensorFrame frame_;
@@ -231,35 +236,46 @@ class RecordingLocalizer final : public localize::Localizer {
   std::vector<Seen>* seen_;
 };
 
+// The real-time variant runs on the wall clock (its scheduler's threads sleep on it), but its
+// claim is about what reaches the localizer, not about time: on a machine so busy (a sanitizer
+// build beside other tests) that no frame reached the localizer within the run, it runs again,
+// longer, up to 3.2 s. It fails only if no run ever solved a frame, or if one got a wrong input.
 TEST_F(RuntimeTest, BothSchedulersGiveTheLocalizerTheImuDirectionAtTheFrameTime) {
   for (const bool realtime : {false, true}) {
     SCOPED_TRACE(realtime ? "realtime" : "lockstep");
-    FakeEnv env;
-    FakeDriver driver(rig_.num_coils());
-    std::vector<RecordingLocalizer::Seen> seen;
-    std::vector<NamedLocalizer> locs;
-    locs.push_back({"given-orientation", std::make_unique<RecordingLocalizer>(&seen)});
-    RuntimeConfig cfg = HoldConfig(rig_);
-    cfg.duration_s = 0.2;
-    devices::SimClock sim_clock;
-    devices::WallClock wall_clock;
-    Devices d;
-    d.clock = realtime ? static_cast<devices::Clock*>(&wall_clock) : &sim_clock;
-    FakeTracker tracker(d.clock, cfg.path.centre_m);
-    d.coils = &driver;
-    d.tracker = &tracker;
-    d.sensors = &env;
-    d.imu = &env;
-    d.currents = &env;
-    if (realtime) env.set_utime(wall_clock.NowMicros());
-    Runtime rt(rig_, coils_, cfg, d, std::move(locs));
-    const RunResult r = realtime ? rt.RunRealtime(&env) : rt.RunLockstep(&env, &sim_clock);
-    ASSERT_FALSE(seen.empty());
-    for (const auto& s : seen) {
-      EXPECT_EQ((s.given - FakeEnv::Direction(s.utime)).norm(), 0.0);
-      EXPECT_EQ(s.current0, 0.5);
+    for (double duration_s = 0.2;; duration_s *= 4.0) {
+      FakeEnv env;
+      FakeDriver driver(rig_.num_coils());
+      std::vector<RecordingLocalizer::Seen> seen;
+      std::vector<NamedLocalizer> locs;
+      locs.push_back({"given-orientation", std::make_unique<RecordingLocalizer>(&seen)});
+      RuntimeConfig cfg = HoldConfig(rig_);
+      cfg.duration_s = duration_s;
+      devices::SimClock sim_clock;
+      devices::WallClock wall_clock;
+      Devices d;
+      d.clock = realtime ? static_cast<devices::Clock*>(&wall_clock) : &sim_clock;
+      FakeTracker tracker(d.clock, cfg.path.centre_m);
+      d.coils = &driver;
+      d.tracker = &tracker;
+      d.sensors = &env;
+      d.imu = &env;
+      d.currents = &env;
+      if (realtime) env.set_utime(wall_clock.NowMicros());
+      Runtime rt(rig_, coils_, cfg, d, std::move(locs));
+      const RunResult r = realtime ? rt.RunRealtime(&env) : rt.RunLockstep(&env, &sim_clock);
+      if (realtime && seen.empty() && duration_s < 3.0) continue;
+      ASSERT_FALSE(seen.empty()) << "run " << duration_s << " s: " << r.frames << " frames, "
+                                 << r.control_cycles << " control cycles, wall " << r.wall_time_s
+                                 << " s, environment slips " << r.environment_slips << ", failure '"
+                                 << r.failure << "'";
+      for (const auto& s : seen) {
+        EXPECT_EQ((s.given - FakeEnv::Direction(s.utime)).norm(), 0.0);
+        EXPECT_EQ(s.current0, 0.5);
+      }
+      EXPECT_EQ(r.localizers.at("given-orientation").estimates, static_cast<long>(seen.size()));
+      break;
     }
-    EXPECT_EQ(r.localizers.at("given-orientation").estimates, static_cast<long>(seen.size()));
   }
 }
 

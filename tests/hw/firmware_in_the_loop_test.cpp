@@ -60,7 +60,7 @@ struct BoardThread {
   std::thread thread;
 };
 
-MagnetScene Scene(const Rig& rig, Eigen::Vector3d p_mm, Eigen::Vector3d u) {
+MagnetScene Scene(const Rig& rig, const Eigen::Vector3d& p_mm, const Eigen::Vector3d& u) {
   MagnetScene s;
   s.pose.position_m = p_mm * kMPerMm;
   s.pose.direction = u.normalized();

@@ -36,6 +36,9 @@ std::string WorldConfig::Validate() const {
     return "eddy_tau_s: must be in [0, 100 ms]";
   }
   if (const std::string e = amplifier_errors.Validate(); !e.empty()) return e;
+  if (magnet == Magnet::kAbsent && sensors_enabled) {
+    return "magnet: absent only for a world that feeds a board's chips (sensors_enabled false)";
+  }
   try {
     const sensors::SensorSpec spec = sensors::SensorSpecByName(sensor);
     if (const std::string e = spec.Validate(); !e.empty()) return "sensor: " + e;
@@ -82,7 +85,8 @@ class World::DriverDevice final : public control::CoilDriver {
   void Command(const control::CoilVector& currents_A, std::int64_t utime) override {
     std::lock_guard<std::mutex> lock(w_->mutex_);
     w_->amps_->Command(currents_A, utime);
-    w_->released_ = true;  // Out of the launch fixture once the controller drives the coils.
+    // Out of the launch fixture once the controller drives the coils (unless it is held).
+    w_->released_ = w_->config_.magnet == WorldConfig::Magnet::kFree;
     ++w_->report_.commands;
   }
   const control::DriverFaults& faults() const override { return w_->amps_->faults(); }
@@ -271,7 +275,7 @@ void World::Sample() {
 
     if (n_ % opt_steps_ == 0) {
       const double drop = config_.optotrak.dropout_after_s;
-      if (drop < 0.0 || t < drop) {
+      if ((drop < 0.0 || t < drop) && config_.magnet != WorldConfig::Magnet::kAbsent) {
         pose_ = optotrak_->Measure(truth, t_us);
         pose_ready_ = true;
       }
@@ -382,14 +386,18 @@ WorldReport World::report() const {
   return report_;
 }
 
+Eigen::Vector3d World::MagnetFieldAt(const MagnetPose& pose, const Eigen::Vector3d& point) const {
+  if (config_.magnet == WorldConfig::Magnet::kAbsent) return Eigen::Vector3d::Zero();
+  return physics::CylinderMagnetField(model_rig_.magnet, pose, point);
+}
+
 Eigen::Vector3d World::FieldAtSensor(int s) const {
   std::lock_guard<std::mutex> lock(mutex_);
   if (s < 0 || s >= plant_rig_.num_sensors()) return Eigen::Vector3d::Zero();
   const SensorSite& site = plant_rig_.sensors[static_cast<std::size_t>(s)];
   const MagnetPose& p = plant_->state().pose;
-  Eigen::Vector3d b = site.axes * (physics::CylinderMagnetField(model_rig_.magnet, p,
-                                                                site.position_m) +
-                                   config_.plant.background_field_T);
+  Eigen::Vector3d b =
+      site.axes * (MagnetFieldAt(p, site.position_m) + config_.plant.background_field_T);
   const control::CoilVector& I = amps_->currents_A();
   if (plant_gain_.size() == 0) {
     // A rig without sensors in its gain matrix: evaluate the coils here.
@@ -432,8 +440,7 @@ Eigen::Vector3d World::FieldAtSensorAt(int s, std::int64_t utime) const {
   MagnetPose p;
   StateAt(utime, &I, &p);
   const SensorSite& site = plant_rig_.sensors[static_cast<std::size_t>(s)];
-  return site.axes * (physics::CylinderMagnetField(model_rig_.magnet, p, site.position_m) +
-                      config_.plant.background_field_T) +
+  return site.axes * (MagnetFieldAt(p, site.position_m) + config_.plant.background_field_T) +
          plant_gain_.middleRows<3>(3 * s) * I;
 }
 
@@ -476,9 +483,8 @@ void World::MeanFieldAtSensors(std::int64_t t0, std::int64_t t1, Eigen::VectorXd
   for (int s = 0; s < ns; ++s) {
     const SensorSite& site = plant_rig_.sensors[static_cast<std::size_t>(s)];
     const Eigen::Vector3d b =
-        (physics::CylinderMagnetField(model_rig_.magnet, p0, site.position_m) +
-         4.0 * physics::CylinderMagnetField(model_rig_.magnet, pm, site.position_m) +
-         physics::CylinderMagnetField(model_rig_.magnet, p1, site.position_m)) /
+        (MagnetFieldAt(p0, site.position_m) + 4.0 * MagnetFieldAt(pm, site.position_m) +
+         MagnetFieldAt(p1, site.position_m)) /
         6.0;
     out->segment<3>(3 * s) += site.axes * (b + config_.plant.background_field_T);
   }

@@ -12,6 +12,7 @@
 
 #include "magloc/core/rig.h"
 #include "magloc/physics/coil_field.h"
+#include "magloc/physics/dipole.h"
 #include "magloc/runtime/realtime.h"
 #include "magloc/runtime/runtime.h"
 #include "magloc/world/world.h"
@@ -454,6 +455,56 @@ TEST(WorldTest, TheMagnetRestsUntilTheFirstCommandAndFramesFollowTheSensorRate) 
   }
   // Released with no current: it falls under gravity (0.5 g t^2 = 49 mm in 0.1 s).
   EXPECT_NEAR(p0.z() - w.state().pose.position_m.z(), 0.5 * 9.81 * 0.01, 2e-4);
+}
+
+// The coil test's plants: a held magnet stays in its fixture under the coils' commands (a
+// free one, the control, falls), an absent one has no field and no Optotrak pose. The field at
+// a sensor is checked against the magnet's closed form (the free world minus the absent one).
+TEST(WorldTest, AHeldMagnetStaysPutAndAnAbsentOneHasNoFieldAndNoPose) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  world::WorldConfig base = QuietWorld(rig);
+  base.sensors_enabled = false;
+  base.plant.background_field_T.setZero();
+  std::map<std::string, Eigen::Vector3d> moved, field;
+  std::map<std::string, long> poses;
+  for (const auto& [name, mode] : std::vector<std::pair<std::string, world::WorldConfig::Magnet>>{
+           {"free", world::WorldConfig::Magnet::kFree},
+           {"held", world::WorldConfig::Magnet::kHeld},
+           {"absent", world::WorldConfig::Magnet::kAbsent}}) {
+    world::WorldConfig c = base;
+    c.magnet = mode;
+    world::World w(rig, c);
+    const Eigen::Vector3d p0 = w.state().pose.position_m;
+    control::CoilVector I = control::CoilVector::Zero(rig.num_coils());
+    I[13] = 0.8;  // the centre coil
+    w.coil_driver().Command(I, w.utime());
+    localize::PoseEstimate e;
+    for (int n = 0; n < 800; ++n) {  // 0.1 s
+      w.Sample();
+      if (w.tracker().Read(&e, 0.0)) ++poses[name];
+      w.Integrate();
+    }
+    moved[name] = w.state().pose.position_m - p0;
+    field[name] = w.FieldAtSensor(5);
+  }
+  EXPECT_GT(moved["free"].norm(), 1e-3);
+  EXPECT_EQ(moved["held"].norm(), 0.0);
+  EXPECT_EQ(poses["absent"], 0);
+  EXPECT_EQ(poses["held"], 80);  // 800 Hz, steps 0, 10, ..., 790
+  // Same currents in both: the difference is the magnet's field at sensor 5, in its axes.
+  MagnetPose at;
+  at.position_m = base.initial.pose.position_m;
+  at.direction = base.initial.pose.direction;
+  const SensorSite& site = rig.sensors[5];
+  const Eigen::Vector3d magnet =
+      site.axes *
+      physics::DipoleField(rig.magnet.Moment_Am2() * at.direction, at.position_m, site.position_m);
+  EXPECT_LT((field["held"] - field["absent"] - magnet).norm(), 0.02 * magnet.norm());
+  EXPECT_GT(magnet.norm(), 1e-6);
+  world::WorldConfig bad = base;
+  bad.magnet = world::WorldConfig::Magnet::kAbsent;
+  bad.sensors_enabled = true;
+  EXPECT_NE(bad.Validate().find("magnet: absent"), std::string::npos);
 }
 
 TEST(WorldTest, TheCurrentMonitorAndTheTruthKeepATimeStampedHistory) {

@@ -87,6 +87,11 @@ struct WorldConfig {
   }
   double imu_noise_rad = 2e-3;  ///< 1 sigma of the IMU direction (rad).
   control::PlantState initial;  ///< Where the magnet starts (the launch fixture).
+  /// The magnet in the plant: kFree rests in its launch fixture until the first coil command,
+  /// then flies; kHeld stays in the fixture whatever the coils do (the coil test with the
+  /// magnet); kAbsent is not there (the coil test without it: no field, no Optotrak pose). A
+  /// world with its own sensors (sensors_enabled) needs the magnet present.
+  enum class Magnet { kFree, kHeld, kAbsent } magnet = Magnet::kFree;
   /// History kept for the current monitor and the truth (s).
   double history_s = 0.5;
   /// @return "" if valid, else "key: what is wrong".
@@ -184,6 +189,8 @@ class World final : public devices::Environment {
   const Stamped* Find(std::int64_t utime) const;  // locked
   /// Currents and pose at `utime`, interpolated between steps (locked; history not empty).
   void StateAt(std::int64_t utime, Eigen::VectorXd* currents_A, MagnetPose* pose) const;
+  /// The magnet's field at `point` (zero when it is absent; needs no lock).
+  Eigen::Vector3d MagnetFieldAt(const MagnetPose& pose, const Eigen::Vector3d& point) const;
 
   Rig model_rig_, plant_rig_;
   WorldConfig config_;

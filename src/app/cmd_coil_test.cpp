@@ -12,11 +12,17 @@
 #include "levitation_app.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "magloc/app/stop_signals.h"
 #include "magloc/calib/coil_identification.h"
 #include "magloc/calib/coil_test.h"
 #include "magloc/core/coil_model_error.h"
 #include "magloc/core/io.h"
 #include "magloc/core/units.h"
+#include "magloc/devices/devices.h"
+#include "magloc/hw/hardware_sensor_array.h"
+#include "magloc/hw/transport.h"
+#include "magloc/runtime/coil_test_drive.h"
+#include "magloc/runtime/lcm_devices.h"
 #include "magloc/sensors/sensor_spec.h"
 #include "magloc/sim/in_place_coil_test.h"
 #include "recording_app.h"
@@ -29,7 +35,8 @@ using nlohmann::json;
 
 // ---------------------------------------------------------------------------------------------
 struct CoilTestFlags {
-  std::string source, out, analyze, rig, save_model, save_coils, coil_model, trace_csv;
+  std::string source, out, rig, save_model, save_coils, coil_model, trace_csv;
+  std::vector<std::string> analyze;  ///< One log, or the two runs of a live test.
   int trace_sensor = 6;
   std::string trace_axis = "z";
   double gain_error = 0.03, position_error_mm = 0.5;
@@ -37,7 +44,106 @@ struct CoilTestFlags {
   int frames_per_step = 8;
   std::uint64_t seed = 1;
   bool json = false;
+  // The live test (--source serial:PATH|usb).
+  std::string run;  ///< without | with (the magnet)
+  std::string lcm_url = kDefaultLcmUrl;
+  double settle_ms = 30.0, max_A = 0.8, step_A = 0.1;
 };
+
+/// The live test: one run (without or with the magnet) on the rig, recorded to --out. The
+/// coils are driven over the bus (MAGLOC_CURRENTS to the amplifier bridge), the frames come
+/// from the board, the magnet's pose from the Optotrak bridge (MAGLOC_POSE_OPTOTRAK).
+void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
+                      const std::vector<std::string>& inputs) {
+  if (f.run != "without" && f.run != "with") {
+    throw UsageError(
+        "--run: a live coil test is two runs, each its own log: --run without (the magnet out "
+        "of the rig), then --run with (the magnet held still where the Optotrak sees it); "
+        "analyse both with --analyze WITHOUT.lcmlog --analyze WITH.lcmlog");
+  }
+  runtime::CoilTestDriveConfig cfg;
+  cfg.max_A = f.max_A;
+  cfg.step_A = f.step_A;
+  cfg.frames_per_step = f.frames_per_step;
+  cfg.settle_s = 1e-3 * f.settle_ms;
+  cfg.with_magnet = f.run == "with";
+  if (const std::string e = cfg.Validate(); !e.empty()) throw UsageError(e);
+  std::string error;
+  std::unique_ptr<hw::Transport> transport = hw::MakeTransport(f.source, &error);
+  if (!transport) throw UsageError("--source " + f.source + ": " + error);
+  hw::HardwareSensorArray array(std::move(transport), hw::HardwareArrayOptionsFor("hmc5983"));
+  if (!array.Connect(&error)) throw RunError("--source " + f.source + ": " + error);
+  if (array.num_sensors() != rig.num_sensors()) {
+    throw RunError(fmt::format("--source {}: the board has {} sensors, the rig {}", f.source,
+                               array.num_sensors(), rig.num_sensors()));
+  }
+  std::unique_ptr<runtime::LcmCoilDriver> coils;
+  std::unique_ptr<runtime::LcmTracker> tracker;
+  try {
+    coils = std::make_unique<runtime::LcmCoilDriver>(f.lcm_url, rig);
+    if (cfg.with_magnet) tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
+  } catch (const bus::BusError& e) {
+    throw RunError(std::string("--lcm: ") + e.what());
+  }
+  io::AtomicOutput out_file(f.out, inputs, "--out");
+  devices::WallClock clock;
+  StopSignals signals;  // Ctrl-C: zero currents, and what was recorded is kept
+  const int total =
+      static_cast<int>(calib::CoilTestSequence(rig.num_coils(), cfg.max_A, cfg.step_A).size());
+  if (!f.json) {
+    fmt::print(stderr,
+               "coil-test: the run {} the magnet, {} steps: coils on {} (MAGLOC_CURRENTS), "
+               "sensors {}{}; Ctrl-C stops (zero currents, the log kept)\n",
+               f.run, total, f.lcm_url, array.Describe(),
+               cfg.with_magnet ? ", the magnet's pose from MAGLOC_POSE_OPTOTRAK" : "");
+  }
+  Progress p("coil-test: stepping the coils", total);
+  const runtime::CoilTestDriveResult r =
+      runtime::DriveCoilTest(rig.num_coils(), coils.get(), &array, tracker.get(), &clock, cfg,
+                             &StopSignals::Flag(), [&p](int d, int) { p.Update(d); });
+  p.Finish();
+  if (r.samples.empty()) {
+    throw RunError(fmt::format("coil-test: {}; nothing recorded, {} untouched",
+                               r.stopped_why.empty() ? "no frame" : r.stopped_why, f.out));
+  }
+  {
+    bus::LogWriter writer(out_file.temp_path());
+    bus::WriteSamples(r.samples, array.Describe(), "optotrak", &writer);
+    writer.Close();
+  }
+  out_file.Commit();
+  if (f.json) {
+    std::cout << json{{"out", f.out},
+                      {"run", f.run},
+                      {"completed", r.completed},
+                      {"stopped", r.stopped_why},
+                      {"steps", r.steps_done},
+                      {"steps_total", r.steps_total},
+                      {"frames", r.samples.size()},
+                      {"frames_settling", r.frames_settling},
+                      {"sensor_faults", r.sensor_faults},
+                      {"link", hw::LinkFiguresJson(array)}}
+                     .dump(2)
+              << "\n";
+  } else {
+    std::cout << fmt::format(
+        "recorded the run {} the magnet to {}: {} of {} steps, {} frames ({} dropped while the "
+        "currents settled, {} sensor faults)\n",
+        f.run, f.out, r.steps_done, r.steps_total, r.samples.size(), r.frames_settling,
+        r.sensor_faults);
+  }
+  if (!r.completed) {
+    throw RunError(fmt::format("coil-test: {} at step {} of {}; the {} frames recorded are in {}",
+                               r.stopped_why, r.steps_done + 1, r.steps_total, r.samples.size(),
+                               f.out));
+  }
+  if (!f.json) {
+    std::cout << (cfg.with_magnet
+                      ? "analyse both runs: magloc coil-test --analyze WITHOUT.lcmlog --analyze "
+                        "WITH.lcmlog\n"
+                      : "next: the magnet held where the Optotrak sees it, --run with\n");
+  }
+}
 
 json RelJson(const calib::RelativeError& r) {
   return {{"x", r.per_axis(0)},
@@ -129,7 +235,9 @@ void PrintAnalysisText(const calib::CoilTestAnalysis& A, double true_err_phys,
 }
 
 void RunCoilTest(const CoilTestFlags& f) {
-  const std::vector<std::string> inputs{f.analyze, f.coil_model, f.rig};
+  std::vector<std::string> inputs = f.analyze;
+  inputs.push_back(f.coil_model);
+  inputs.push_back(f.rig);
   if (!f.save_model.empty()) io::CheckOutputPath(f.save_model, inputs, "--save-model");
   if (!f.trace_csv.empty()) io::CheckOutputPath(f.trace_csv, inputs, "--trace-csv");
   if (!f.out.empty()) io::CheckOutputPath(f.out, inputs, "--out");
@@ -139,7 +247,7 @@ void RunCoilTest(const CoilTestFlags& f) {
       (!trace_axis_ok || f.trace_sensor < 0 || f.trace_sensor >= rig.num_sensors())) {
     throw UsageError("--trace-sensor/--trace-axis: expected a sensor index of the rig, x, y or z");
   }
-  std::string log = f.analyze;
+  std::vector<std::string> logs = f.analyze;
   double true_err_phys = -1, true_err_emp = -1;
   Eigen::MatrixXd true_G;
   std::vector<CoilSpec> true_coils;
@@ -148,11 +256,15 @@ void RunCoilTest(const CoilTestFlags& f) {
     if (f.source.empty())
       throw UsageError("give --source sim|serial:PATH|usb with --out LOG, or --analyze LOG");
     if (f.out.empty()) throw UsageError("--out LOG is required with --source");
-    if (f.source != "sim") {
-      throw RunError(
-          "coil-test --source " + f.source +
-          ": driving real coils is not available yet (no maglev driver); use --source sim");
+    if (f.source.rfind("serial:", 0) == 0 || f.source.rfind("usb", 0) == 0) {
+      RunCoilTestOnRig(f, rig, inputs);
+      return;
     }
+    if (f.source != "sim") {
+      throw UsageError("--source: expected sim, serial:PATH or usb[:BUS.ADDR], got '" + f.source +
+                       "'");
+    }
+    if (!f.run.empty()) throw UsageError("--run: only with --source serial:PATH or usb");
     sim::BoardCoilTestConfig cfg;
     cfg.frames_per_step = f.frames_per_step;
     cfg.seed = f.seed;
@@ -182,10 +294,18 @@ void RunCoilTest(const CoilTestFlags& f) {
     true_coils = std::move(run.plant_coils);
     if (!f.json)
       std::cout << fmt::format("recorded the coil test ({} frames) to {}\n", frames, f.out);
-    log = f.out;
+    logs = {f.out};
   }
-  bus::Recording rec = LoadLog(log, f.json);
-  CheckLogForRig(&rec, rig, log);
+  // One log, or the two runs of a live test (the analysis tells them apart by the pose).
+  bus::Recording rec;
+  for (const std::string& path : logs) {
+    bus::Recording one = LoadLog(path, f.json);
+    CheckLogForRig(&one, rig, path);
+    rec.samples.insert(rec.samples.end(), std::make_move_iterator(one.samples.begin()),
+                       std::make_move_iterator(one.samples.end()));
+  }
+  std::string log = logs.front();
+  for (std::size_t k = 1; k < logs.size(); ++k) log += " + " + logs[k];
   Progress pa("coil-test: analysing", 3);
   calib::CoilTestAnalysis A;
   try {
@@ -308,9 +428,29 @@ void RegisterCoilTest(CLI::App& root) {
   CLI::App* cmd =
       root.add_subcommand("coil-test", "Coil calibration test (section 4.2.2, Tables 4-11/4-12)");
   cmd->add_option("--source", f->source,
-                  "sim (serial:/usb need a maglev driver: not available yet)");
+                  "sim (a perturbed plant), or the rig: serial:PATH | usb[:BUS.ADDR] (the board; "
+                  "the coils driven over --lcm, one --run per log)");
   cmd->add_option("--out", f->out, "Record the test to this LCM log");
-  cmd->add_option("--analyze", f->analyze, "Analyse a recorded coil test");
+  cmd->add_option("--analyze", f->analyze,
+                  "Analyse a recorded coil test (give it twice for a live test's two runs)");
+  cmd->add_option("--run", f->run,
+                  "serial/usb: without (the magnet out of the rig) or with (held still where "
+                  "the Optotrak sees it)")
+      ->check(CLI::IsMember({"without", "with"}));
+  AddLcmOption(cmd, &f->lcm_url)
+      ->description(
+          "serial/usb: LCM URL of the amplifier bridge (MAGLOC_CURRENTS) and the "
+          "Optotrak bridge (MAGLOC_POSE_OPTOTRAK)");
+  cmd->add_option("--settle-ms", f->settle_ms,
+                  "serial/usb: frames sampled sooner than this after a step are dropped (ms)")
+      ->capture_default_str()
+      ->check(NonNegativeNumber(10000.0));
+  cmd->add_option("--max-A", f->max_A, "serial/usb: each coil from -max to +max (A)")
+      ->capture_default_str()
+      ->check(PositiveNumber(10.0));
+  cmd->add_option("--step-A", f->step_A, "serial/usb: in steps of (A)")
+      ->capture_default_str()
+      ->check(PositiveNumber(10.0));
   cmd->add_option("--gain-error", f->gain_error, "sim: coil gain error, 1 sigma (fraction)")
       ->capture_default_str()
       ->check(NonNegativeNumber(1.0));
@@ -321,7 +461,7 @@ void RegisterCoilTest(CLI::App& root) {
                   "sim: coil position error, 1 sigma per axis (mm)")
       ->capture_default_str()
       ->check(NonNegativeNumber(100.0));
-  cmd->add_option("--frames-per-step", f->frames_per_step, "sim: frames recorded after each step")
+  cmd->add_option("--frames-per-step", f->frames_per_step, "Frames recorded after each step")
       ->capture_default_str()
       ->check(WholeNumber(1, 1000));
   cmd->add_option("--save-model", f->save_model, "Save the empirical coil model (YAML)");
@@ -344,7 +484,13 @@ void RegisterCoilTest(CLI::App& root) {
       "Example:\n  magloc coil-test --source sim --out coil.lcmlog\n  magloc coil-test --analyze "
       "coil.lcmlog "
       "--save-model coils.yaml --json\n"
-      "Steps each coil -0.8..+0.8 A by 0.1 A, then adjacent pairs, without and with the magnet.");
+      "Steps each coil -0.8..+0.8 A by 0.1 A, then adjacent pairs, without and with the magnet.\n"
+      "On the rig (the amplifier bridge on the bus; rehearsed on the virtual board):\n"
+      "  magloc virtual-board --link /tmp/due --plant --plant-magnet absent &\n"
+      "  magloc coil-test --source serial:/tmp/due --run without --out without.lcmlog\n"
+      "  magloc virtual-board --link /tmp/due --plant --plant-magnet held &\n"
+      "  magloc coil-test --source serial:/tmp/due --run with --out with.lcmlog\n"
+      "  magloc coil-test --analyze without.lcmlog --analyze with.lcmlog --save-model g.yaml");
   cmd->callback([f] {
     if (!f->analyze.empty() && !f->source.empty())
       throw UsageError("give either --source or --analyze, not both");

@@ -251,6 +251,13 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
   const LevitationSimConfig cfg = BuildSimConfig(rig, o, seed);
   world::WorldConfig wc = cfg.ToWorld();
   wc.sensors_enabled = false;  // the board's chips are the sensors
+  if (p.magnet == "held") {
+    wc.magnet = world::WorldConfig::Magnet::kHeld;
+  } else if (p.magnet == "absent") {
+    wc.magnet = world::WorldConfig::Magnet::kAbsent;
+  } else if (p.magnet != "free") {
+    throw UsageError("--plant-magnet: expected free, held or absent, got '" + p.magnet + "'");
+  }
   if (const std::string e = wc.Validate(); !e.empty()) throw UsageError(e);
   world::World world(rig, wc);
   devices::WallClock clock;

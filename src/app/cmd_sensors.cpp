@@ -648,6 +648,12 @@ void RegisterVirtualBoard(CLI::App& root) {
                   "With --plant: MAGLOC_CURRENTS_MEASURED rate (Hz; at most one per plant step)")
       ->check(CLI::Range(10.0, 1e5))
       ->capture_default_str();
+  cmd->add_option("--plant-magnet", plant->magnet,
+                  "With --plant: free (rests in its launch fixture until the first command, then "
+                  "flies), held (stays in the fixture whatever the coils do: coil-test --run "
+                  "with) or absent (no field, no Optotrak pose: coil-test --run without)")
+      ->check(CLI::IsMember({"free", "held", "absent"}))
+      ->capture_default_str();
   cmd->add_option("--latency-ms", plant->latency_ms,
                   "With --plant: command -> current applied at the amplifiers (ms)")
       ->check(CLI::NonNegativeNumber);

@@ -119,6 +119,7 @@ struct PlantBoardFlags {
   double latency_ms = 0.5;
   double supply_V = 48.0;
   double measured_rate_hz = 1000.0;  ///< MAGLOC_CURRENTS_MEASURED rate (at most the plant's).
+  std::string magnet = "free";       ///< free | held | absent (world::WorldConfig::magnet).
 };
 struct PlantBoardResult {
   long commands = 0, bad_commands = 0, steps = 0;

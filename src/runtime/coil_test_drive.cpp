@@ -69,8 +69,8 @@ CoilTestDriveResult DriveCoilTest(int num_coils, control::CoilDriver* coils,
     throw std::invalid_argument("coil test with the magnet: a tracker is needed (its pose)");
   }
   if (num_coils < 1 || num_coils != coils->num_coils()) {
-    throw std::invalid_argument(fmt::format("coil test: {} coils, the driver has {}", num_coils,
-                                            coils->num_coils()));
+    throw std::invalid_argument(
+        fmt::format("coil test: {} coils, the driver has {}", num_coils, coils->num_coils()));
   }
   const std::vector<calib::CoilTestStep> steps =
       calib::CoilTestSequence(num_coils, config.max_A, config.step_A);

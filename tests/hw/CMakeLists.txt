@@ -20,6 +20,12 @@ magloc_test(hw_cli_virtual_board_test SOURCES cli_virtual_board_test.cpp
   RUN_SERIAL)
 target_compile_definitions(hw_cli_virtual_board_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(hw_cli_virtual_board_test magloc)
+# The live coil test on the virtual board's plant (absent and held magnet), two processes over
+# udpm on loopback, then the analysis of its two runs (~25 s).
+magloc_test(hw_coil_test_cli_test SOURCES coil_test_cli_test.cpp
+  DEPS magloc_core nlohmann_json::nlohmann_json TIMEOUT 120 LABELS "hil;cli;lcm" RUN_SERIAL)
+target_compile_definitions(hw_coil_test_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(hw_coil_test_cli_test magloc)
 magloc_test(hw_transport_test SOURCES transport_test.cpp DEPS magloc_hw TIMEOUT 30
   LABELS quick)
 # `sensors --self-test` against `virtual-board` with a faulty and an absent chip (real pty).

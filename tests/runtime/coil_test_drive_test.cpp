@@ -123,13 +123,12 @@ TEST_F(CoilTestDriveTest, EveryStepIsReadOnceItsCurrentsFlowAndTheRunEndsAtZero)
   FakeBoard board(&clock_, &coils, true_G_);
   const CoilTestDriveConfig cfg = Quick();
   int last_progress = 0;
-  const CoilTestDriveResult r =
-      DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &clock_, cfg, nullptr,
-                    [&](int done, int total) {
-                      EXPECT_EQ(done, last_progress + 1);
-                      EXPECT_EQ(total, 2 * 5 * rig_.num_coils());
-                      last_progress = done;
-                    });
+  const CoilTestDriveResult r = DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &clock_,
+                                              cfg, nullptr, [&](int done, int total) {
+                                                EXPECT_EQ(done, last_progress + 1);
+                                                EXPECT_EQ(total, 2 * 5 * rig_.num_coils());
+                                                last_progress = done;
+                                              });
   ASSERT_TRUE(r.completed) << r.stopped_why;
   const std::vector<calib::CoilTestStep> seq =
       calib::CoilTestSequence(rig_.num_coils(), cfg.max_A, cfg.step_A);
@@ -150,7 +149,8 @@ TEST_F(CoilTestDriveTest, EveryStepIsReadOnceItsCurrentsFlowAndTheRunEndsAtZero)
     EXPECT_FALSE(s.has_truth);
     EXPECT_GE(s.utime, coils.commands[k].first + 20'000);
     // Read with the step's currents flowing (not the previous step's).
-    EXPECT_LT((s.frame.field_T.head(rig_.num_axes()) - true_G_ * seq[k].currents_A).norm(), 1e-15) << "sample " << j;
+    EXPECT_LT((s.frame.field_T.head(rig_.num_axes()) - true_G_ * seq[k].currents_A).norm(), 1e-15)
+        << "sample " << j;
   }
   EXPECT_GT(r.frames_settling, 0);
 }

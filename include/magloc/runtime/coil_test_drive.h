@@ -44,11 +44,11 @@ struct CoilTestDriveConfig {
 struct CoilTestDriveResult {
   std::vector<sensors::RecordedSample> samples;  ///< In time order, with the step's currents.
   int steps_total = 0;
-  int steps_done = 0;          ///< Steps with all their frames.
-  long frames_settling = 0;    ///< Dropped: sampled before the step's currents had settled.
-  long sensor_faults = 0;      ///< Reads that returned a fault (a resync, a lost device).
+  int steps_done = 0;        ///< Steps with all their frames.
+  long frames_settling = 0;  ///< Dropped: sampled before the step's currents had settled.
+  long sensor_faults = 0;    ///< Reads that returned a fault (a resync, a lost device).
   bool completed = false;
-  std::string stopped_why;     ///< Why not completed ("" when it completed).
+  std::string stopped_why;  ///< Why not completed ("" when it completed).
 };
 
 /// Runs the sequence for `num_coils` coils. `tracker` is needed with the magnet (else it may

@@ -60,7 +60,7 @@ std::vector<int> SensorIndexList(const std::string& text, const std::string& fla
     char* end = nullptr;
     const long v = std::strtol(item.c_str(), &end, 10);
     if (item.empty() || *end != '\0' || v < 0 || v > 15) {
-      throw UsageError(flag + ": '" + item + "' is not a sensor index 0..15");
+      throw UsageError(fmt::format("{}: '{}' is not a sensor index 0..15", flag, item));
     }
     out.push_back(static_cast<int>(v));
   }

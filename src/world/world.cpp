@@ -35,7 +35,7 @@ std::string WorldConfig::Validate() const {
   if (!std::isfinite(eddy_tau_s) || eddy_tau_s < 0.0 || eddy_tau_s > 0.1) {
     return "eddy_tau_s: must be in [0, 100 ms]";
   }
-  if (const std::string e = amplifier_errors.Validate(); !e.empty()) return e;
+  if (std::string e = amplifier_errors.Validate(); !e.empty()) return e;
   if (magnet == Magnet::kAbsent && sensors_enabled) {
     return "magnet: absent only for a world that feeds a board's chips (sensors_enabled false)";
   }

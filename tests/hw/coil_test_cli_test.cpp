@@ -94,12 +94,11 @@ TEST(CoilTestCli, ALiveRunNeedsItsRunABoardAndLeavesNoLogWhenNothingWasRecorded)
       test::RunMagloc("coil-test --source serial:" + dir.Path("due") + " --out " + out);
   EXPECT_EQ(no_run.status, 2);
   EXPECT_NE(no_run.err.find("--run"), std::string::npos) << no_run.err;
-  const test::CliResult no_board = test::RunMagloc(
-      "coil-test --source serial:" + dir.Path("due") + " --run without --out " + out);
+  const test::CliResult no_board = test::RunMagloc("coil-test --source serial:" + dir.Path("due") +
+                                                   " --run without --out " + out);
   EXPECT_EQ(no_board.status, 1);
   EXPECT_NE(no_board.err.find("No such file"), std::string::npos) << no_board.err;
-  const test::CliResult sim_run =
-      test::RunMagloc("coil-test --source sim --run with --out " + out);
+  const test::CliResult sim_run = test::RunMagloc("coil-test --source sim --run with --out " + out);
   EXPECT_EQ(sim_run.status, 2);
   EXPECT_FALSE(test::PathExists(out));
 }

@@ -45,4 +45,4 @@ magloc_test(recording_outbox_test SOURCES recording_outbox_test.cpp DEPS magloc_
   magloc_bus magloc_lcmtypes LABELS "threads;lcm" TIMEOUT 60)
 # The live coil test's driver over fake devices on a simulated clock (single-threaded).
 magloc_test(coil_test_drive_test SOURCES coil_test_drive_test.cpp DEPS magloc_runtime
-  magloc_calib magloc_physics TIMEOUT 60)
+  magloc_calib magloc_physics TIMEOUT 60 LABELS quick)

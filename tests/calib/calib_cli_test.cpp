@@ -138,7 +138,9 @@ TEST(CalibCliTest, BadInputGivesClearExitStatus) {
   EXPECT_NE(err.find("no such file"), std::string::npos) << err;
   EXPECT_EQ(Magloc("calibrate --data plasma --in x --out y").status, 2);
   EXPECT_EQ(Magloc("record --source serial:/nonexistent/tty --duration 1 --out " + Tmp("x.lcmlog")).status, 1);
-  EXPECT_EQ(Magloc("coil-test --source usb --out " + Tmp("x.lcmlog")).status, 1);
+  // No board on the bus: a run-time failure (1); no --run: usage (2).
+  EXPECT_EQ(Magloc("coil-test --source usb --run without --out " + Tmp("x.lcmlog")).status, 1);
+  EXPECT_EQ(Magloc("coil-test --source usb --out " + Tmp("x.lcmlog")).status, 2);
   const std::string bad = Tmp("bad.yaml");
   std::ofstream(bad) << "format: something-else\n";
   const std::string ref = std::string(MAGLOC_DATA) + "/optotrak_errors5.lcmlog";

@@ -68,6 +68,14 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
   cfg.settle_s = 1e-3 * f.settle_ms;
   cfg.with_magnet = f.run == "with";
   if (const std::string e = cfg.Validate(); !e.empty()) throw UsageError(e);
+  // The driver would clip a current beyond a coil's limit, and the log would then carry a
+  // current that never flowed.
+  for (std::size_t i = 0; i < rig.coils.size(); ++i) {
+    if (cfg.max_A > rig.coils[i].current_limit_A) {
+      throw UsageError(fmt::format("--max-A: {:g} A is beyond coil {}'s limit of {:g} A", cfg.max_A,
+                                   i, rig.coils[i].current_limit_A));
+    }
+  }
   std::string error;
   std::unique_ptr<hw::Transport> transport = hw::MakeTransport(f.source, &error);
   if (!transport) throw UsageError("--source " + f.source + ": " + error);

@@ -98,6 +98,10 @@ TEST(CoilTestCli, ALiveRunNeedsItsRunABoardAndLeavesNoLogWhenNothingWasRecorded)
                                                    " --run without --out " + out);
   EXPECT_EQ(no_board.status, 1);
   EXPECT_NE(no_board.err.find("No such file"), std::string::npos) << no_board.err;
+  const test::CliResult too_much = test::RunMagloc("coil-test --source serial:" + dir.Path("due") +
+                                                   " --run without --max-A 5 --out " + out);
+  EXPECT_EQ(too_much.status, 2);
+  EXPECT_NE(too_much.err.find("beyond coil 0's limit of 4 A"), std::string::npos) << too_much.err;
   const test::CliResult sim_run = test::RunMagloc("coil-test --source sim --run with --out " + out);
   EXPECT_EQ(sim_run.status, 2);
   EXPECT_FALSE(test::PathExists(out));

@@ -47,7 +47,8 @@ struct CoilTestFlags {
   // The live test (--source serial:PATH|usb).
   std::string run;  ///< without | with (the magnet)
   std::string lcm_url = kDefaultLcmUrl;
-  double settle_ms = 30.0, max_A = 0.8, step_A = 0.1;
+  double settle_ms = 30.0, max_A = 0.8, step_A = 0.1, current_tolerance_A = 0.05;
+  bool no_current_check = false;
 };
 
 /// The live test: one run (without or with the magnet) on the rig, recorded to --out. The
@@ -67,6 +68,7 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
   cfg.frames_per_step = f.frames_per_step;
   cfg.settle_s = 1e-3 * f.settle_ms;
   cfg.with_magnet = f.run == "with";
+  cfg.current_tolerance_A = f.current_tolerance_A;
   if (const std::string e = cfg.Validate(); !e.empty()) throw UsageError(e);
   // The driver would clip a current beyond a coil's limit, and the log would then carry a
   // current that never flowed.
@@ -87,9 +89,13 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
   }
   std::unique_ptr<runtime::LcmCoilDriver> coils;
   std::unique_ptr<runtime::LcmTracker> tracker;
+  std::unique_ptr<runtime::LcmCurrentMonitor> monitor;
   try {
     coils = std::make_unique<runtime::LcmCoilDriver>(f.lcm_url, rig);
     if (cfg.with_magnet) tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
+    if (!f.no_current_check) {
+      monitor = std::make_unique<runtime::LcmCurrentMonitor>(f.lcm_url, rig.num_coils());
+    }
   } catch (const bus::BusError& e) {
     throw RunError(std::string("--lcm: ") + e.what());
   }
@@ -101,14 +107,15 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
   if (!f.json) {
     fmt::print(stderr,
                "coil-test: the run {} the magnet, {} steps: coils on {} (MAGLOC_CURRENTS), "
-               "sensors {}{}; Ctrl-C stops (zero currents, the log kept)\n",
-               f.run, total, f.lcm_url, array.Describe(),
+               "sensors {}{}{}; Ctrl-C stops (zero currents, the log kept)\n",
+               f.run, total, f.lcm_url, f.source,
+               monitor ? ", the flowing currents checked on MAGLOC_CURRENTS_MEASURED" : "",
                cfg.with_magnet ? ", the magnet's pose from MAGLOC_POSE_OPTOTRAK" : "");
   }
   Progress p("coil-test: stepping the coils", total);
   const runtime::CoilTestDriveResult r =
-      runtime::DriveCoilTest(rig.num_coils(), coils.get(), &array, tracker.get(), &clock, cfg,
-                             &StopSignals::Flag(), [&p](int d, int) { p.Update(d); });
+      runtime::DriveCoilTest(rig.num_coils(), coils.get(), &array, tracker.get(), monitor.get(),
+                             &clock, cfg, &StopSignals::Flag(), [&p](int d, int) { p.Update(d); });
   p.Finish();
   if (r.samples.empty()) {
     throw RunError(fmt::format("coil-test: {}; nothing recorded, {} untouched",
@@ -116,7 +123,7 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
   }
   {
     bus::LogWriter writer(out_file.temp_path());
-    bus::WriteSamples(r.samples, array.Describe(), "optotrak", &writer);
+    bus::WriteSamples(r.samples, "coil-test " + f.source, "optotrak", &writer);
     writer.Close();
   }
   out_file.Commit();
@@ -130,15 +137,23 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
                       {"frames", r.samples.size()},
                       {"frames_settling", r.frames_settling},
                       {"sensor_faults", r.sensor_faults},
+                      {"current_check",
+                       monitor ? json{{"frames_off_current", r.frames_off_current},
+                                      {"worst_current_error_A", r.worst_current_error_A},
+                                      {"tolerance_A", cfg.current_tolerance_A}}
+                               : json(nullptr)},
                       {"link", hw::LinkFiguresJson(array)}}
                      .dump(2)
               << "\n";
   } else {
     std::cout << fmt::format(
         "recorded the run {} the magnet to {}: {} of {} steps, {} frames ({} dropped while the "
-        "currents settled, {} sensor faults)\n",
+        "currents settled, {} sensor faults{})\n",
         f.run, f.out, r.steps_done, r.steps_total, r.samples.size(), r.frames_settling,
-        r.sensor_faults);
+        r.sensor_faults,
+        monitor ? fmt::format(", {} off the step's currents; taken within {:.4f} A of them",
+                              r.frames_off_current, r.worst_current_error_A)
+                : std::string(", currents not checked"));
   }
   if (!r.completed) {
     throw RunError(fmt::format("coil-test: {} at step {} of {}; the {} frames recorded are in {}",
@@ -453,6 +468,14 @@ void RegisterCoilTest(CLI::App& root) {
                   "serial/usb: frames sampled sooner than this after a step are dropped (ms)")
       ->capture_default_str()
       ->check(NonNegativeNumber(10000.0));
+  cmd->add_option("--current-tolerance-A", f->current_tolerance_A,
+                  "serial/usb: a frame is taken once MAGLOC_CURRENTS_MEASURED at its time is the "
+                  "step's to within this (A, every coil)")
+      ->capture_default_str()
+      ->check(PositiveNumber(10.0));
+  cmd->add_flag("--no-current-check", f->no_current_check,
+                "serial/usb: an amplifier bridge that publishes no MAGLOC_CURRENTS_MEASURED (the "
+                "frames are then taken on --settle-ms alone)");
   cmd->add_option("--max-A", f->max_A, "serial/usb: each coil from -max to +max (A)")
       ->capture_default_str()
       ->check(PositiveNumber(10.0));

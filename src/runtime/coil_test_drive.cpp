@@ -1,5 +1,6 @@
 #include "magloc/runtime/coil_test_drive.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -28,6 +29,9 @@ std::string CoilTestDriveConfig::Validate() const {
   }
   if (!std::isfinite(pose_max_age_s) || pose_max_age_s <= 0.0) {
     return "pose_max_age_s: must be positive";
+  }
+  if (!std::isfinite(current_tolerance_A) || current_tolerance_A <= 0.0) {
+    return "--current-tolerance-A: must be positive";
   }
   return "";
 }
@@ -58,8 +62,8 @@ class ZeroOnExit {
 
 CoilTestDriveResult DriveCoilTest(int num_coils, control::CoilDriver* coils,
                                   sensors::SensorArray* sensors, control::Tracker* tracker,
-                                  devices::Clock* clock, const CoilTestDriveConfig& config,
-                                  const std::atomic<bool>* stop,
+                                  devices::CurrentMonitor* monitor, devices::Clock* clock,
+                                  const CoilTestDriveConfig& config, const std::atomic<bool>* stop,
                                   const std::function<void(int, int)>& progress) {
   if (const std::string e = config.Validate(); !e.empty()) throw std::invalid_argument(e);
   if (coils == nullptr || sensors == nullptr || clock == nullptr) {
@@ -82,11 +86,14 @@ CoilTestDriveResult DriveCoilTest(int num_coils, control::CoilDriver* coils,
   ZeroOnExit zero(coils, clock, num_coils);
   localize::PoseEstimate pose, e;
   bool have_pose = false;
+  Eigen::VectorXd measured;
   for (const calib::CoilTestStep& step : steps) {
     const std::int64_t commanded = clock->NowMicros();
     coils->Command(control::CoilVector(step.currents_A), commanded);
     int got = 0;
     std::int64_t last_progress = commanded;
+    // Why the newest frame was not taken (for the time-out's message).
+    std::string waiting;
     while (got < config.frames_per_step) {
       if (stop != nullptr && stop->load()) {
         res.stopped_why = "stopped";
@@ -94,10 +101,11 @@ CoilTestDriveResult DriveCoilTest(int num_coils, control::CoilDriver* coils,
       }
       const std::int64_t now = clock->NowMicros();
       if (now - last_progress > timeout_us) {
-        res.stopped_why =
-            fmt::format("step {} of {}: {} for {:g} s", res.steps_done + 1, res.steps_total,
-                        config.with_magnet && !have_pose ? "no tracker pose" : "no usable frame",
-                        config.timeout_s);
+        const std::string what = config.with_magnet && !have_pose ? "no tracker pose"
+                                 : waiting.empty()                ? "no usable frame"
+                                                                  : waiting;
+        res.stopped_why = fmt::format("step {} of {}: {} for {:g} s", res.steps_done + 1,
+                                      res.steps_total, what, config.timeout_s);
         return res;
       }
       if (config.with_magnet) {
@@ -122,6 +130,25 @@ CoilTestDriveResult DriveCoilTest(int num_coils, control::CoilDriver* coils,
         ++res.frames_settling;
         continue;
       }
+      double current_error = 0.0;
+      if (monitor != nullptr) {
+        if (!monitor->Currents(f.utime_sample, f.utime_sample, &measured) ||
+            measured.size() != num_coils) {
+          waiting =
+              "no measured currents (MAGLOC_CURRENTS_MEASURED: is the amplifier bridge running?)";
+          ++res.frames_off_current;
+          continue;
+        }
+        current_error = (measured - step.currents_A).cwiseAbs().maxCoeff();
+        if (!(current_error <= config.current_tolerance_A)) {
+          waiting = fmt::format(
+              "the measured currents {:.3f} A off the step's (tolerance {:g} A: do the "
+              "amplifiers follow MAGLOC_CURRENTS?)",
+              current_error, config.current_tolerance_A);
+          ++res.frames_off_current;
+          continue;
+        }
+      }
       if (config.with_magnet) {
         if (!have_pose) continue;
         if (f.utime_sample - pose.utime_sample > max_age_us) {
@@ -140,6 +167,8 @@ CoilTestDriveResult DriveCoilTest(int num_coils, control::CoilDriver* coils,
       s.has_truth = config.with_magnet;
       if (config.with_magnet) s.truth = pose.pose;
       res.samples.push_back(std::move(s));
+      res.worst_current_error_A = std::max(res.worst_current_error_A, current_error);
+      waiting.clear();
       ++got;
       last_progress = clock->NowMicros();
     }

@@ -55,6 +55,8 @@ TEST(CoilTestCli, TheTwoLiveRunsOnTheVirtualBoardGiveAnEmpiricalModelBetterThanT
     EXPECT_EQ(j["steps_total"].get<int>(), 270);
     EXPECT_EQ(j["frames"].get<int>(), 810);
     EXPECT_GT(j["frames_settling"].get<int>(), 0);
+    // Every frame taken with the flowing currents (MAGLOC_CURRENTS_MEASURED) the step's.
+    EXPECT_LE(j["current_check"]["worst_current_error_A"].get<double>(), 0.05);
   }
   const test::CliResult a = test::RunMagloc("coil-test --analyze " + dir.Path("without.lcmlog") +
                                             " --analyze " + dir.Path("with.lcmlog") + " --json");
@@ -102,6 +104,22 @@ TEST(CoilTestCli, ALiveRunNeedsItsRunABoardAndLeavesNoLogWhenNothingWasRecorded)
                                                    " --run without --max-A 5 --out " + out);
   EXPECT_EQ(too_much.status, 2);
   EXPECT_NE(too_much.err.find("beyond coil 0's limit of 4 A"), std::string::npos) << too_much.err;
+  // A board but no amplifier bridge on the bus: nothing flows, the run stops saying so.
+  {
+    const std::string link = dir.Path("lonely_due");
+    test::ChildProcess board({MAGLOC_BIN, "virtual-board", "--link", link, "--no-self-test"});
+    ASSERT_TRUE(board.ok());
+    ASSERT_TRUE(test::WaitForPath(link));
+    const test::CliResult no_bridge =
+        test::RunMagloc("coil-test --source serial:" + link + " --run without --lcm '" + kUrl +
+                        "' --out " + out + kQuick);
+    EXPECT_EQ(no_bridge.status, 1);
+    EXPECT_NE(no_bridge.err.find("is the amplifier bridge running?"), std::string::npos)
+        << no_bridge.err;
+    EXPECT_NE(no_bridge.err.find("nothing recorded"), std::string::npos) << no_bridge.err;
+    EXPECT_FALSE(test::PathExists(out));
+    EXPECT_EQ(board.Stop(), 0);
+  }
   const test::CliResult sim_run = test::RunMagloc("coil-test --source sim --run with --out " + out);
   EXPECT_EQ(sim_run.status, 2);
   EXPECT_FALSE(test::PathExists(out));

@@ -72,6 +72,23 @@ class FakeBoard final : public sensors::SensorArray {
   long frames_ = 0;
 };
 
+/// The amplifiers' current monitor: what flows, scaled by `gain` (1: they follow), or nothing
+/// at all (`silent`: no bridge answers).
+class FakeMonitor final : public devices::CurrentMonitor {
+ public:
+  explicit FakeMonitor(const FakeCoils* coils) : coils_(coils) {}
+  bool Currents(std::int64_t, std::int64_t to, Eigen::VectorXd* c) override {
+    if (silent) return false;
+    *c = gain * coils_->At(to);
+    return true;
+  }
+  double gain = 1.0;
+  bool silent = false;
+
+ private:
+  const FakeCoils* coils_;
+};
+
 /// The Optotrak: the magnet still at `p`; its poses stop at `last_utime`.
 class FakeTracker final : public control::Tracker {
  public:
@@ -123,8 +140,8 @@ TEST_F(CoilTestDriveTest, EveryStepIsReadOnceItsCurrentsFlowAndTheRunEndsAtZero)
   FakeBoard board(&clock_, &coils, true_G_);
   const CoilTestDriveConfig cfg = Quick();
   int last_progress = 0;
-  const CoilTestDriveResult r = DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &clock_,
-                                              cfg, nullptr, [&](int done, int total) {
+  const CoilTestDriveResult r = DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, nullptr,
+                                              &clock_, cfg, nullptr, [&](int done, int total) {
                                                 EXPECT_EQ(done, last_progress + 1);
                                                 EXPECT_EQ(total, 2 * 5 * rig_.num_coils());
                                                 last_progress = done;
@@ -162,7 +179,7 @@ TEST_F(CoilTestDriveTest, WithoutSettlingTheFramesOfTheLagCarryThePreviousCurren
   CoilTestDriveConfig cfg = Quick();
   cfg.settle_s = 0.0;
   const CoilTestDriveResult r =
-      DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &clock_, cfg);
+      DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, nullptr, &clock_, cfg);
   ASSERT_TRUE(r.completed);
   long stale = 0;
   for (const auto& s : r.samples) {
@@ -172,13 +189,51 @@ TEST_F(CoilTestDriveTest, WithoutSettlingTheFramesOfTheLagCarryThePreviousCurren
   EXPECT_EQ(r.frames_settling, 0);
 }
 
+TEST_F(CoilTestDriveTest, TheCurrentMonitorKeepsOutFramesBeforeTheCurrentsFlow) {
+  // No settling time, a 10 ms lag: the monitor alone keeps every frame of the lag out.
+  FakeCoils coils(rig_.num_coils(), /*lag_us=*/10'000);
+  FakeBoard board(&clock_, &coils, true_G_);
+  FakeMonitor monitor(&coils);
+  CoilTestDriveConfig cfg = Quick();
+  cfg.settle_s = 0.0;
+  const CoilTestDriveResult r =
+      DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &monitor, &clock_, cfg);
+  ASSERT_TRUE(r.completed) << r.stopped_why;
+  EXPECT_GT(r.frames_off_current, 0);
+  EXPECT_EQ(r.worst_current_error_A, 0.0);
+  for (const auto& s : r.samples) {
+    EXPECT_LT((s.frame.field_T.head(rig_.num_axes()) - true_G_ * s.currents_A).norm(), 1e-15);
+  }
+}
+
+TEST_F(CoilTestDriveTest, AmplifiersThatDoNotFollowOrDoNotAnswerStopTheRunWithTheReason) {
+  for (const bool silent : {false, true}) {
+    SCOPED_TRACE(silent ? "silent" : "10 % low");
+    FakeCoils coils(rig_.num_coils(), 0);
+    FakeBoard board(&clock_, &coils, true_G_);
+    FakeMonitor monitor(&coils);
+    monitor.gain = 0.9;  // 0.08 A short at 0.8 A: beyond the 0.05 A tolerance
+    monitor.silent = silent;
+    const CoilTestDriveResult r =
+        DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &monitor, &clock_, Quick());
+    EXPECT_FALSE(r.completed);
+    // The first step is -0.8 A on coil 0: the frames of that step are refused.
+    EXPECT_TRUE(r.samples.empty());
+    EXPECT_NE(
+        r.stopped_why.find(silent ? "is the amplifier bridge running?" : "0.080 A off the step's"),
+        std::string::npos)
+        << r.stopped_why;
+    EXPECT_EQ(coils.commands.back().second.cwiseAbs().maxCoeff(), 0.0);
+  }
+}
+
 TEST_F(CoilTestDriveTest, TheAnalysisOfBothDrivenRunsRecoversTheRealCoils) {
   FakeCoils coils(rig_.num_coils(), 2'000);
   FakeBoard board(&clock_, &coils, true_G_);
   CoilTestDriveConfig cfg = Quick();
   cfg.step_A = 0.2;  // 9 levels: the slopes from 9 steps
   CoilTestDriveResult without =
-      DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &clock_, cfg);
+      DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, nullptr, &clock_, cfg);
   ASSERT_TRUE(without.completed) << without.stopped_why;
   // The magnet held at a tracked pose: its field is constant over the run.
   const Eigen::Vector3d p(0.0, 0.0, rig_.coil_top_z_m() + 0.04);
@@ -194,7 +249,7 @@ TEST_F(CoilTestDriveTest, TheAnalysisOfBothDrivenRunsRecoversTheRealCoils) {
   FakeTracker tracker(&clock_, p);
   cfg.with_magnet = true;
   const CoilTestDriveResult with =
-      DriveCoilTest(rig_.num_coils(), &coils, &board, &tracker, &clock_, cfg);
+      DriveCoilTest(rig_.num_coils(), &coils, &board, &tracker, nullptr, &clock_, cfg);
   ASSERT_TRUE(with.completed) << with.stopped_why;
   for (const auto& s : with.samples) {
     ASSERT_TRUE(s.has_truth);
@@ -217,7 +272,7 @@ TEST_F(CoilTestDriveTest, ASilentBoardAStopAndALostTrackerEndTheRunWithZeroCurre
     FakeBoard board(&clock_, &coils, true_G_);
     board.frames_until_silent = 40;
     const CoilTestDriveResult r =
-        DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &clock_, Quick());
+        DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, nullptr, &clock_, Quick());
     EXPECT_FALSE(r.completed);
     EXPECT_NE(r.stopped_why.find("no usable frame for 2 s"), std::string::npos) << r.stopped_why;
     EXPECT_GT(r.steps_done, 0);
@@ -231,7 +286,7 @@ TEST_F(CoilTestDriveTest, ASilentBoardAStopAndALostTrackerEndTheRunWithZeroCurre
     FakeBoard board(&clock_, &coils, true_G_);
     const std::atomic<bool> stop{true};
     const CoilTestDriveResult r =
-        DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &clock_, Quick(), &stop);
+        DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, nullptr, &clock_, Quick(), &stop);
     EXPECT_EQ(r.stopped_why, "stopped");
     EXPECT_TRUE(r.samples.empty());
     EXPECT_EQ(coils.commands.back().second.cwiseAbs().maxCoeff(), 0.0);
@@ -244,7 +299,7 @@ TEST_F(CoilTestDriveTest, ASilentBoardAStopAndALostTrackerEndTheRunWithZeroCurre
     CoilTestDriveConfig cfg = Quick();
     cfg.with_magnet = true;
     const CoilTestDriveResult r =
-        DriveCoilTest(rig_.num_coils(), &coils, &board, &tracker, &clock_, cfg);
+        DriveCoilTest(rig_.num_coils(), &coils, &board, &tracker, nullptr, &clock_, cfg);
     EXPECT_FALSE(r.completed);
     EXPECT_NE(r.stopped_why.find("older than the frame"), std::string::npos) << r.stopped_why;
     EXPECT_EQ(coils.commands.back().second.cwiseAbs().maxCoeff(), 0.0);
@@ -258,7 +313,7 @@ TEST_F(CoilTestDriveTest, ASilentBoardAStopAndALostTrackerEndTheRunWithZeroCurre
     CoilTestDriveConfig cfg = Quick();
     cfg.with_magnet = true;
     const CoilTestDriveResult r =
-        DriveCoilTest(rig_.num_coils(), &coils, &board, &tracker, &clock_, cfg);
+        DriveCoilTest(rig_.num_coils(), &coils, &board, &tracker, nullptr, &clock_, cfg);
     // The tracker's one pose (at time 0) is far older than every frame.
     EXPECT_FALSE(r.completed);
     EXPECT_TRUE(r.samples.empty());
@@ -270,7 +325,7 @@ TEST_F(CoilTestDriveTest, BadConfigsAndMissingDevicesAreRefused) {
   FakeBoard board(&clock_, &coils, true_G_);
   auto refused = [&](CoilTestDriveConfig c, const std::string& key) {
     try {
-      DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, &clock_, c);
+      DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, nullptr, &clock_, c);
       ADD_FAILURE() << key << " accepted";
     } catch (const std::invalid_argument& e) {
       EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
@@ -293,8 +348,9 @@ TEST_F(CoilTestDriveTest, BadConfigsAndMissingDevicesAreRefused) {
   c = Quick();
   c.with_magnet = true;
   refused(c, "tracker");
-  EXPECT_THROW(DriveCoilTest(rig_.num_coils() + 1, &coils, &board, nullptr, &clock_, Quick()),
-               std::invalid_argument);
+  EXPECT_THROW(
+      DriveCoilTest(rig_.num_coils() + 1, &coils, &board, nullptr, nullptr, &clock_, Quick()),
+      std::invalid_argument);
   EXPECT_TRUE(coils.commands.empty());  // nothing was commanded
 }
 

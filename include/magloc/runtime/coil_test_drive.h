@@ -37,6 +37,9 @@ struct CoilTestDriveConfig {
   bool with_magnet = false;
   /// With the magnet: a pose older than this (s, against the frame's time) stops the run.
   double pose_max_age_s = 0.5;
+  /// With a current monitor: a frame is taken only when the currents measured at its time are
+  /// the step's to within this (A, every coil); others are dropped and counted.
+  double current_tolerance_A = 0.05;
   /// @return "" when usable, else "key: what is wrong" (keys as the CLI's flags).
   std::string Validate() const;
 };
@@ -47,17 +50,25 @@ struct CoilTestDriveResult {
   int steps_done = 0;        ///< Steps with all their frames.
   long frames_settling = 0;  ///< Dropped: sampled before the step's currents had settled.
   long sensor_faults = 0;    ///< Reads that returned a fault (a resync, a lost device).
+  /// With a current monitor: frames dropped because the measured currents were not the
+  /// step's (yet), and the largest difference seen in a frame that was taken (A).
+  long frames_off_current = 0;
+  double worst_current_error_A = 0.0;
   bool completed = false;
   std::string stopped_why;  ///< Why not completed ("" when it completed).
 };
 
 /// Runs the sequence for `num_coils` coils. `tracker` is needed with the magnet (else it may
-/// be null). Every path out (completed, stopped, timed out, an exception from a device) first
-/// commands zero currents. `progress(done, total)` after each step.
+/// be null). `monitor` (may be null: no check) gives the currents that flowed, so a frame is
+/// taken only once they are the step's, and a rig whose amplifiers do not follow (or do not
+/// answer) stops with the reason instead of logging currents that never flowed. Every path out
+/// (completed, stopped, timed out, an exception from a device) first commands zero currents.
+/// `progress(done, total)` after each step.
 /// @throws std::invalid_argument for an invalid config or a missing device.
 CoilTestDriveResult DriveCoilTest(int num_coils, control::CoilDriver* coils,
                                   sensors::SensorArray* sensors, control::Tracker* tracker,
-                                  devices::Clock* clock, const CoilTestDriveConfig& config,
+                                  devices::CurrentMonitor* monitor, devices::Clock* clock,
+                                  const CoilTestDriveConfig& config,
                                   const std::atomic<bool>* stop = nullptr,
                                   const std::function<void(int, int)>& progress = nullptr);
 

@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -163,8 +164,26 @@ int Run(const WizardOptions& opt) {
       continue;
     }
     std::cout << "[" << static_cast<int>(node) << "] " << wizard::Describe(node) << "\n";
-    for (auto cmd : wizard::Commands(node, opt.runs_dir, source, opt.quick)) {
-      if (!opt.lcm_url.empty() && (cmd[0] == "demo" || cmd[0] == "replay")) {
+    const auto commands = wizard::Commands(node, opt.runs_dir, source, opt.quick);
+    bool left = false;
+    for (std::size_t k = 0; k < commands.size() && !left; ++k) {
+      std::vector<std::string> cmd = commands[k];
+      if (const std::string todo = wizard::OperatorStepBefore(node, source, k); !todo.empty()) {
+        script.push_back("# " + todo);
+        std::cout << "  " << todo << "\n";
+        if (!opt.dry_run) {
+          std::cout << "  Press Enter when done. " << std::flush;
+          std::string line;
+          if (!std::getline(std::cin, line)) {
+            std::cout << "\nEnd of input: leaving the wizard.\n";
+            left = true;
+            break;
+          }
+        }
+      }
+      const bool live_coil_test =
+          cmd[0] == "coil-test" && std::find(cmd.begin(), cmd.end(), "--run") != cmd.end();
+      if (!opt.lcm_url.empty() && (cmd[0] == "demo" || cmd[0] == "replay" || live_coil_test)) {
         cmd.insert(cmd.end(), {"--lcm", opt.lcm_url});
       }
       if (opt.in_process && cmd[0] == "demo") cmd.push_back("--in-process");
@@ -178,6 +197,7 @@ int Run(const WizardOptions& opt) {
         std::cout << "  (that step failed with exit status " << rc << ")\n";
       }
     }
+    if (left) break;
     const auto next = wizard::Transition(node, "");
     if (!next) break;
     node = *next;

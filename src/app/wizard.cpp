@@ -193,6 +193,14 @@ std::vector<std::vector<std::string>> Commands(Node n, const std::string& runs_d
   const std::string cal = d + "calibration.yaml";
   switch (n) {
     case Node::kRunCoilTest:
+      if (source != "sim") {  // the rig: two runs, each its own log, then both analysed
+        return {{"coil-test", "--source", source, "--run", "without", "--out",
+                 d + "coil_test_without.lcmlog"},
+                {"coil-test", "--source", source, "--run", "with", "--out",
+                 d + "coil_test_with.lcmlog"},
+                {"coil-test", "--analyze", d + "coil_test_without.lcmlog", "--analyze",
+                 d + "coil_test_with.lcmlog", "--save-model", d + "coil_model.yaml"}};
+      }
       return {{"coil-test", "--source", source, "--out", d + "coil_test.lcmlog"},
               {"coil-test", "--analyze", d + "coil_test.lcmlog"}};
     case Node::kRecordCalibration: {
@@ -237,6 +245,20 @@ std::vector<std::vector<std::string>> Commands(Node n, const std::string& runs_d
     default:
       return {};
   }
+}
+
+std::string OperatorStepBefore(Node n, const std::string& source, std::size_t k) {
+  if (n != Node::kRunCoilTest || source == "sim") return "";
+  if (k == 0) {
+    return "Take the magnet out of the rig and start the amplifier bridge (it takes "
+           "MAGLOC_CURRENTS, publishes MAGLOC_CURRENTS_MEASURED); the coils will be stepped "
+           "to 0.8 A.";
+  }
+  if (k == 1) {
+    return "Put the magnet in its fixture where the Optotrak sees it (the Optotrak bridge "
+           "publishes MAGLOC_POSE_OPTOTRAK).";
+  }
+  return "";
 }
 
 }  // namespace magloc::app::wizard

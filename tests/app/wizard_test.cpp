@@ -2,6 +2,8 @@
 // expectation below is transcribed from it, not from the code).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "magloc/app/wizard.h"
 
 namespace magloc::app::wizard {
@@ -72,6 +74,36 @@ TEST(Wizard, EveryActionNodeRunsACommandAndEveryPromptNone) {
   const auto err = Commands(Node::kErrorOptotrak, "runs", "sim", false);
   ASSERT_EQ(err.size(), 1u);
   EXPECT_EQ(err[0].back(), "runs/error.csv");
+}
+
+// On the rig the coil test is two live runs, the operator taking the magnet out before the
+// first and putting it in its fixture before the second, then both runs analysed; in the
+// simulation it is one command and nobody is asked anything.
+TEST(Wizard, TheLiveCoilTestIsTwoRunsWithTheOperatorsStepsBetween) {
+  const std::string board = "serial:/dev/ttyACM0";
+  const auto live = Commands(Node::kRunCoilTest, "runs", board, false);
+  ASSERT_EQ(live.size(), 3u);
+  const std::vector<std::string> without{
+      "coil-test", "--source", board, "--run", "without", "--out", "runs/coil_test_without.lcmlog"};
+  const std::vector<std::string> with{
+      "coil-test", "--source", board, "--run", "with", "--out", "runs/coil_test_with.lcmlog"};
+  EXPECT_EQ(live[0], without);
+  EXPECT_EQ(live[1], with);
+  const std::vector<std::string> both{"--analyze", "runs/coil_test_without.lcmlog", "--analyze",
+                                      "runs/coil_test_with.lcmlog"};
+  EXPECT_TRUE(std::search(live[2].begin(), live[2].end(), both.begin(), both.end()) !=
+              live[2].end());
+  EXPECT_NE(OperatorStepBefore(Node::kRunCoilTest, board, 0).find("magnet out of the rig"),
+            std::string::npos);
+  EXPECT_NE(OperatorStepBefore(Node::kRunCoilTest, board, 1).find("where the Optotrak sees it"),
+            std::string::npos);
+  EXPECT_EQ(OperatorStepBefore(Node::kRunCoilTest, board, 2), "");
+  const auto sim = Commands(Node::kRunCoilTest, "runs", "sim", false);
+  ASSERT_EQ(sim.size(), 2u);
+  for (std::size_t k = 0; k < sim.size(); ++k) {
+    EXPECT_EQ(OperatorStepBefore(Node::kRunCoilTest, "sim", k), "");
+  }
+  EXPECT_EQ(OperatorStepBefore(Node::kRecordCalibration, board, 0), "");
 }
 
 }  // namespace

@@ -65,4 +65,9 @@ std::optional<Node> Transition(Node n, const std::string& answer);
 std::vector<std::vector<std::string>> Commands(Node n, const std::string& runs_dir,
                                                const std::string& source, bool quick);
 
+/// What the operator must do on the rig before command `k` of Commands(n, ..., source, ...)
+/// runs (the wizard waits for Enter), or "" when nothing: the live coil test's two runs need
+/// the magnet out of the rig, then held where the Optotrak sees it.
+std::string OperatorStepBefore(Node n, const std::string& source, std::size_t k);
+
 }  // namespace magloc::app::wizard

@@ -711,20 +711,22 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
       double err = 0.0;
       const std::string failure = ControlCycle(t, now, &res, &sp, &out, &truth, &have_truth, &err);
       ++res.deadlines.cycles;
-      if (!failure.empty()) {
+      const bool failed = !failure.empty();
+      if (failed) {
         res.stable = false;
         res.failure = failure;
         res.fell_at_s = t;
-        break;
       }
+      // The last cycle of a failed run always publishes its status: a watchdog that tripped
+      // in the cycle the magnet fell is on MAGLOC_STATUS, and so is why the run stopped.
       if (dev_.outbox != nullptr &&
-          (out->state != last_state || t - last_status >= 1.0 / config_.status_rate_hz)) {
+          (failed || out->state != last_state || t - last_status >= 1.0 / config_.status_rate_hz)) {
         last_status = t;
         last_state = out->state;
         Outbox::Status s;
         s.utime = now;
         s.state = control::ToString(out->state);
-        s.message = out->reason;
+        s.message = out->reason[0] != '\0' || !failed ? std::string(out->reason) : failure;
         s.localizer = config_.control_source;
         s.setpoint = sp;
         s.tracking_error_m = (out->estimate.position_m - sp.position_m).norm();
@@ -735,6 +737,7 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
         s.deadlines.measured_rate_hz = t > 0.0 ? static_cast<double>(res.deadlines.cycles) / t : 0.0;
         dev_.outbox->PublishStatus(s);
       }
+      if (failed) break;
       if (hook && t - last_hook >= 0.1) {
         last_hook = t;
         res.deadlines.measured_rate_hz =

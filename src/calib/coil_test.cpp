@@ -330,8 +330,16 @@ CoilTestAnalysis AnalyzeCoilTest(const Rig& rig,
   }
   A.saturated_fraction = tot > 0 ? static_cast<double>(sat) / static_cast<double>(tot) : 0.0;
   A.frame_noise_T = spread_n > 0 ? std::sqrt(spread_ss / static_cast<double>(spread_n)) : 0.0;
-  // 16 nonzero levels of 0.1..0.8 A: sum I^2 = 2 * 0.01 * (1 + 4 + ... + 64) = 4.08 A^2.
-  A.predicted_gain_sigma_TpA = A.frame_noise_T / std::sqrt(static_cast<double>(frames_per_step) * 4.08);
+  // One frame's error: the spread the frames show, floored at the quantization. Chips quieter
+  // than an LSB (the virtual board's) read the same count in every frame of a step, so the
+  // spread is ~0 while each step's mean is still off by up to half an LSB; a sigma of ~0 would
+  // make every residual of the coil identification an outlier.
+  const double frame_sigma_T = std::max(A.frame_noise_T, sensor.QuantizationSigma_T());
+  // The sequence's sum of I^2 per coil: 4.08 A^2 for 16 nonzero levels of 0.1..0.8 A
+  // (2 x 0.01 x (1 + 4 + ... + 64)); a live test may step otherwise (--step-A).
+  const double sum_I2 = sxx.size() > 0 ? sxx.maxCoeff() : 0.0;
+  A.predicted_gain_sigma_TpA =
+      sum_I2 > 0.0 ? frame_sigma_T / std::sqrt(static_cast<double>(frames_per_step) * sum_I2) : 0.0;
   if (progress) progress(1, 3);
 
   // Relative errors on the pair steps.

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 
 #include "magloc/core/coil_model_error.h"
@@ -63,6 +64,38 @@ TEST(CoilIdentification, ConvergesToThePlantsCoilsWithinTheirCovariance) {
     EXPECT_GT(c.sigma(kGain), 0.0);
     EXPECT_LT(c.rms_residual_sigma, 2.0) << "the fit explains the data to noise";
   }
+}
+
+// Chips quieter than an LSB (the virtual board's: every frame of a step reads the same count)
+// show no spread, but each step's mean is still quantized. The gain sigma is floored at the
+// quantization (lsb / sqrt 12): with the spread's ~0 every residual was an outlier of the
+// robust loss and the covariance blew up (seen on a live run on the virtual board: gain sigma
+// 12.5, centre 459 mm). The identified coils still reach the plant's, within their sigmas.
+TEST(CoilIdentification, NoiseFreeQuantizedReadingsGiveHonestSigmas) {
+  const Rig rig = LoadRig(DefaultRigPath());
+  Rig plant = rig;
+  plant.coils = PerturbCoils(rig.coils, ParseCoilModelError("realistic"), 3);
+  const Eigen::MatrixXd true_G = physics::GainMatrix(plant, physics::MakeCoilArray(plant));
+  const Eigen::MatrixXd model_G = physics::GainMatrix(rig, physics::MakeCoilArray(rig));
+  CoilTestSimOptions o;
+  o.frames_per_step = 3;
+  o.noise_T = 0.0;
+  const sensors::SensorSpec hmc = sensors::Hmc5983Gain7();
+  const CoilTestAnalysis a = AnalyzeCoilTest(rig, SimulateCoilTest(rig, true_G, o), model_G, hmc);
+  EXPECT_LT(a.frame_noise_T, 1e-12);  // the frames of a step agree exactly
+  EXPECT_NEAR(a.predicted_gain_sigma_TpA, hmc.QuantizationSigma_T() / std::sqrt(3.0 * 4.08),
+              1e-6 * a.predicted_gain_sigma_TpA);
+  const CoilIdentification id = IdentifyCoils(rig, a);
+  EXPECT_EQ(id.failed, 0);
+  const CoilParameterError after = CompareCoils(id, plant.coils);
+  EXPECT_LT(after.gain_rms, 2e-3);
+  EXPECT_LT(after.centre_rms_m, 0.1e-3);
+  double gain_sigma_rms = 0.0;
+  for (const IdentifiedCoil& c : id.coils) gain_sigma_rms += c.sigma(kGain) * c.sigma(kGain);
+  gain_sigma_rms = std::sqrt(gain_sigma_rms / static_cast<double>(id.coils.size()));
+  EXPECT_LT(gain_sigma_rms, 0.01);
+  EXPECT_GT(gain_sigma_rms, 1e-5);
+  EXPECT_GE(after.within_3_sigma, 20) << "of " << after.coils;
 }
 
 TEST(CoilIdentification, WithoutTiltTheFitCannotReachTheCoils) {

@@ -369,6 +369,7 @@ CoilTestAnalysis AnalyzeCoilTest(const Rig& rig,
   };
   // Traces of every step for plots (Figure 4-10).
   std::vector<const StepAverage*> all_steps;
+  all_steps.reserve(without.size() + with.size());
   for (const StepAverage* s : without) all_steps.push_back(s);
   for (const StepAverage* s : with) all_steps.push_back(s);
   const int nsteps = static_cast<int>(all_steps.size());
@@ -470,14 +471,14 @@ Eigen::MatrixXd LoadCoilModel(const std::string& path, Eigen::VectorXd* baseline
     const YAML::Node row = g[static_cast<std::size_t>(i)];
     const std::string key = "gain_gauss_per_A[" + std::to_string(i) + "]";
     if (!row.IsSequence() || static_cast<int>(row.size()) != coils) {
-      throw io::FileError(path + ": " + key + ": expected " + std::to_string(coils) + " values");
+      throw io::FileError(fmt::format("{}: {}: expected {} values", path, key, coils));
     }
     for (int c = 0; c < coils; ++c) {
-      const double v = YamlNumber(row[static_cast<std::size_t>(c)], path,
-                                  key + "[" + std::to_string(c) + "]");
+      const std::string entry = fmt::format("{}[{}]", key, c);
+      const double v = YamlNumber(row[static_cast<std::size_t>(c)], path, entry);
       if (std::abs(v) > 1e6) {
-        throw io::FileError(path + ": " + key + "[" + std::to_string(c) + "]: " +
-                            validate::Format(v) + " G/A is not a coil gain (|gain| <= 1e6)");
+        throw io::FileError(fmt::format("{}: {}: {} G/A is not a coil gain (|gain| <= 1e6)", path,
+                                        entry, validate::Format(v)));
       }
       G(i, c) = kTeslaPerGauss * v;
     }

@@ -5,7 +5,7 @@
 file(GLOB MAGLOC_PY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 pybind11_add_module(_magloc MODULE NO_EXTRAS ${MAGLOC_PY_SOURCES})
 target_link_libraries(_magloc PRIVATE magloc_core magloc_physics magloc_sensors magloc_localize
-  magloc_bus magloc_calib magloc_lcmtypes magloc_warnings)
+  magloc_bus magloc_calib magloc_sim magloc_lcmtypes magloc_warnings)
 set(MAGLOC_PY_OUT ${CMAKE_BINARY_DIR}/python/magloc)
 set_target_properties(_magloc PROPERTIES CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON LIBRARY_OUTPUT_DIRECTORY ${MAGLOC_PY_OUT})

@@ -18,7 +18,7 @@ if _os.path.isdir(_os.path.join(_here, "models")) and not _os.environ.get("MAGLO
     _os.environ["MAGLOC_MODELS_DIR"] = _os.path.join(_here, "models")
 
 from ._magloc import Localizer, Recording, Rig  # noqa: E402
-from . import field, simulate  # noqa: E402
+from . import field, sim, simulate  # noqa: E402
 
-__all__ = ["Rig", "Localizer", "Recording", "field", "simulate"]
+__all__ = ["Rig", "Localizer", "Recording", "field", "sim", "simulate"]
 __version__ = "0.1.0"

@@ -5,6 +5,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import field as field
+from . import sim as sim
 from . import simulate as simulate
 
 ArrayLike = npt.ArrayLike

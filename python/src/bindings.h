@@ -18,6 +18,7 @@ void BindField(py::module_& field);
 void BindLocalizer(py::module_& m);
 void BindSimulate(py::module_& simulate);
 void BindRecording(py::module_& m);
+void BindSim(py::module_& sim);
 
 /// "table" | "exact" -> the coil model kind; ValueError otherwise.
 physics::CoilModelKind CoilModelByName(const std::string& model);

@@ -15,7 +15,7 @@ add_test(NAME python_test_venv
 set_tests_properties(python_test_venv PROPERTIES FIXTURES_SETUP magloc_python_venv
   LABELS python TIMEOUT 600)
 
-foreach(suite api bad_input recording)
+foreach(suite api bad_input recording sim)
   add_test(NAME python_${suite}
     COMMAND ${Python3_EXECUTABLE} ${MAGLOC_PYTEST} ${MAGLOC_PY_TESTS}/test_${suite}.py)
   set_tests_properties(python_${suite} PROPERTIES ENVIRONMENT "${MAGLOC_PY_ENV}"

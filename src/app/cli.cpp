@@ -19,10 +19,27 @@ CLI::Option* AddSeedOption(CLI::App* cmd, std::uint64_t* seed) {
   return cmd->add_option("--seed", *seed, "Seed of every random draw (runs are reproducible)")
       ->capture_default_str();
 }
+CLI::Validator LcmUrl() {
+  return CLI::Validator(
+      [](std::string& url) -> std::string {
+        static const char* const kProviders[] = {"udpm", "mpudpm", "memq", "file", "tcpq"};
+        const std::size_t colon = url.find("://");
+        const std::string provider = colon == std::string::npos ? "" : url.substr(0, colon);
+        for (const char* p : kProviders) {
+          if (provider == p) return {};
+        }
+        return "'" + url.substr(0, 60) + (url.size() > 60 ? "...'" : "'") +
+               " is not an LCM URL: expected udpm://GROUP:PORT?ttl=0, memq://, file://PATH, "
+               "tcpq://HOST:PORT or mpudpm://";
+      },
+      "LCM URL", "LcmUrl");
+}
+
 CLI::Option* AddLcmOption(CLI::App* cmd, std::string* lcm_url) {
   if (lcm_url->empty()) *lcm_url = kDefaultLcmUrl;
   return cmd->add_option("--lcm", *lcm_url, "LCM provider URL (udpm://..., file://..., memq://)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(LcmUrl());
 }
 
 CLI::Option* AddSensorOption(CLI::App* cmd, std::string* sensor, const std::string& description) {
@@ -98,8 +115,21 @@ CLI::Validator WholeNumber(long long lo, long long hi) {
       "INT in " + std::to_string(lo) + ".." + std::to_string(hi));
 }
 
+std::string ResolveModelPath(const std::string& path) {
+  if (path.empty() || path.front() == '/' || ::access(path.c_str(), F_OK) == 0) return path;
+  // A relative path that is not here: the shipped models' folder, as for the default rig, with
+  // or without its "models/" prefix (`--rig models/default_rig.yaml` from any folder).
+  const std::string models = ModelsDir();
+  const std::string prefix = "models/";
+  const std::string inside = path.rfind(prefix, 0) == 0 ? path.substr(prefix.size()) : path;
+  for (const std::string& candidate : {models + "/" + inside, models + "/" + path}) {
+    if (::access(candidate.c_str(), F_OK) == 0) return candidate;
+  }
+  return path;
+}
+
 Rig LoadRigOrDefault(const std::string& path) {
-  return LoadRig(path.empty() ? DefaultRigPath() : path);
+  return LoadRig(path.empty() ? DefaultRigPath() : ResolveModelPath(path));
 }
 
 bool StdoutIsTerminal() { return isatty(STDOUT_FILENO) == 1; }

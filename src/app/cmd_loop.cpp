@@ -74,7 +74,7 @@ struct LoopFlags {
 
 void RunLoop(const LoopFlags& f) {
   const Rig rig = LoadRigOrDefault(f.rig_path);
-  LevitationSimConfig cfg = BuildSimConfig(rig, f.o, f.seed);
+  LevitationSimConfig cfg = ConfigFromOptions(rig, f.o, f.seed);
   const std::string tracker = f.tracker.empty() ? (f.coils == "sim" ? "sim" : "lcm") : f.tracker;
   const bool sim_sensors = f.sensors == "sim";
   if (f.coils != "sim" && f.coils != "lcm") throw UsageError("--coils: lcm or sim, got '" + f.coils + "'");
@@ -103,7 +103,7 @@ void RunLoop(const LoopFlags& f) {
     runtime::LcmOutbox* ob = outbox.get();
     taps.on_truth = [ob](std::int64_t u, const control::PlantState& s) { ob->Truth(s.pose, u); };
     taps.on_currents = [ob](std::int64_t u, const control::CoilVector& c) { ob->Measured(c, u); };
-    const auto gain = ResolveCoilModel(rig, f.o, &cfg, f.json);
+    const auto gain = CoilModelFromOptions(rig, f.o, &cfg, f.json);
     r = RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
                      Scheduler::kRealtime, hook, ob, false, &StopSignals::Flag(), taps);
   } else {
@@ -136,7 +136,7 @@ void RunLoop(const LoopFlags& f) {
     if (tracker == "lcm") lcm_tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
     readers.reset();
     const LocalizerFactory factory = MakeLocalizerFactory(
-        cfg.coil_error.gain_sigma, ResolveCoilModel(rig, f.o, &cfg, f.json));
+        cfg.coil_error.gain_sigma, CoilModelFromOptions(rig, f.o, &cfg, f.json));
     // The lab's model: the nominal coils, or identified ones (coil-test --save-coils).
     Rig model_rig = rig;
     if (!cfg.model_coils.empty()) model_rig.coils = cfg.model_coils;
@@ -248,7 +248,7 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
   o.latency_ms = p.latency_ms;
   o.supply_V = p.supply_V;
   o.alongside = "none";
-  const LevitationSimConfig cfg = BuildSimConfig(rig, o, seed);
+  const LevitationSimConfig cfg = ConfigFromOptions(rig, o, seed);
   world::WorldConfig wc = cfg.ToWorld();
   wc.sensors_enabled = false;  // the board's chips are the sensors
   if (p.magnet == "held") {

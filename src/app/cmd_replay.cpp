@@ -265,7 +265,8 @@ void RegisterReplay(CLI::App& root) {
                   "sensor_board.eddy_tau_ms)")
       ->check(NonNegativeNumber(100.0));
   cmd->add_option("--lcm", f->lcm_url,
-                  "Publish frames and estimates on this LCM URL (e.g. for the viewer)");
+                  "Publish frames and estimates on this LCM URL (e.g. for the viewer)")
+      ->check(LcmUrl());
   cmd->add_option("--out", f->out, "Record the replayed frames and estimates to this log");
   cmd->add_flag("--viewer", f->viewer,
                 "Show the replay in `magloc viewer` (publishes on --lcm, default udpm)");

@@ -220,7 +220,8 @@ void RegisterWizard(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--source", opt->source,
                   "Sensor source: sim, serial:PATH, usb (default: detect the board, else sim)");
-  cmd->add_option("--lcm", opt->lcm_url, "LCM provider URL for the runs that use the bus");
+  cmd->add_option("--lcm", opt->lcm_url, "LCM provider URL for the runs that use the bus")
+      ->check(LcmUrl());
   cmd->add_flag("--dry-run", opt->dry_run, "Ask the questions, print the commands, run nothing");
   cmd->add_flag("--quick", opt->quick, "Short runs everywhere (for rehearsals and tests)");
   cmd->add_flag("--in-process", opt->in_process,

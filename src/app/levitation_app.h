@@ -15,6 +15,7 @@
 #include "magloc/hw/virtual_board.h"
 #include "magloc/runtime/lcm_devices.h"
 #include "magloc/runtime/runtime.h"
+#include "magloc/sim/levitation_setup.h"
 #include "magloc/sim/sim_run.h"
 
 namespace magloc::app {
@@ -25,75 +26,22 @@ using sim::RunSimulated;
 using sim::Scheduler;
 using LevitationResult = runtime::RunResult;
 
-/// Flags shared by the levitation subcommands (defaults are `magloc sim levitate`'s).
-struct LevitationOptions {
-  std::string localizer = "optotrak";
-  std::string alongside = "maglev";
-  std::string sensor = "hmc5983";
-  std::string coil_model_error = "realistic";
-  bool alternation = false;
-  /// Alternation timing (ms); NaN = derived from the sensor's conversion window and the
-  /// amplifier (sim/alternation_timing.h).
-  double alt_period_ms = std::numeric_limits<double>::quiet_NaN();
-  double alt_window_ms = std::numeric_limits<double>::quiet_NaN();
-  double alt_settle_ms = std::numeric_limits<double>::quiet_NaN();
-  std::string path = "circle";
-  double duration_s = 10.0;
-  bool lockstep = false;
-  double rate_hz = 800.0;
-  double latency_ms = 0.5;
-  double position_hz = 12.0;
-  double direction_hz = 40.0;
-  double integral_hz = 0.0;
-  double field_along_axis_mT = std::numeric_limits<double>::quiet_NaN();
-  std::string estimator = "kalman";  ///< kalman | alpha-beta.
-  /// Kalman: localizer sigmas times this. A localizer's covariance knows nothing of the coil-
-  /// model error, nor a real-time loop's timing jitter; at 1 the filter passes the pose noise
-  /// into the currents (Optotrak circle: current step p95 0.99 A; at 4 about 0.3-0.45 A for
-  /// the same tracking within a few um) and loses the magnet in real time on a shared machine.
-  double measurement_inflation = 4.0;
-  double current_change_weight = 4.0;  ///< Kalman: allocation change penalty rho.
-  int allocation_rows = 0;           ///< 5 | 6; 0 = 6 if a field along the axis is given, else 5.
-  double supply_V = 48.0;
-  double height_mm = 40.0;  ///< Path centre height above the coil tops.
-  bool exact_field = false;
-  /// The lab's coil model: "physical" (the rig's nominal coils), "calibrated[:FRAMES]" (run the
-  /// coil test of section 4.2.2 on the simulated plant first, FRAMES frames per step, and
-  /// identify the coils: localizers and controller use them), "empirical[:FRAMES]" (the same
-  /// test's empirical G, localizers only), or a file (coil-test --save-model / --save-coils).
-  std::string coil_model = "physical";
-  /// "window" (a reading averages its conversion window) | "instant".
-  std::string sensor_timing = "window";
-  /// Eddy-current lag of the coil field at the sensors (ms); NaN = the rig's sensor_board value.
-  double eddy_ms = std::numeric_limits<double>::quiet_NaN();
-  /// The localizers' model of that lag (ms); NaN = the rig's value.
-  double eddy_model_ms = std::numeric_limits<double>::quiet_NaN();
-  /// Amplifier PWM ripple amplitude (mA, per coil x U(0.5, 1.5), 20 kHz) and zero offset (mA,
-  /// 1 sigma per coil), as the sensors see them.
-  double amp_ripple_mA = 10.0;
-  double amp_offset_mA = 2.0;
-  /// "window" (G x the measured currents averaged over the frame's window) | "latest".
-  std::string localizer_currents = "window";
-  /// Real-time runs: no SCHED_FIFO / mlockall attempt (plain threads).
-  bool no_realtime = false;
-};
+using sim::LevitationOptions;
+using sim::MakeLocalizerFactory;
 
-/// Resolves o.coil_model: sets cfg->model_coils (identified coils: "calibrated", or a coils
-/// file) and returns the gain matrix the localizers get instead of the model coils' (an
-/// empirical G: "empirical" or a G file), or null. The in-place coil test prints one line
-/// unless `quiet`.
-std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
-                                                        LevitationSimConfig* cfg, bool quiet);
+/// sim::ResolveCoilModel for the CLI: its SetupError as a UsageError (exit 2), the in-place coil
+/// test's line on stderr unless `quiet`; returns the localizers' gain override (or null).
+std::shared_ptr<const Eigen::MatrixXd> CoilModelFromOptions(const Rig& rig,
+                                                            const LevitationOptions& o,
+                                                            LevitationSimConfig* cfg, bool quiet);
 
 void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o);
 /// --alt-period-ms, --alt-window-ms, --alt-settle-ms (NaN defaults: derived).
 void AddAlternationTimingOptions(CLI::App* cmd, LevitationOptions* o);
-LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
-                                            std::uint64_t seed);
-/// `gain_override`: the localizers subtract this G instead of the model rig's (null: model).
-LocalizerFactory MakeLocalizerFactory(
-    double coil_model_error_fraction,
-    std::shared_ptr<const Eigen::MatrixXd> gain_override = nullptr);
+/// sim::BuildSimConfig for the CLI: its SetupError as a UsageError (exit 2), its warning on
+/// stderr.
+LevitationSimConfig ConfigFromOptions(const Rig& rig, const LevitationOptions& o,
+                                      std::uint64_t seed);
 /// The one JSON layout of a run (sim levitate, demo, levitate): the historical keys of
 /// `sim levitate --json` plus "scheduler", "deadlines" and "realtime".
 nlohmann::json ResultJson(const LevitationSimConfig& c, const LevitationResult& r);

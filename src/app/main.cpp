@@ -10,6 +10,7 @@
 #include <CLI/CLI.hpp>
 #include <glog/logging.h>
 
+#include "cli_suggest.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
 #include "magloc/core/io.h"
@@ -105,7 +106,11 @@ int main(int argc_in, char** argv_in) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    std::cerr << "magloc: " << e.what() << " (see --help)\n";
+    // An unknown word: name it, where it was, and the nearest name that exists.
+    const std::string diagnosis =
+        DiagnoseCommandLine(app, std::vector<std::string>(argv + 1, argv + argc));
+    std::cerr << "magloc: " << (diagnosis.empty() ? std::string(e.what()) : diagnosis)
+              << " (see --help)\n";
     return 2;
   } catch (const magloc::RigError& e) {
     std::cerr << "magloc: " << e.what() << "\n";

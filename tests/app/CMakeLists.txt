@@ -27,3 +27,7 @@ magloc_test(app_study_cli_test SOURCES study_cli_test.cpp
   DEPS nlohmann_json::nlohmann_json TIMEOUT 120 LABELS "app;cli")
 target_compile_definitions(app_study_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
 add_dependencies(app_study_cli_test magloc)
+# Usage errors name the wrong word and the nearest name ("did you mean").
+magloc_test(app_cli_usage_test SOURCES cli_usage_test.cpp TIMEOUT 60 LABELS "cli;input")
+target_compile_definitions(app_cli_usage_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(app_cli_usage_test magloc)

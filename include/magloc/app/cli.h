@@ -34,6 +34,9 @@ CLI::Option* AddRigOption(CLI::App* cmd, std::string* rig_path);
 CLI::Option* AddJsonOption(CLI::App* cmd, bool* json);
 /// Adds `--seed S` (seeded randomness; default 1) to `cmd`.
 CLI::Option* AddSeedOption(CLI::App* cmd, std::uint64_t* seed);
+/// An LCM provider URL (udpm, mpudpm, memq, file, tcpq): refused at parse time, exit 2, before
+/// liblcm prints its own error and the run goes on without a bus.
+CLI::Validator LcmUrl();
 /// Adds `--lcm URL` (LCM provider; default udpm://239.255.76.67:7667?ttl=0) to `cmd`.
 CLI::Option* AddLcmOption(CLI::App* cmd, std::string* lcm_url);
 constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
@@ -58,7 +61,12 @@ CLI::Option* AddCoilModelErrorOption(CLI::App* cmd, std::string* error,
 std::vector<CLI::Option*> AddAlternationTimingOptions(CLI::App* cmd, double* period_ms,
                                                       double* window_ms, double* settle_ms);
 
-/// Loads the rig at `path` ("" = default). A RigError propagates (main maps it to exit 2).
+/// A model file's path as given, or, when it is relative and not found from the current folder,
+/// the same file in the shipped models' folder (ModelsDir(), where the default rig is found),
+/// with or without a leading "models/". Unchanged when neither exists (the loader says so).
+std::string ResolveModelPath(const std::string& path);
+/// Loads the rig at `path` ("" = default; ResolveModelPath). A RigError propagates (main maps it
+/// to exit 2).
 Rig LoadRigOrDefault(const std::string& path);
 
 /// True when stdout (fd 1) / stdin (fd 0) is a terminal: progress bars and the wizard use it.

@@ -26,9 +26,10 @@ def cli(*args):
 
 def test_levitate_reproduces_the_cli():
     options = dict(localizer="maglev", sensor="future", alongside="none", path="circle",
-                   duration=1.5)
+                   duration=1.5, coil_model_error="none")
     rc, expected = cli("--localizer", "maglev", "--sensor", "future", "--alongside", "none",
-                       "--path", "circle", "--duration", "1.5", "--seed", "3")
+                       "--path", "circle", "--duration", "1.5", "--coil-model-error", "none",
+                       "--seed", "3")
     assert rc == 0
     got = magloc.sim.levitate(magloc.Rig.load(), seed=3, **options)
     assert got["stable"] is True

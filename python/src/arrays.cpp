@@ -70,23 +70,26 @@ Eigen::Vector3d Direction3(const py::handle& obj, const std::string& name) {
   return v.normalized();
 }
 
-py::array_t<double> NewArray(std::vector<py::ssize_t> shape) {
-  return py::array_t<double>(shape);
+py::object NewNumpyArray(const std::vector<py::ssize_t>& shape, const char* dtype) {
+  py::tuple dims(shape.size());
+  for (std::size_t i = 0; i < shape.size(); ++i) dims[i] = py::int_(shape[i]);
+  return py::module_::import("numpy").attr("empty")(dims, py::arg("dtype") = dtype);
 }
 
+py::array_t<double> NewArray(std::vector<py::ssize_t> shape) { return NewArrayOf<double>(shape); }
+
 py::array StringArray(const std::vector<std::string>& values) {
+  // numpy builds the array from Python strings itself. Filling a py::array of dtype "<UN" here
+  // relied on pybind11's view of numpy's dtype struct, which NumPy 2 changed (pybind11 < 2.12
+  // reads the wrong itemsize there: strides of 4 bytes, 'ld-startok' for 'cold-start').
   std::size_t width = 1;
-  for (const std::string& v : values) width = std::max(width, v.size());
-  py::array out(py::dtype("<U" + std::to_string(width)),
-                std::vector<py::ssize_t>{static_cast<py::ssize_t>(values.size())});
-  auto* chars = static_cast<std::uint32_t*>(out.mutable_data());
-  std::memset(chars, 0, values.size() * width * sizeof(std::uint32_t));
-  for (std::size_t i = 0; i < values.size(); ++i) {
-    for (std::size_t c = 0; c < values[i].size(); ++c) {
-      chars[i * width + c] = static_cast<unsigned char>(values[i][c]);
-    }
+  py::list items;
+  for (const std::string& v : values) {
+    width = std::max(width, v.size());
+    items.append(py::str(v));
   }
-  return out;
+  const py::object array = py::module_::import("numpy").attr("array");
+  return array(items, py::arg("dtype") = "<U" + std::to_string(width));
 }
 
 }  // namespace magloc::python

@@ -3,6 +3,7 @@
 // ValueError naming the argument ("points: expected shape (N, 3), got (4, 2)").
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -38,7 +39,31 @@ Eigen::Vector3d Vector3(const py::handle& obj, const std::string& name);
 /// A finite, non-zero 3-vector from a (3,) array-like, normalized.
 Eigen::Vector3d Direction3(const py::handle& obj, const std::string& name);
 
-/// A new (rows, cols) float64 array (C order).
+/// A new C-order array of `shape` made by numpy itself (numpy.empty). pybind11 < 2.12 (Debian
+/// 12's 2.10) computes a new array's strides from its own view of numpy's dtype struct, which
+/// NumPy 2 changed: arrays it allocates there get wrong strides (int64 columns of zeros, strings
+/// cut). Every array the module returns is made here.
+py::object NewNumpyArray(const std::vector<py::ssize_t>& shape, const char* dtype);
+template <typename T>
+py::array_t<T> NewArrayOf(const std::vector<py::ssize_t>& shape);
+template <>
+inline py::array_t<double> NewArrayOf<double>(const std::vector<py::ssize_t>& shape) {
+  return py::array_t<double>(NewNumpyArray(shape, "float64"));
+}
+template <>
+inline py::array_t<std::int32_t> NewArrayOf<std::int32_t>(const std::vector<py::ssize_t>& shape) {
+  return py::array_t<std::int32_t>(NewNumpyArray(shape, "int32"));
+}
+template <>
+inline py::array_t<std::int64_t> NewArrayOf<std::int64_t>(const std::vector<py::ssize_t>& shape) {
+  return py::array_t<std::int64_t>(NewNumpyArray(shape, "int64"));
+}
+template <>
+inline py::array_t<bool> NewArrayOf<bool>(const std::vector<py::ssize_t>& shape) {
+  return py::array_t<bool>(NewNumpyArray(shape, "bool"));
+}
+
+/// A new float64 array of `shape` (C order; NewArrayOf).
 py::array_t<double> NewArray(std::vector<py::ssize_t> shape);
 
 /// A numpy array of fixed-width unicode strings from `values`.

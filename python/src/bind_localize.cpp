@@ -134,7 +134,7 @@ class PyLocalizer {
     py::array_t<double> position = NewArray({n, 3}), dir_out = NewArray({n, 3}),
                         cost = NewArray({n}), cov = NewArray({n, 5, 5});
     py::array_t<double> background = NewArray({options_.fit_background ? n : 0, 3});
-    py::array_t<std::int32_t> iterations({n});
+    py::array_t<std::int32_t> iterations = NewArrayOf<std::int32_t>({n});
     std::vector<std::string> status(static_cast<std::size_t>(n)), reason(status.size());
     double* p_out = position.mutable_data();
     double* u_out = dir_out.mutable_data();

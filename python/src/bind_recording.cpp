@@ -46,9 +46,9 @@ py::dict ReportDict(const bus::LogReadReport& r) {
 
 py::dict EstimatesDict(const std::vector<localize::PoseEstimate>& es) {
   const py::ssize_t n = static_cast<py::ssize_t>(es.size());
-  py::array_t<std::int64_t> ut({n});
+  py::array_t<std::int64_t> ut = NewArrayOf<std::int64_t>({n});
   py::array_t<double> p = NewArray({n, 3}), u = NewArray({n, 3}), cost = NewArray({n});
-  py::array_t<std::int32_t> it({n});
+  py::array_t<std::int32_t> it = NewArrayOf<std::int32_t>({n});
   std::vector<std::string> status(es.size());
   for (py::ssize_t i = 0; i < n; ++i) {
     const localize::PoseEstimate& e = es[static_cast<std::size_t>(i)];
@@ -97,13 +97,13 @@ std::shared_ptr<PyRecording> Open(const std::string& path) {
     S = std::max(S, s.frame.num_sensors);
     C = std::max(C, s.currents_A.size());
   }
-  out->utime = py::array_t<std::int64_t>({n});
-  out->utime_sample = py::array_t<std::int64_t>({n});
-  out->sequence = py::array_t<std::int64_t>({n});
+  out->utime = NewArrayOf<std::int64_t>({n});
+  out->utime_sample = NewArrayOf<std::int64_t>({n});
+  out->sequence = NewArrayOf<std::int64_t>({n});
   out->frames = NewArray({n, S, 3});
   py::array_t<double> currents = NewArray({n, static_cast<py::ssize_t>(C)});
   py::array_t<double> tp = NewArray({n, 3}), tu = NewArray({n, 3});
-  py::array_t<bool> tvalid({n});
+  py::array_t<bool> tvalid = NewArrayOf<bool>({n});
   for (py::ssize_t i = 0; i < n; ++i) {
     const sensors::RecordedSample& s = rec.samples[static_cast<std::size_t>(i)];
     out->utime.mutable_data()[i] = s.utime;

@@ -21,6 +21,19 @@ foreach(suite api bad_input recording sim)
   set_tests_properties(python_${suite} PROPERTIES ENVIRONMENT "${MAGLOC_PY_ENV}"
     LABELS python TIMEOUT 120)
 endforeach()
+# The suites on the numpy users get from PyPI (2.x) in a plain venv, beside Debian's 1.24 above.
+set(MAGLOC_PY_VENV_PLAIN ${CMAKE_BINARY_DIR}/python-test-venv-plain)
+add_test(NAME python_test_venv_plain
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/../tools/test_venv.py --plain
+    --venv ${MAGLOC_PY_VENV_PLAIN} --requirements ${MAGLOC_PY_TESTS}/requirements-plain.txt)
+set_tests_properties(python_test_venv_plain PROPERTIES FIXTURES_SETUP magloc_python_venv_plain
+  LABELS python TIMEOUT 600)
+foreach(suite api bad_input recording sim)
+  add_test(NAME python_${suite}_numpy2
+    COMMAND ${MAGLOC_PY_VENV_PLAIN}/bin/python ${MAGLOC_PYTEST} ${MAGLOC_PY_TESTS}/test_${suite}.py)
+  set_tests_properties(python_${suite}_numpy2 PROPERTIES ENVIRONMENT "${MAGLOC_PY_ENV}"
+    FIXTURES_REQUIRED magloc_python_venv_plain LABELS python TIMEOUT 180)
+endforeach()
 foreach(suite fields_magpylib localize_magpylib)
   add_test(NAME python_${suite}
     COMMAND ${MAGLOC_PY_VENV}/bin/python ${MAGLOC_PYTEST} ${MAGLOC_PY_TESTS}/test_${suite}.py)

@@ -68,6 +68,19 @@ def _trajectory(rig, n, sensor="future", currents=False, seed=3):
     return p, u, I, B
 
 
+def test_status_and_reason_are_whole_strings(rig):
+    # On NumPy 2 a module built with pybind11 < 2.12 once filled these with the wrong stride
+    # ('ld-startok' for 'cold-start') and list() of them raised SystemError.
+    _, _, _, B = _trajectory(rig, 4)
+    B[2] = np.nan
+    est = magloc.Localizer(rig, algo="dipole", sensor="future").localize(B)
+    status, reason = list(est["status"]), list(est["reason"])
+    assert status[:2] == ["cold-start", "ok"] and status[2] == "no-data"
+    assert len(reason) == 4 and all(isinstance(r, str) for r in reason)
+    assert est["status"].dtype.kind == "U" and est["status"].shape == (4,)
+    assert est["iterations"].dtype == np.int32 and np.all(est["iterations"][[0, 1, 3]] > 0)
+
+
 def test_dipole_localizes_simulated_trajectory(rig):
     p, u, _, B = _trajectory(rig, 300)
     assert B.shape == (300, 16, 3)

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""Makes (once) the venv the magpylib test suites run in: this interpreter's packages (Debian's
-numpy, scipy, pytest) plus python/tests/requirements.txt from PyPI. Reused while the stamp
-(the requirements' text) matches; rebuilt when they change. PyPI unreachable: fails within
+"""Makes (once) a venv the Python suites run in: this interpreter's packages (Debian's numpy,
+scipy, pytest) plus the requirements file from PyPI (the magpylib suites), or with --plain a
+venv of the requirements alone (the current numpy from PyPI: where users are). Reused while the
+stamp (the requirements' text) matches; rebuilt when they change. PyPI unreachable: fails within
 about a minute with a message saying so (pip timeouts), never hangs."""
 import argparse
 import os
@@ -15,6 +16,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--venv", required=True)
     ap.add_argument("--requirements", required=True)
+    ap.add_argument("--plain", action="store_true",
+                    help="no system site packages: everything from the requirements")
     args = ap.parse_args()
     wanted = open(args.requirements).read()
     stamp = os.path.join(args.venv, "magloc-requirements.txt")
@@ -24,8 +27,8 @@ def main():
         return 0
     t0 = time.monotonic()
     shutil.rmtree(args.venv, ignore_errors=True)
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", args.venv],
-                   check=True)
+    venv = [sys.executable, "-m", "venv"] + ([] if args.plain else ["--system-site-packages"])
+    subprocess.run(venv + [args.venv], check=True)
     cmd = [python, "-m", "pip", "install", "--disable-pip-version-check", "--no-input",
            "--timeout", "15", "--retries", "2", "-r", args.requirements]
     try:
@@ -36,7 +39,7 @@ def main():
     if r.returncode != 0:
         sys.stdout.write(r.stdout[-4000:] + r.stderr[-4000:])
         print("test venv: could not install the test requirements "
-              f"({args.requirements}) from PyPI. Is PyPI reachable? The magpylib suites need it.")
+              f"({args.requirements}) from PyPI. Is PyPI reachable? The suites in this venv need it.")
         return 1
     with open(stamp, "w") as f:
         f.write(wanted)

@@ -1,5 +1,6 @@
 #include "arrays.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -68,6 +69,28 @@ Eigen::Vector3d Direction3(const py::handle& obj, const std::string& name) {
   const Eigen::Vector3d v = Vector3(obj, name);
   if (!(v.norm() > 0)) Fail(name + ": must be a non-zero vector");
   return v.normalized();
+}
+
+void CheckTeslaReadings(const double* values, py::ssize_t count, const std::string& name) {
+  std::vector<double> mag;
+  mag.reserve(static_cast<std::size_t>(count));
+  for (py::ssize_t i = 0; i < count; ++i) {
+    if (std::isfinite(values[i])) mag.push_back(std::abs(values[i]));
+  }
+  if (mag.empty()) return;
+  auto mid = mag.begin() + static_cast<std::ptrdiff_t>(mag.size() / 2);
+  std::nth_element(mag.begin(), mid, mag.end());
+  if (*mid > kMaxMedianReadingT) {
+    Fail(name + ": the median |B| is " + std::to_string(*mid) +
+         ", above 0.05 T (500 G): readings look like gauss; magloc takes tesla (1 G = 1e-4 T)");
+  }
+}
+
+void CheckMetres(const Eigen::Vector3d& position_m, const std::string& name, py::ssize_t row) {
+  if (position_m.cwiseAbs().maxCoeff() > kMaxPositionM) {
+    Fail(name + ": row " + std::to_string(row) + " is " + std::to_string(position_m.norm()) +
+         " from the origin, beyond 1 m: positions look like millimetres; magloc takes metres");
+  }
 }
 
 py::object NewNumpyArray(const std::vector<py::ssize_t>& shape, const char* dtype) {

@@ -39,6 +39,16 @@ Eigen::Vector3d Vector3(const py::handle& obj, const std::string& name);
 /// A finite, non-zero 3-vector from a (3,) array-like, normalized.
 Eigen::Vector3d Direction3(const py::handle& obj, const std::string& name);
 
+/// Units at the edge. Readings are tesla: ValueError when the median |B| of the finite entries
+/// is above kMaxMedianReadingT (0.05 T = 500 G; a rig's sensors sit in ~5e-5 T of Earth's field
+/// plus the magnet's and up to ~0.01 T of the coils': readings in gauss have medians of 0.3-100).
+constexpr double kMaxMedianReadingT = 0.05;
+void CheckTeslaReadings(const double* values, py::ssize_t count, const std::string& name);
+/// Magnet positions are metres: ValueError when a coordinate is beyond kMaxPositionM (1 m; a
+/// rig's workspace is ~0.1 m across, and millimetres put it at tens to hundreds).
+constexpr double kMaxPositionM = 1.0;
+void CheckMetres(const Eigen::Vector3d& position_m, const std::string& name, py::ssize_t row);
+
 /// A new C-order array of `shape` made by numpy itself (numpy.empty). pybind11 < 2.12 (Debian
 /// 12's 2.10) computes a new array's strides from its own view of numpy's dtype struct, which
 /// NumPy 2 changed: arrays it allocates there get wrong strides (int64 columns of zeros, strings

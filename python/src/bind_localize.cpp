@@ -99,6 +99,7 @@ class PyLocalizer {
              " is infinite (use NaN for a missing or saturated axis)");
       }
     }
+    CheckTeslaReadings(B.data(), n * A, "B");
     const bool maglev = options_.kind == LocalizerKind::kMaglev;
     const bool given = options_.kind == LocalizerKind::kGivenOrientation;
     F64Array currents, direction;

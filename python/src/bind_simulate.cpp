@@ -83,6 +83,7 @@ py::array_t<double> Readings(const Rig& rig, const py::handle& positions_obj,
     const double* p = positions.data() + 3 * i;
     const double* u = directions.data() + 3 * i;
     pose.position_m = Eigen::Vector3d(p[0], p[1], p[2]);
+    CheckMetres(pose.position_m, "positions", i);
     const Eigen::Vector3d d(u[0], u[1], u[2]);
     if (!(d.norm() > 0)) Fail("directions: row " + std::to_string(i) + " is the zero vector");
     pose.direction = d.normalized();

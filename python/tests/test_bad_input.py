@@ -141,3 +141,14 @@ def test_recording_bad_files(tmp_path):
 def test_dipole_checks_currents_it_ignores(loc):
     with pytest.raises(ValueError, match=r"currents: expected shape \(2, 27\)"):
         loc.localize(np.zeros((2, 48)), currents=np.zeros((2, 3)))
+
+
+def test_readings_in_gauss_and_positions_in_millimetres_are_refused(rig):
+    p, u = magloc.simulate.random_poses(rig, 5, seed=4)
+    B = magloc.simulate.readings(rig, p, u, sensor="future", seed=4)
+    loc = magloc.Localizer(rig, algo="dipole", sensor="future")
+    assert set(loc.localize(B)["status"]) <= {"ok", "cold-start"}  # tesla: fine
+    with pytest.raises(ValueError, match="look like gauss"):
+        loc.localize(B * 1e4)
+    with pytest.raises(ValueError, match="look like millimetres"):
+        magloc.simulate.readings(rig, p * 1e3, u, sensor="future")

@@ -159,12 +159,12 @@ void RunCalibrate(const CalibrateFlags& f) {
                              f.out);
     // A figure over no frame is "-", never 0.
     const auto mm = [](const calib::ErrorSummary& e) {
-      return e.frames > e.failed ? fmt::format("{:9.4f}", kMmPerM * e.mean_position_error_m)
-                                 : fmt::format("{:>9}", "-");
+      return e.position_scored > 0 ? fmt::format("{:9.4f}", kMmPerM * e.mean_position_error_m)
+                                   : fmt::format("{:>9}", "-");
     };
     const auto rad = [](const calib::ErrorSummary& e) {
-      return e.frames > e.failed ? fmt::format("{:9.5f}", e.mean_orientation_error_rad)
-                                 : fmt::format("{:>9}", "-");
+      return e.orientation_scored > 0 ? fmt::format("{:9.5f}", e.mean_orientation_error_rad)
+                                      : fmt::format("{:>9}", "-");
     };
     std::cout << fmt::format("                      before      after\n");
     std::cout << fmt::format("position error (mm)  {}  {}\n", mm(before), mm(after));
@@ -222,6 +222,19 @@ void RunErrorReport(const ErrorFlags& f) {
     throw RunError(fmt::format("{}: 0 of {} frames localized; no error to report ({} not written)",
                                f.in, s.frames, f.out));
   }
+  // A reference pose that is no pose (non-finite, metres away, a zero direction) is counted,
+  // never scored as an error of 0 or of infinity.
+  const int converged = s.frames - s.failed;
+  const std::string unscored = fmt::format(
+      "{} with a reference position that is not finite or farther than {:g} m, {} with a zero "
+      "or non-finite reference direction",
+      converged - s.position_scored, calib::kMaxReferenceDistance_m,
+      converged - s.orientation_scored);
+  if (s.position_scored == 0 && s.orientation_scored == 0) {
+    throw RunError(fmt::format("{}: 0 of {} localized frames scored ({}); no error to report ({} "
+                               "not written)",
+                               f.in, converged, unscored, f.out));
+  }
   try {
     calib::WriteErrorCsv(errors, f.out);
   } catch (const std::runtime_error& e) {
@@ -236,14 +249,25 @@ void RunErrorReport(const ErrorFlags& f) {
     j["given_orientation"] = f.given;
     std::cout << j.dump(2) << "\n";
   } else {
-    std::cout << fmt::format(
-        "{} of {} frames of {} localized ({}{}{}): position error {:.4f} mm mean, {:.4f} median, "
-        "{:.4f} p95, "
-        "{:.4f} max; orientation {:.5f} rad; {} failed -> {}\n",
-        s.frames - s.failed, s.frames, f.in, f.data, cal ? ", calibrated" : ", raw",
-        f.given ? ", given orientation" : "", kMmPerM * s.mean_position_error_m,
-        kMmPerM * s.median_position_error_m, kMmPerM * s.p95_position_error_m,
-        kMmPerM * s.max_position_error_m, s.mean_orientation_error_rad, s.failed, f.out);
+    const std::string position =
+        s.position_scored > 0
+            ? fmt::format("position error {:.4f} mm mean, {:.4f} median, {:.4f} p95, {:.4f} max "
+                          "(over {})",
+                          kMmPerM * s.mean_position_error_m, kMmPerM * s.median_position_error_m,
+                          kMmPerM * s.p95_position_error_m, kMmPerM * s.max_position_error_m,
+                          s.position_scored)
+            : "position not scored";
+    const std::string orientation =
+        s.orientation_scored > 0 ? fmt::format("orientation {:.5f} rad (over {})",
+                                               s.mean_orientation_error_rad, s.orientation_scored)
+                                 : "orientation not scored";
+    std::cout << fmt::format("{} of {} frames of {} localized ({}{}{}): {}; {}; {} failed -> {}\n",
+                             converged, s.frames, f.in, f.data, cal ? ", calibrated" : ", raw",
+                             f.given ? ", given orientation" : "", position, orientation,
+                             s.failed, f.out);
+    if (s.position_scored < converged || s.orientation_scored < converged) {
+      std::cout << fmt::format("not scored: {}\n", unscored);
+    }
   }
 }
 

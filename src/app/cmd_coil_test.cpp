@@ -257,6 +257,36 @@ void PrintAnalysisText(const calib::CoilTestAnalysis& A, double true_err_phys,
   loc("empirical model", A.localize_empirical);
 }
 
+// An analysis whose empirical model rests on no reading, or that its own validation (the pair
+// steps without the magnet) finds absurd, is a failed run: nothing is printed as a figure and
+// no model is written. Readings that saturate (currents far above the test's) or a log cut
+// before the pair steps give the first; a corrupted log the second.
+constexpr double kMaxEmpiricalRelativeError = 0.5;
+
+void RefuseUnusableAnalysis(const calib::CoilTestAnalysis& A, const std::string& log) {
+  const auto entries = static_cast<int>(A.empirical_G.size());
+  if (entries == 0 || A.fallback_entries >= entries) {
+    throw RunError(fmt::format(
+        "{}: the empirical coil model rests on 0 readings (every one of its {} entries fell back "
+        "to the model: no unsaturated single step without the magnet); no model written",
+        log, entries));
+  }
+  if (A.empirical_without.samples == 0) {
+    throw RunError(fmt::format(
+        "{}: the empirical coil model cannot be validated: 0 axis readings of pair steps without "
+        "the magnet ({} steps without it); no model written",
+        log, A.num_steps_without));
+  }
+  if (!(A.empirical_without.overall <= kMaxEmpiricalRelativeError)) {
+    throw RunError(fmt::format(
+        "{}: the empirical coil model's relative error on the pair steps without the magnet is "
+        "{:.0f} % (over {} axis readings; above {:.0f} %, the readings are not a coil test); no "
+        "model written",
+        log, 100 * A.empirical_without.overall, A.empirical_without.samples,
+        100 * kMaxEmpiricalRelativeError));
+  }
+}
+
 void RunCoilTest(const CoilTestFlags& f) {
   std::vector<std::string> inputs = f.analyze;
   inputs.push_back(f.coil_model);
@@ -339,6 +369,7 @@ void RunCoilTest(const CoilTestFlags& f) {
     throw RunError(log + ": " + e.what());
   }
   pa.Finish();
+  RefuseUnusableAnalysis(A, log);
   if (true_G.size() > 0) {
     true_err_phys = calib::GainMatrixRelativeError(model_G, true_G);
     true_err_emp = calib::GainMatrixRelativeError(A.empirical_G, true_G);

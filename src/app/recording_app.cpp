@@ -1,5 +1,6 @@
 #include "recording_app.h"
 
+#include <algorithm>
 #include <iostream>
 
 #include <fmt/format.h>
@@ -138,27 +139,23 @@ json ReportJson(const bus::LogReadReport& r) {
           {"message", r.Describe()}};
 }
 
-// Figures are over the converged frames only (`converged` says how many); with none they
-// are null, never a 0 computed over nothing.
+// Figures are over the converged frames whose reference pose can be scored (`converged` and
+// `position_scored` / `orientation_scored` say how many); with none they are null, never a 0
+// computed over nothing.
 json SummaryJson(const calib::ErrorSummary& s) {
-  if (s.frames - s.failed <= 0) {
-    return {{"frames", s.frames},
-            {"failed", s.failed},
-            {"converged", 0},
-            {"position_error_mm", nullptr},
-            {"median_position_error_mm", nullptr},
-            {"p95_position_error_mm", nullptr},
-            {"max_position_error_mm", nullptr},
-            {"orientation_error_rad", nullptr}};
-  }
+  const bool pos = s.frames - s.failed > 0 && s.position_scored > 0;
+  const bool dir = s.frames - s.failed > 0 && s.orientation_scored > 0;
+  const auto mm = [pos](double v_m) { return pos ? json(kMmPerM * v_m) : json(nullptr); };
   return {{"frames", s.frames},
           {"failed", s.failed},
-          {"converged", s.frames - s.failed},
-          {"position_error_mm", kMmPerM * s.mean_position_error_m},
-          {"median_position_error_mm", kMmPerM * s.median_position_error_m},
-          {"p95_position_error_mm", kMmPerM * s.p95_position_error_m},
-          {"max_position_error_mm", kMmPerM * s.max_position_error_m},
-          {"orientation_error_rad", s.mean_orientation_error_rad}};
+          {"converged", std::max(0, s.frames - s.failed)},
+          {"position_scored", s.position_scored},
+          {"orientation_scored", s.orientation_scored},
+          {"position_error_mm", mm(s.mean_position_error_m)},
+          {"median_position_error_mm", mm(s.median_position_error_m)},
+          {"p95_position_error_mm", mm(s.p95_position_error_m)},
+          {"max_position_error_mm", mm(s.max_position_error_m)},
+          {"orientation_error_rad", dir ? json(s.mean_orientation_error_rad) : json(nullptr)}};
 }
 
 // calibrate / error: the summary plus how many converged fits the runtime's gates would have

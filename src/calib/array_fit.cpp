@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -277,8 +278,14 @@ std::vector<FrameError> LocalizeAndCompare(const Rig& rig_in,
     fe.accepted = e.status == localize::EstimateStatus::kOk ||
                   e.status == localize::EstimateStatus::kColdStart;
     fe.num_valid = frame.num_valid();
-    fe.position_error_m = (e.pose.position_m - s.truth.position_m).norm();
-    fe.orientation_error_rad = AngleBetween(e.pose.direction, s.truth.direction);
+    fe.position_scored = s.truth.position_m.allFinite() &&
+                         s.truth.position_m.norm() <= kMaxReferenceDistance_m;
+    fe.orientation_scored = s.truth.direction.allFinite() && s.truth.direction.norm() > 1e-6;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    fe.position_error_m =
+        fe.position_scored ? (e.pose.position_m - s.truth.position_m).norm() : nan;
+    fe.orientation_error_rad =
+        fe.orientation_scored ? AngleBetween(e.pose.direction, s.truth.direction) : nan;
     out.push_back(fe);
   }
   if (progress) progress(total, total);
@@ -296,14 +303,20 @@ ErrorSummary Summarize(const std::vector<FrameError>& errors) {
       continue;
     }
     if (!e.accepted) ++s.rejected;
-    pos.push_back(e.position_error_m);
-    sum_p += e.position_error_m;
-    sum_o += e.orientation_error_rad;
+    if (e.position_scored) {
+      ++s.position_scored;
+      pos.push_back(e.position_error_m);
+      sum_p += e.position_error_m;
+    }
+    if (e.orientation_scored) {
+      ++s.orientation_scored;
+      sum_o += e.orientation_error_rad;
+    }
   }
+  if (s.orientation_scored > 0) s.mean_orientation_error_rad = sum_o / s.orientation_scored;
   if (!pos.empty()) {
     const double n = static_cast<double>(pos.size());
     s.mean_position_error_m = sum_p / n;
-    s.mean_orientation_error_rad = sum_o / n;
     std::sort(pos.begin(), pos.end());
     s.median_position_error_m = pos[pos.size() / 2];
     s.p95_position_error_m = pos[std::min(pos.size() - 1, static_cast<std::size_t>(0.95 * n))];

@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include "magloc/core/units.h"
 #include "magloc/localize/lm_localizer.h"
 #include "magloc/sensors/sensor_spec.h"
 
@@ -113,6 +114,26 @@ CalibrationRunResult RunCalibration(const Rig& rig,
     throw CalibrationRunFailed(fmt::format(
         "{}: 0 of {} held-out frames localized with the fitted calibration ({} without it)", name,
         out.after.frames, out.before.frames - out.before.failed));
+  }
+  // A calibration is only worth writing when the runtime would use what it localizes, and when
+  // it does not make the held-out error worse than the raw frames (a fit to absurd reference
+  // poses leaves the sensors as they were; one to misaligned poses moves them the wrong way).
+  const int accepted_after = out.after.frames - out.after.failed - out.after.rejected;
+  const int accepted_before = out.before.frames - out.before.failed - out.before.rejected;
+  if (accepted_after == 0) {
+    throw CalibrationRunFailed(fmt::format(
+        "{}: the runtime localizer's gates accepted 0 of {} held-out frames with the fitted "
+        "calibration ({} converged; {} accepted without it)",
+        name, out.after.frames, out.after.frames - out.after.failed, accepted_before));
+  }
+  if (out.before.position_scored > 0 && out.after.position_scored > 0 &&
+      out.after.mean_position_error_m > out.before.mean_position_error_m) {
+    throw CalibrationRunFailed(fmt::format(
+        "{}: the fitted calibration makes the held-out error worse: {:.2f} mm with it, {:.2f} mm "
+        "without ({} and {} of {} frames localized)",
+        name, kMmPerM * out.after.mean_position_error_m,
+        kMmPerM * out.before.mean_position_error_m, out.after.position_scored,
+        out.before.position_scored, out.after.frames));
   }
   return out;
 }

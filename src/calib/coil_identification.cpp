@@ -10,7 +10,9 @@
 #include <yaml-cpp/yaml.h>
 
 #include "magloc/core/coil_model_error.h"
+#include "magloc/core/io.h"
 #include "magloc/core/units.h"
+#include "magloc/core/validate.h"
 
 namespace magloc::calib {
 
@@ -267,9 +269,12 @@ void SaveIdentifiedCoils(const CoilIdentification& id, const std::string& descri
 
 bool IsIdentifiedCoilsFile(const std::string& path) {
   try {
-    const YAML::Node root = YAML::LoadFile(path);
+    // The project's reader (bounded, no anchors or aliases); a file it refuses is not one.
+    const YAML::Node root = validate::LoadYamlFile(path);
     return root.IsMap() && root["format"] && root["format"].as<std::string>() == "magloc-coils-1";
   } catch (const YAML::Exception&) {
+    return false;
+  } catch (const io::FileError&) {
     return false;
   }
 }
@@ -277,7 +282,7 @@ bool IsIdentifiedCoilsFile(const std::string& path) {
 std::vector<CoilSpec> LoadIdentifiedCoils(const std::string& path, const Rig& nominal) {
   YAML::Node root;
   try {
-    root = YAML::LoadFile(path);
+    root = validate::LoadYamlFile(path);  // io::FileError (a std::runtime_error) names the file
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(path + ": (file): " + e.msg);
   }

@@ -39,6 +39,17 @@ std::string Folder(const std::string& path) {
   return path.substr(0, slash);
 }
 
+// A path is handed to the system as a C string, which ends at the first NUL: "a.yaml\0x" would
+// open a.yaml. Such a path (from a binding or a file of names; argv cannot hold one) is
+// refused, with the NUL shown as \0.
+void RefuseNul(const std::string& path, const std::string& what) {
+  if (path.find('\0') == std::string::npos) return;
+  std::string shown;
+  for (const char c : path.substr(0, 200)) shown += c == '\0' ? std::string("\\0") : std::string(1, c);
+  if (path.size() > 200) shown += "...";
+  throw FileError(Label(what, shown) + ": a file name cannot contain a NUL byte");
+}
+
 }  // namespace
 
 bool Verbose() { return g_verbose.load(); }
@@ -47,6 +58,7 @@ void SetVerbose(bool verbose) { g_verbose.store(verbose); }
 std::int64_t CheckRegularFile(const std::string& path) {
   struct stat st {};
   if (path.empty()) throw FileError("(empty path): no file given");
+  RefuseNul(path, "");
   if (::stat(path.c_str(), &st) != 0) throw FileError(path + ": " + OpenError());
   if (!S_ISREG(st.st_mode)) throw FileError(path + ": " + KindOf(st.st_mode));
   return static_cast<std::int64_t>(st.st_size);
@@ -54,6 +66,7 @@ std::int64_t CheckRegularFile(const std::string& path) {
 
 std::string ReadSmallFile(const std::string& path, std::size_t max_bytes) {
   if (path.empty()) throw FileError("(empty path): no file given");
+  RefuseNul(path, "");
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) throw FileError(path + ": " + OpenError());
   struct stat st {};
@@ -118,6 +131,8 @@ void RefuseOutputIsInput(const std::string& output, const std::vector<std::strin
 void CheckOutputPath(const std::string& output, const std::vector<std::string>& inputs,
                      const std::string& what) {
   if (output.empty()) throw FileError(Label(what, "(empty path)") + ": no output file given");
+  RefuseNul(output, what);
+  for (const std::string& in : inputs) RefuseNul(in, "");
   RefuseOutputIsInput(output, inputs, what);
   struct stat st {};
   if (::stat(output.c_str(), &st) == 0) {
@@ -137,6 +152,7 @@ AtomicOutput::AtomicOutput(std::string path, const std::vector<std::string>& inp
                            std::string what)
     : path_(std::move(path)), what_(std::move(what)) {
   if (path_.empty()) throw FileError(Label(what_, "(empty path)") + ": no output file given");
+  RefuseNul(path_, what_);
   RefuseOutputIsInput(path_, inputs, what_);
   struct stat st {};
   if (::stat(path_.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) {

@@ -56,6 +56,13 @@ std::string DefaultRigPath() { return ModelsDir() + "/default_rig.yaml"; }
 
 namespace {
 
+// Whole-rig limits checked at load, so that a rig the later stages cannot use is a bad file
+// (exit 2) and not a failed run: the localizer's sensor range, and a workspace of bench size
+// (a metre either way; the default is 20..60 mm above the coils within 80 mm).
+constexpr int kRigMinSensors = 3;
+constexpr int kRigMaxSensors = 64;
+constexpr double kRigMaxWorkspaceMm = 1000.0;
+
 // Reads typed values out of YAML nodes, turning every problem into "origin: key: what".
 class Reader {
  public:
@@ -234,6 +241,14 @@ Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
   if (!sensors.IsSequence() || sensors.size() == 0) {
     rd.Fail("sensors", "expected a non-empty list of sensors");
   }
+  // The localizers fit 6 unknowns to 3 axes per sensor and hold at most 64 sensors
+  // (sensors::kMaxSensors, which this layer does not see; rig_test checks the two agree).
+  if (sensors.size() < static_cast<std::size_t>(kRigMinSensors) ||
+      sensors.size() > static_cast<std::size_t>(kRigMaxSensors)) {
+    rd.Fail("sensors", "expected " + std::to_string(kRigMinSensors) + " to " +
+                           std::to_string(kRigMaxSensors) + " sensors (the localizer's range), got " +
+                           std::to_string(sensors.size()));
+  }
   for (std::size_t i = 0; i < sensors.size(); ++i) {
     rig.sensors.push_back(ParseSensor(rd, sensors[i], "sensors[" + std::to_string(i) + "]"));
   }
@@ -254,6 +269,7 @@ Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
   const YAML::Node list = coils["list"];
   if (!list) rd.Fail("coils.list", "missing");
   if (!list.IsSequence()) rd.Fail("coils.list", "expected a list of coils");
+  if (list.size() == 0) rd.Fail("coils.list", "expected at least one coil, got none");
   for (std::size_t i = 0; i < list.size(); ++i) {
     rig.coils.push_back(
         ParseCoil(rd, list[i], "coils.list[" + std::to_string(i) + "]", defaults, false));
@@ -301,11 +317,17 @@ Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
       if (!(lo >= 0.0 && hi > lo)) {
         rd.Fail("workspace.height_above_coils_mm", "expected 0 <= min < max");
       }
+      if (hi > kRigMaxWorkspaceMm) {
+        rd.Fail("workspace.height_above_coils_mm",
+                "max must be at most " + Reader::Format(kRigMaxWorkspaceMm) + " mm, got " +
+                    Reader::Format(hi));
+      }
       rig.workspace.z_min_m = top + lo * kMPerMm;
       rig.workspace.z_max_m = top + hi * kMPerMm;
     }
     if (ws["xy_radius_mm"]) {
-      rig.workspace.xy_radius_m = rd.Positive(ws, "workspace", "xy_radius_mm") * kMPerMm;
+      rig.workspace.xy_radius_m =
+          rd.Positive(ws, "workspace", "xy_radius_mm", nullptr, kRigMaxWorkspaceMm) * kMPerMm;
     }
   }
   if (const YAML::Node board = root["sensor_board"]) {

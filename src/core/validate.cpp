@@ -7,6 +7,8 @@
 #include <set>
 #include <sstream>
 
+#include <yaml-cpp/eventhandler.h>
+
 #include "magloc/core/io.h"
 
 namespace magloc::validate {
@@ -110,11 +112,55 @@ void CheckKeys(const YAML::Node& n, const std::string& origin, int depth) {
   }
 }
 
+// Anchors and aliases are refused before the document is loaded: an alias shares its node, so a
+// few hundred bytes of nested aliases (an "alias bomb") make a tree of billions of nodes for
+// every walk over it (the key checks below, the readers). No file of the project uses them.
+// The parser's events come before any node is built; the first anchor stops it.
+class RefuseAnchors : public YAML::EventHandler {
+ public:
+  explicit RefuseAnchors(const std::string& origin) : origin_(origin) {}
+  void OnDocumentStart(const YAML::Mark& /*mark*/) override {}
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& /*mark*/, YAML::anchor_t /*anchor*/) override {}
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t /*anchor*/) override {
+    Refuse(mark, "alias");
+  }
+  void OnScalar(const YAML::Mark& /*mark*/, const std::string& /*tag*/, YAML::anchor_t /*anchor*/,
+                const std::string& /*value*/) override {}
+  void OnSequenceStart(const YAML::Mark& /*mark*/, const std::string& /*tag*/,
+                       YAML::anchor_t /*anchor*/, YAML::EmitterStyle::value /*style*/) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark& /*mark*/, const std::string& /*tag*/, YAML::anchor_t /*anchor*/,
+                  YAML::EmitterStyle::value /*style*/) override {}
+  void OnMapEnd() override {}
+  void OnAnchor(const YAML::Mark& mark, const std::string& anchor_name) override {
+    Refuse(mark, "anchor '&" + anchor_name + "'");
+  }
+
+ private:
+  [[noreturn]] void Refuse(const YAML::Mark& mark, const std::string& what) const {
+    Fail(origin_, "line " + std::to_string(mark.line + 1),
+         what + ": YAML anchors and aliases are not accepted");
+  }
+  const std::string& origin_;
+};
+
+void CheckNoAnchors(const std::string& text, const std::string& origin) {
+  // Only texts that could hold one are parsed twice.
+  if (text.find_first_of("&*") == std::string::npos) return;
+  std::istringstream in(text);
+  YAML::Parser parser(in);
+  RefuseAnchors handler(origin);
+  while (parser.HandleNextDocument(handler)) {
+  }
+}
+
 }  // namespace
 
 YAML::Node ParseYaml(const std::string& text, const std::string& origin) {
   YAML::Node root;
   try {
+    CheckNoAnchors(text, origin);
     root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
     Fail(origin, "line " + std::to_string(e.mark.line + 1), "YAML syntax error: " + e.msg);

@@ -303,6 +303,8 @@ ReplayResult RunReplay(const bus::Recording& rec, const runtime::ReplayStreams& 
   sum.p95_position_error_m = st.position_m.p95;
   sum.max_position_error_m = st.position_m.max;
   sum.mean_orientation_error_rad = st.direction_rad.mean;
+  sum.position_scored = static_cast<int>(st.position_m.count);
+  sum.orientation_scored = static_cast<int>(st.direction_rad.count);
   const auto live = rec.estimates.find(bus::PoseChannel(algo));
   if (live != rec.estimates.end()) {
     result.live = CompareWithLive(live->second, outbox.estimates, live->first);

@@ -76,6 +76,57 @@ TEST(CalibrationRunTest, FramesWithoutOneValidReadingAreRefusedWithTheirCount) {
   }
 }
 
+// Reference poses nowhere near the magnet: the fit cannot use them, and the held-out frames
+// through what it returns are all outside the runtime localizer's gates. No calibration.
+TEST(CalibrationRunTest, NoHeldOutFrameAcceptedIsRefusedWithTheCounts) {
+  const Rig rig = TestRig();
+  auto samples = Session(rig, DrawSensorErrors(rig.num_sensors(), 3), 25.0);
+  for (auto& s : samples) s.truth.position_m = Eigen::Vector3d(1e3, -1e3, 1e3);
+  try {
+    const CalibrationRunResult r = RunCalibration(rig, samples, CalibrationRunConfig{}, {}, "far");
+    FAIL() << "a calibration was returned: " << r.after.frames << " held out, " << r.after.failed
+           << " failed, " << r.after.rejected << " rejected";
+  } catch (const CalibrationRunFailed& e) {
+    EXPECT_NE(std::string(e.what()).find("far: the runtime localizer's gates accepted 0 of 100 "
+                                         "held-out frames with the fitted calibration"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+// Training poses 15 mm off the magnet (a tracker misaligned for part of the run): the fit moves
+// the sensors to match them, and the held-out frames, whose poses are right, come out worse
+// than raw. The run says so with both figures instead of returning it.
+TEST(CalibrationRunTest, ACalibrationThatMakesTheHeldOutErrorWorseIsRefused) {
+  const Rig rig = TestRig();
+  auto samples = Session(rig, ArrayCalibration::Identity(rig.num_sensors()), 25.0);
+  CalibrationRunConfig cfg;
+  std::vector<sensors::RecordedSample> train, held;
+  SplitHeldOut(samples, cfg.block_frames, cfg.every_blocks, &train, &held);
+  // Shift the truth of the training frames only (the held-out ones by their sample time).
+  std::size_t shifted = 0;
+  for (auto& s : samples) {
+    bool is_held = false;
+    for (const auto& h : held) is_held = is_held || h.frame.utime_sample == s.frame.utime_sample;
+    if (!is_held) {
+      s.truth.position_m.x() += 0.015;
+      ++shifted;
+    }
+  }
+  ASSERT_EQ(shifted, train.size());
+  try {
+    const CalibrationRunResult r = RunCalibration(rig, samples, cfg, {}, "shifted");
+    FAIL() << "a calibration was returned: held-out error " << r.after.mean_position_error_m
+           << " m with it, " << r.before.mean_position_error_m << " m without";
+  } catch (const CalibrationRunFailed& e) {
+    EXPECT_NE(std::string(e.what()).find(
+                  "shifted: the fitted calibration makes the held-out error worse: "),
+              std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find(" mm with it, "), std::string::npos) << e.what();
+  }
+}
+
 TEST(CalibrationRunTest, TooFewFramesToHoldOutAreRefused) {
   const Rig rig = TestRig();
   const auto samples = Session(rig, ArrayCalibration::Identity(rig.num_sensors()), 1.5);  // 30

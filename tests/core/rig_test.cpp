@@ -1,5 +1,6 @@
 // Rig loading: the default rig matches DESIGN.md's numbers (computed here independently),
 // and malformed files give "file: key: what is wrong".
+#include <chrono>
 #include <cmath>
 #include <string>
 
@@ -8,6 +9,7 @@
 #include "magloc/core/pose.h"
 #include "magloc/core/rig.h"
 #include "magloc/core/units.h"
+#include "magloc/sensors/sensor_array.h"
 
 namespace magloc {
 namespace {
@@ -68,7 +70,7 @@ std::string ErrorOf(const std::string& yaml) {
 
 const char* kGood = R"(
 name: t
-sensors: [{position_mm: [0, 0, 0]}, {position_mm: [38, 0, 0]}]
+sensors: [{position_mm: [0, 0, 0]}, {position_mm: [38, 0, 0]}, {position_mm: [0, 38, 0]}]
 coils:
   defaults: {inner_diameter_mm: 12.5, outer_diameter_mm: 25, height_mm: 27, turns: 1000}
   list: [{centre_mm: [0, 0, 28.5]}]
@@ -108,6 +110,60 @@ TEST(Rig, ErrorsNameFileKeyAndProblem) {
   EXPECT_EQ(ErrorOf(replace(good, "list: [{centre_mm: [0, 0, 28.5]}]",
                             "list: [{centre_mm: [0, 0, 28.5]}, {centre_mm: [20, 0, 28.5]}]")),
             "bad.yaml: coils.list[1].centre_mm: overlaps coils.list[0] (centres 20 mm apart)");
+}
+
+// A rig the later stages cannot use is refused whole at load (a bad file, exit 2), not found
+// out by the coil array or the localizer mid-run (a failed run, exit 1).
+TEST(Rig, IsValidatedWholeAtLoad) {
+  auto replace = [](std::string s, const std::string& from, const std::string& to) {
+    const auto pos = s.find(from);
+    EXPECT_NE(pos, std::string::npos) << from;
+    return s.replace(pos, from.size(), to);
+  };
+  const std::string good = kGood;
+  EXPECT_EQ(ErrorOf(replace(good, "list: [{centre_mm: [0, 0, 28.5]}]", "list: []")),
+            "bad.yaml: coils.list: expected at least one coil, got none");
+  EXPECT_EQ(ErrorOf(replace(good, ", {position_mm: [0, 38, 0]}", "")),
+            "bad.yaml: sensors: expected 3 to 64 sensors (the localizer's range), got 2");
+  std::string many = "sensors:\n";
+  for (int i = 0; i <= sensors::kMaxSensors; ++i) {
+    many += "  - {position_mm: [" + std::to_string(10 * i) + ", 0, 0]}\n";
+  }
+  const std::string tail = good.substr(good.find("coils:"));
+  EXPECT_EQ(ErrorOf(many + tail),
+            "bad.yaml: sensors: expected 3 to 64 sensors (the localizer's range), got 65");
+  // The upper end is the localizer's capacity: one sensor fewer loads.
+  EXPECT_EQ(ErrorOf(many.substr(0, many.rfind("  - ")) + tail), "");
+  EXPECT_EQ(ErrorOf(good + "workspace: {height_above_coils_mm: [20, 1e30], xy_radius_mm: 80}\n"),
+            "bad.yaml: workspace.height_above_coils_mm: max must be at most 1000 mm, got 1e+30");
+  EXPECT_EQ(ErrorOf(good + "workspace: {height_above_coils_mm: [20, 60], xy_radius_mm: 1e30}\n"),
+            "bad.yaml: workspace.xy_radius_mm: must be at most 1000, got 1e+30");
+  EXPECT_EQ(ErrorOf(good + "workspace: {height_above_coils_mm: [20, .inf], xy_radius_mm: 80}\n"),
+            "bad.yaml: workspace.height_above_coils_mm[1]: must be finite");
+  EXPECT_EQ(ErrorOf(replace(good, "[38, 0, 0]", "[.nan, 0, 0]")),
+            "bad.yaml: sensors[1].position_mm[0]: must be finite");
+  EXPECT_EQ(ErrorOf(good + "workspace: {height_above_coils_mm: [20, 60], xy_radius_mm: 80}\n"), "");
+}
+
+// A YAML alias bomb (nine levels of nine aliases: 9^9 nodes once expanded, 429 bytes) is
+// refused before it is walked; anchors and aliases have no use in the project's files.
+TEST(Rig, AnchorsAndAliasesAreRefusedAtOnce) {
+  std::string bomb = "a: &a [\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\"]\n";
+  for (char c = 'b'; c <= 'i'; ++c) {
+    const std::string prev(1, static_cast<char>(c - 1));
+    bomb += std::string(1, c) + ": &" + c + " [";
+    for (int k = 0; k < 9; ++k) bomb += (k ? ",*" : "*") + prev;
+    bomb += "]\n";
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string why = ErrorOf(bomb);
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(why, "bad.yaml: line 1: anchor '&a': YAML anchors and aliases are not accepted")
+      << bomb.size() << " bytes";
+  EXPECT_LT(ms, 100.0) << why;
+  EXPECT_EQ(ErrorOf(std::string(kGood) + "extra: &x 1\nmore: *x\n"),
+            "bad.yaml: line 8: anchor '&x': YAML anchors and aliases are not accepted");
 }
 
 TEST(Rig, EddyLagOfTheSensorBoardIsReadAndValidated) {

@@ -56,6 +56,52 @@ TEST(Validate, WholeNumbersAreNeverTruncated) {
   EXPECT_FALSE(validate::ParseInteger("-5", 0, 100, &v, &why));
 }
 
+// Anchors and aliases are refused before anything is loaded, in every YAML file the project
+// reads (they all come through ParseYaml): an alias bomb would otherwise be walked as billions
+// of nodes.
+TEST(Validate, YamlAnchorsAndAliasesAreRefused) {
+  auto error = [](const std::string& text) {
+    try {
+      validate::ParseYaml(text, "f.yaml");
+    } catch (const io::FileError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(error("a: &x [1, 2]\nb: *x\n"),
+            "f.yaml: line 1: anchor '&x': YAML anchors and aliases are not accepted");
+  EXPECT_EQ(error("a: 1\nb: {c: &y 2}\n"),
+            "f.yaml: line 2: anchor '&y': YAML anchors and aliases are not accepted");
+  // '&' and '*' inside text are not anchors.
+  EXPECT_EQ(error("a: 'x & y'\nb: \"*\"\nc: a*b&c\n"), "");
+  // A dangling alias is a syntax error of its own.
+  EXPECT_NE(error("a: *nothing\n").find("f.yaml: line 1: YAML syntax error"), std::string::npos)
+      << error("a: *nothing\n");
+}
+
+// The system reads a path up to its first NUL: "a\0b" would open "a". Refused wherever a
+// path is read or written.
+TEST(Io, PathsWithANulByteAreRefused) {
+  const std::string real = Temp("nul_target.yaml");
+  std::ofstream(real) << "a: 1\n";
+  const std::string with_nul = real + std::string(1, '\0') + "junk";
+  const std::string why = "a file name cannot contain a NUL byte";
+  for (int k = 0; k < 4; ++k) {
+    try {
+      if (k == 0) (void)io::ReadSmallFile(with_nul);
+      if (k == 1) (void)io::CheckRegularFile(with_nul);
+      if (k == 2) io::CheckOutputPath(with_nul, {}, "--out");
+      if (k == 3) io::AtomicOutput out(with_nul, {}, "--out");
+      ADD_FAILURE() << "case " << k << " accepted a path with a NUL";
+    } catch (const io::FileError& e) {
+      EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(real + "\\0junk"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(Slurp(real), "a: 1\n");
+  ::unlink(real.c_str());
+}
+
 TEST(Validate, YamlDuplicateAndNonScalarKeysAreRefused) {
   EXPECT_NO_THROW(validate::ParseYaml("a: 1\nb: {c: 2}\n", "f.yaml"));
   try {

@@ -79,13 +79,25 @@ struct FrameError {
   std::string reason;  ///< The localizer's reason when not accepted ("residual high", ...).
   double position_error_m = 0.0;
   double orientation_error_rad = 0.0;
+  /// The reference pose can be scored: a finite position within kMaxReferenceDistance_m of
+  /// the array, a finite non-zero direction. An error against anything else is no figure.
+  bool position_scored = true;
+  bool orientation_scored = true;
   int num_valid = 0;
 };
+
+/// A reference position farther than this from the array's origin is no pose of a rig (a rig's
+/// workspace is at most a metre, core/rig.cpp): the frame is counted, not scored.
+inline constexpr double kMaxReferenceDistance_m = 1.0;
 
 struct ErrorSummary {
   int frames = 0;
   int failed = 0;    ///< No converged fit inside the workspace.
   int rejected = 0;  ///< Converged but outside the gates (counted in the errors below).
+  /// Converged frames with a position / orientation error (FrameError::*_scored): the figures
+  /// below are over these; the others are counted here and have none.
+  int position_scored = 0;
+  int orientation_scored = 0;
   double mean_position_error_m = 0.0;
   double median_position_error_m = 0.0;
   double p95_position_error_m = 0.0;

@@ -6,7 +6,8 @@
 //
 // A run that cannot produce a usable calibration throws CalibrationRunFailed with the counts
 // that say why (too few readable frames, too few to hold out, no held-out frame localized with
-// the fit): a figure is never computed over nothing.
+// the fit, none accepted by the runtime localizer's gates, or a fit that makes the held-out
+// error worse than the raw frames): a figure is never computed over nothing.
 #pragma once
 
 #include <cstddef>

@@ -2,6 +2,7 @@ name: small
 sensors:
   - {position_mm: [0, 0, 0], axes: [[1, 0, 0], [0, -1, 0], [0, 0, -1]]}
   - {position_mm: [38, 0, 0]}
+  - {position_mm: [0, 38, 0]}
 coils:
   defaults: {inner_diameter_mm: 12.5, outer_diameter_mm: 25, height_mm: 27, turns: 1000, resistance_ohm: 8.8, current_limit_A: 4, axis: [0, 0, 1]}
   list:

@@ -108,6 +108,15 @@ void CoilAtSite(const physics::CoilArrayField& coils, const Eigen::VectorXd& cur
   }
 }
 
+// A reference pose the fit can use: a finite position within kMaxReferenceDistance_m of the
+// array and a finite non-zero direction. Others (a tracker's NaN for a lost marker, garbage)
+// would drive the fit anywhere or stop Ceres on non-finite residuals: they are left out.
+bool UsableTruth(const sensors::RecordedSample& s) {
+  return s.has_truth && s.truth.position_m.allFinite() &&
+         s.truth.position_m.norm() <= kMaxReferenceDistance_m && s.truth.direction.allFinite() &&
+         s.truth.direction.norm() > 1e-6;
+}
+
 }  // namespace
 
 ArrayCalibration FitArrayCalibration(const Rig& rig,
@@ -116,10 +125,13 @@ ArrayCalibration FitArrayCalibration(const Rig& rig,
                                      std::vector<SensorFitReport>* reports,
                                      const std::function<void(int, int)>& progress) {
   int with_truth = 0;
-  for (const auto& s : train) with_truth += s.has_truth ? 1 : 0;
+  for (const auto& s : train) with_truth += UsableTruth(s) ? 1 : 0;
   if (with_truth < 20) {
     throw std::invalid_argument(fmt::format(
-        "calibration needs at least 20 frames with ground truth, got {}", with_truth));
+        "calibration needs at least 20 frames with ground truth, got {} (of {} training frames; "
+        "a reference pose must be finite, within {:g} m of the array, with a non-zero "
+        "direction)",
+        with_truth, train.size(), kMaxReferenceDistance_m));
   }
   const int ns = rig.num_sensors();
   ArrayCalibration cal = ArrayCalibration::Identity(ns);
@@ -145,7 +157,7 @@ ArrayCalibration FitArrayCalibration(const Rig& rig,
       ceres::Problem problem;
       frames = 0;
       for (const sensors::RecordedSample& smp : train) {
-        if (!smp.has_truth || s >= smp.frame.num_sensors) continue;
+        if (!UsableTruth(smp) || s >= smp.frame.num_sensors) continue;
         std::array<bool, 3> valid{};
         int nv = 0;
         for (int a = 0; a < 3; ++a) {

@@ -22,6 +22,12 @@ magloc_test(app_hostile_input_cli_test SOURCES hostile_input_cli_test.cpp
 target_compile_definitions(app_hostile_input_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>"
   MAGLOC_SOURCE="${MAGLOC_SOURCE_DIR}")
 add_dependencies(app_hostile_input_cli_test magloc)
+# Issue 22's last bad inputs: whole-rig checks, alias bombs, fits from nothing.
+magloc_test(app_last_bad_inputs_cli_test SOURCES last_bad_inputs_cli_test.cpp
+  DEPS magloc_bus magloc_lcmtypes nlohmann_json::nlohmann_json TIMEOUT 300 LABELS "cli;input")
+target_compile_definitions(app_last_bad_inputs_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>"
+  MAGLOC_SOURCE="${MAGLOC_SOURCE_DIR}")
+add_dependencies(app_last_bad_inputs_cli_test magloc)
 # `magloc sim study`: two shards of a tiny grid merge to the unsharded run.
 magloc_test(app_study_cli_test SOURCES study_cli_test.cpp
   DEPS nlohmann_json::nlohmann_json TIMEOUT 120 LABELS "app;cli")

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 
@@ -76,21 +77,51 @@ TEST(CalibrationRunTest, FramesWithoutOneValidReadingAreRefusedWithTheirCount) {
   }
 }
 
-// Reference poses nowhere near the magnet: the fit cannot use them, and the held-out frames
-// through what it returns are all outside the runtime localizer's gates. No calibration.
+// Reference poses that are no poses (a lost tracker's NaN, metres away): the fit leaves them
+// out, and with none left there is nothing to fit (the fit used to run on them and return an
+// identity calibration).
+TEST(CalibrationRunTest, AbsurdReferencePosesAreLeftOutOfTheFit) {
+  const Rig rig = TestRig();
+  for (const double v : {std::numeric_limits<double>::quiet_NaN(), 1e3}) {
+    auto samples = Session(rig, DrawSensorErrors(rig.num_sensors(), 3), 25.0);
+    for (auto& s : samples) s.truth.position_m.setConstant(v);
+    try {
+      const CalibrationRunResult r =
+          RunCalibration(rig, samples, CalibrationRunConfig{}, {}, "far");
+      FAIL() << "a calibration was returned: " << r.after.frames << " held out";
+    } catch (const CalibrationRunFailed& e) {
+      EXPECT_NE(std::string(e.what()).find("at least 20 frames with ground truth, got 0 (of 400 "
+                                           "training frames"),
+                std::string::npos)
+          << e.what();
+    }
+  }
+}
+
+// The training frames from an array without errors, the held-out ones from one with them (the
+// array changed, or the wrong log): the calibration fits, but through it the runtime
+// localizer's gates accept none of the held-out frames. No calibration, with the counts.
 TEST(CalibrationRunTest, NoHeldOutFrameAcceptedIsRefusedWithTheCounts) {
   const Rig rig = TestRig();
-  auto samples = Session(rig, DrawSensorErrors(rig.num_sensors(), 3), 25.0);
-  for (auto& s : samples) s.truth.position_m = Eigen::Vector3d(1e3, -1e3, 1e3);
+  auto samples = Session(rig, ArrayCalibration::Identity(rig.num_sensors()), 25.0);
+  const auto with_errors = Session(rig, DrawSensorErrors(rig.num_sensors(), 3), 25.0);
+  ASSERT_EQ(samples.size(), with_errors.size());
+  CalibrationRunConfig cfg;
+  for (std::size_t k = 0; k < samples.size(); ++k) {
+    const bool held_out =
+        (static_cast<int>(k) / cfg.block_frames) % cfg.every_blocks == cfg.every_blocks - 1;
+    if (held_out) samples[k] = with_errors[k];
+  }
   try {
-    const CalibrationRunResult r = RunCalibration(rig, samples, CalibrationRunConfig{}, {}, "far");
+    const CalibrationRunResult r = RunCalibration(rig, samples, cfg, {}, "changed");
     FAIL() << "a calibration was returned: " << r.after.frames << " held out, " << r.after.failed
            << " failed, " << r.after.rejected << " rejected";
   } catch (const CalibrationRunFailed& e) {
-    EXPECT_NE(std::string(e.what()).find("far: the runtime localizer's gates accepted 0 of 100 "
-                                         "held-out frames with the fitted calibration"),
+    EXPECT_NE(std::string(e.what()).find("changed: the runtime localizer's gates accepted 0 of "
+                                         "100 held-out frames with the fitted calibration"),
               std::string::npos)
         << e.what();
+    std::printf("%s\n", e.what());
   }
 }
 
@@ -124,6 +155,7 @@ TEST(CalibrationRunTest, ACalibrationThatMakesTheHeldOutErrorWorseIsRefused) {
               std::string::npos)
         << e.what();
     EXPECT_NE(std::string(e.what()).find(" mm with it, "), std::string::npos) << e.what();
+    std::printf("%s\n", e.what());
   }
 }
 

@@ -38,7 +38,34 @@ struct RecordFlags {
   double duration_s = 10.0, rate_hz = 160.0, noise_gauss = 0.002, current_amp_A = 0.2;
   std::uint64_t sensor_errors = 0, seed = 1;
   bool json = false;
+  std::string recover;  ///< --recover TMPFILE
 };
+
+// `--recover TMP [--out LOG]`: the temporary file of a killed recording made a log again.
+void RunRecover(const RecordFlags& f) {
+  const bus::RecoveredRecording r = bus::RecoverRecording(f.recover, f.out);
+  if (f.json) {
+    std::cout << json{{"recovered", f.recover},
+                      {"out", r.path},
+                      {"events", r.events},
+                      {"bytes", r.bytes},
+                      {"torn_bytes_cut", r.torn_bytes},
+                      {"corrupt_regions", r.corrupt_regions}}
+                     .dump(2)
+              << "\n";
+  } else {
+    std::cout << fmt::format("recovered {} events ({} bytes{}{}) from {} -> {}\n", r.events,
+                             r.bytes,
+                             r.torn_bytes > 0 ? fmt::format("; a torn last event of {} bytes cut",
+                                                            r.torn_bytes)
+                                              : std::string(),
+                             r.corrupt_regions > 0
+                                 ? fmt::format("; {} corrupt region(s) skipped on reading",
+                                               r.corrupt_regions)
+                                 : std::string(),
+                             f.recover, r.path);
+  }
+}
 
 void RunRecordHardware(const RecordFlags& f) {
   std::string error;
@@ -165,11 +192,13 @@ void RunRecordLcm(const RecordFlags& f) {
   for (;;) {
     const double elapsed =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (elapsed >= f.duration_s || StopSignals::Flag().load()) break;
+    // A write error (a full disk) ends the recording at once, with its reason (Stop()).
+    if (elapsed >= f.duration_s || StopSignals::Flag().load() || recorder.failed()) break;
     progress.Update(static_cast<long>(elapsed * 10));
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   progress.Finish();
+  if (recorder.failed()) recorder.Stop();  // throws the error; the log is kept as .partial
   if (recorder.events() == 0) {
     throw RunError(
         fmt::format("no MAGLOC_* event arrived on {}: nothing recorded, {} untouched", url, f.out));
@@ -187,6 +216,7 @@ void RunRecord(const RecordFlags& f_in) {
   RecordFlags f = f_in;
   // "maglev" calibration data: the magnet moving with the coils on (slowly varying currents).
   if (f.path == "maglev" && f.currents == "off") f.currents = "wander";
+  if (!f.recover.empty()) return RunRecover(f);
   if (f.out.empty()) throw UsageError("--out LOG is required");
   io::CheckOutputPath(f.out, {f.rig, f.calibration}, "--out");
   if (f.source.rfind("lcm:", 0) == 0 || f.source == "lcm") return RunRecordLcm(f);
@@ -269,7 +299,10 @@ void RegisterRecord(CLI::App& root) {
   cmd->add_option("--duration", f->duration_s, "Seconds to record")
       ->capture_default_str()
       ->check(PositiveNumber(7 * 86400.0));
-  cmd->add_option("--out", f->out, "Output LCM log file")->required();
+  cmd->add_option("--out", f->out, "Output LCM log file (required but with --recover)");
+  cmd->add_option("--recover", f->recover,
+                  "Make the temporary file of a killed recording (NAME.tmp-XXXXXX) a log again: "
+                  "checked, a torn last event cut, renamed to NAME (or --out)");
   cmd->add_option("--path", f->path,
                   "sim: optotrak (hand motion) | velmex (grid) | circle | levitate (magloc sim "
                   "levitate's loop)")

@@ -128,6 +128,17 @@ Eigen::VectorXd CurrentsFromLcm(const lcmt_coil_currents& msg) {
 }
 
 // ---------------------------------------------------------------------------------------------
+namespace {
+// Closes the log and throws "path: write failed: strerror(error_number)". No errno (an error
+// flag set by an earlier call) is an I/O error, never "Success".
+[[noreturn]] void FailWrite(const std::string& path, int error_number,
+                            std::unique_ptr<lcm::LogFile>* log) {
+  const int e = error_number != 0 ? error_number : EIO;
+  log->reset();  // closing may fail again; the first reason is the one reported
+  throw std::runtime_error(path + ": write failed: " + std::strerror(e));
+}
+}  // namespace
+
 LogWriter::LogWriter(const std::string& path, double flush_interval_s)
     : path_(path),
       log_(std::make_unique<lcm::LogFile>(path, "w")),
@@ -154,7 +165,12 @@ void LogWriter::WriteRaw(const std::string& channel, std::int64_t utime, const v
   ev.channel = channel;
   ev.datalen = size;
   ev.data = const_cast<void*>(data);
-  if (log_->writeEvent(&ev) != 0) throw std::runtime_error(path_ + ": write failed (disk full?)");
+  // The reason is the errno of the write(2) that failed, taken here, at the failure (stdio
+  // writes the buffer out from within fwrite): later it is stale ("write failed: Success").
+  std::FILE* f = log_->getFilePtr();
+  errno = 0;
+  const int rc = log_->writeEvent(&ev);
+  if (rc != 0 || std::ferror(f) != 0) FailWrite(path_, errno, &log_);
   ++events_;
   const auto now = std::chrono::steady_clock::now();
   if (std::chrono::duration<double>(now - last_flush_).count() >= flush_interval_s_) Flush();
@@ -190,11 +206,8 @@ void LogWriter::Write(const std::string& channel, std::int64_t utime,
 void LogWriter::Flush() {
   if (!log_) return;
   std::FILE* f = log_->getFilePtr();
-  if (std::fflush(f) != 0 || std::ferror(f) != 0) {
-    const std::string why = std::strerror(errno);
-    log_.reset();
-    throw std::runtime_error(path_ + ": write failed: " + why);
-  }
+  errno = 0;
+  if (std::fflush(f) != 0 || std::ferror(f) != 0) FailWrite(path_, errno, &log_);
   last_flush_ = std::chrono::steady_clock::now();
 }
 

@@ -1,4 +1,5 @@
 #include "magloc/core/coil_model_error.h"
+#include "magloc/core/quote.h"
 
 #include <cmath>
 #include <random>
@@ -35,7 +36,7 @@ CoilModelError ParseCoilModelError(const std::string& text) {
   }
   if (used == 0 || used != num.size() || !std::isfinite(v) || v < 0.0 || v * scale > 1.0) {
     throw std::invalid_argument("--coil-model-error: expected none, realistic, a fraction in "
-                                "[0, 1] or a percentage, got '" + text + "'");
+                                "[0, 1] or a percentage, got " + Quoted(text));
   }
   e.gain_sigma = v * scale;
   return e;

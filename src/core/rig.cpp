@@ -11,6 +11,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "magloc/core/io.h"
+#include "magloc/core/quote.h"
 #include "magloc/core/units.h"
 #include "magloc/core/validate.h"
 
@@ -80,7 +81,9 @@ class Reader {
       if (allowed.count(k) == 0) {
         std::string list;
         for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-        Fail(Join(key, k), "unknown key (allowed: " + list + ")");
+        // A key of a 100 KB line is named by its first characters.
+        Fail(Join(key, k.size() > kMaxQuotedChars ? Quoted(k) : k),
+             "unknown key (allowed: " + list + ")");
       }
     }
   }
@@ -95,7 +98,7 @@ class Reader {
     try {
       v = n.as<double>();
     } catch (const YAML::Exception&) {
-      Fail(key, "expected a number, got '" + n.Scalar() + "'");
+      Fail(key, "expected a number, got " + Quoted(n.Scalar()));
     }
     if (!std::isfinite(v)) Fail(key, "must be finite");
     return v;
@@ -292,8 +295,8 @@ Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
   rd.CheckKeys(magnet, "magnet", {"shape", "diameter_mm", "length_mm", "remanence_T",
                                   "density_kgpm3"});
   if (magnet["shape"] && rd.Text(magnet["shape"], "magnet.shape") != "cylinder") {
-    rd.Fail("magnet.shape", "only 'cylinder' is supported, got '" +
-                                magnet["shape"].Scalar() + "'");
+    rd.Fail("magnet.shape", "only 'cylinder' is supported, got " +
+                                Quoted(magnet["shape"].Scalar()));
   }
   rig.magnet.diameter_m = rd.Positive(magnet, "magnet", "diameter_mm") * kMPerMm;
   rig.magnet.length_m = rd.Positive(magnet, "magnet", "length_mm") * kMPerMm;

@@ -10,6 +10,7 @@
 #include <yaml-cpp/eventhandler.h>
 
 #include "magloc/core/io.h"
+#include "magloc/core/quote.h"
 
 namespace magloc::validate {
 
@@ -52,12 +53,12 @@ bool ParseNumber(const std::string& text, double* out, std::string* why) {
   const double v = std::strtod(begin, &end);
   while (end != nullptr && std::isspace(static_cast<unsigned char>(*end))) ++end;
   if (end == begin || end == nullptr || *end != '\0') {
-    *why = "expected a number, got '" + text + "'";
+    *why = "expected a number, got " + Quoted(text);
     return false;
   }
   if (!std::isfinite(v) || errno == ERANGE) {
     if (!std::isfinite(v) || std::abs(v) > 1.0) {
-      *why = "must be a finite number, got '" + text + "'";
+      *why = "must be a finite number, got " + Quoted(text);
       return false;
     }
   }
@@ -69,15 +70,15 @@ bool ParseInteger(const std::string& text, long long lo, long long hi, long long
                   std::string* why) {
   double v = 0.0;
   if (!ParseNumber(text, &v, why)) {
-    *why = "expected a whole number, got '" + text + "'";
+    *why = "expected a whole number, got " + Quoted(text);
     return false;
   }
   if (v != std::floor(v)) {
-    *why = "expected a whole number, got '" + text + "'";
+    *why = "expected a whole number, got " + Quoted(text);
     return false;
   }
   if (v < static_cast<double>(lo) || v > static_cast<double>(hi)) {
-    *why = "must be in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got '" + text + "'";
+    *why = "must be in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got " + Quoted(text);
     return false;
   }
   *out = static_cast<long long>(v);
@@ -104,7 +105,7 @@ void CheckKeys(const YAML::Node& n, const std::string& origin, int depth) {
     for (const auto& kv : n) {
       if (!kv.first.IsScalar()) Fail(origin, Line(kv.first), "a key must be a plain name");
       const std::string& k = kv.first.Scalar();
-      if (!seen.insert(k).second) Fail(origin, Line(kv.first), "duplicate key '" + k + "'");
+      if (!seen.insert(k).second) Fail(origin, Line(kv.first), "duplicate key " + Quoted(k));
       CheckKeys(kv.second, origin, depth + 1);
     }
   } else if (n.IsSequence()) {

@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 
+#include "magloc/core/quote.h"
 #include "magloc/core/units.h"
 
 namespace magloc::localize {
@@ -123,7 +124,7 @@ bool ReadingsCsvReader::Parse(const std::vector<std::string>& cells, long line, 
       row->frame.field_T[static_cast<Eigen::Index>(i)] = v * kTeslaPerGauss;
     } else {
       static const char* const kAxis[] = {"x", "y", "z"};
-      *why = fmt::format("column b{}{}: '{}' is not a number", i / 3, kAxis[i % 3], c);
+      *why = fmt::format("column b{}{}: {} is not a number", i / 3, kAxis[i % 3], Quoted(c));
       return false;
     }
   }

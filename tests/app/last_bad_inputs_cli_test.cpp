@@ -281,4 +281,28 @@ TEST(LastBadInputsCli, CoilTestSavesNoModelFromNothingOrFromGarbage) {
   EXPECT_TRUE(PathExists(model));
 }
 
+// ---- Long cells: quoted cut, with their length --------------------------------------------
+TEST(LastBadInputsCli, LongBadCellsAreQuotedCut) {
+  const std::string cell(100000, '9');
+  // localize's CSV reader: a 100 KB cell that is not a number.
+  std::string csv = "t";
+  for (int s = 0; s < 16; ++s) {
+    for (const char* a : {"x", "y", "z"}) csv += ",b" + std::to_string(s) + a;
+  }
+  csv += "\n0," + cell + "x" + std::string(47, ',') + "\n";
+  WriteFile(PathOf("long_cell.csv"), csv);
+  CliResult r = Magloc("localize --algo dipole --in " + PathOf("long_cell.csv") + " --out " + PathOf("p.csv"));
+  EXPECT_EQ(r.status, 1) << r.err.substr(0, 300);
+  EXPECT_LT(r.err.size(), 2000u) << "stderr is flooded: " << r.err.size() << " bytes";
+  EXPECT_NE(r.err.find("...' (100001 characters) is not a number"), std::string::npos)
+      << r.err.substr(0, 500);
+  // The rig loader: a 100 KB number, and a 100 KB key.
+  r = Magloc("rig --rig " + RigWith("long_number.yaml", "turns: 1000", "turns: " + cell + "x"));
+  EXPECT_EXIT_WITH(r, 2, "...' (100001 characters)");
+  // (YAML itself refuses keys above 1024 characters.)
+  r = Magloc("rig --rig " + RigWith("long_key.yaml", "name: default",
+                                    "name: default\n" + std::string(1000, 'k') + ": 1"));
+  EXPECT_EXIT_WITH(r, 2, "...' (1000 characters): unknown key");
+}
+
 }  // namespace

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "magloc/core/io.h"
+#include "magloc/core/quote.h"
 #include "magloc/core/validate.h"
 
 namespace magloc {
@@ -100,6 +101,19 @@ TEST(Io, PathsWithANulByteAreRefused) {
   }
   EXPECT_EQ(Slurp(real), "a: 1\n");
   ::unlink(real.c_str());
+}
+
+// Input echoed in a message is cut at 60 characters, with its length; control bytes shown.
+TEST(Validate, LongInputIsQuotedCut) {
+  EXPECT_EQ(Quoted("abc"), "'abc'");
+  EXPECT_EQ(Quoted(std::string("a\0b\n", 4)), "'a\\x00b\\x0a'");
+  const std::string cell(100000, '7');
+  EXPECT_EQ(Quoted(cell), "'" + std::string(60, '7') + "...' (100000 characters)");
+  std::string why;
+  double v = 0;
+  EXPECT_FALSE(validate::ParseNumber(cell + "x", &v, &why));
+  EXPECT_LT(why.size(), 120u) << why.substr(0, 200);
+  EXPECT_NE(why.find("(100001 characters)"), std::string::npos) << why.substr(0, 200);
 }
 
 TEST(Validate, YamlDuplicateAndNonScalarKeysAreRefused) {

@@ -40,7 +40,30 @@ class LiveLog {
   LogWriter writer_;
   std::string what_;
   bool finished_ = false;
+  int lock_fd_ = -1;  ///< flock on the temporary: a live recording's is not abandoned.
 };
+
+/// The temporary file of a recording that never ended (kill -9, a power cut): NAME.tmp-XXXXXX
+/// beginning with an LCM event, that no live recording holds (LiveLog locks its own).
+struct AbandonedRecording {
+  std::string path;
+  std::int64_t bytes = 0;
+};
+/// Those in `folder`. LiveLog names them on stderr when a recording starts beside them.
+std::vector<AbandonedRecording> FindAbandonedRecordings(const std::string& folder);
+
+/// What RecoverRecording did.
+struct RecoveredRecording {
+  std::string path;            ///< The log it is now.
+  std::int64_t events = 0;     ///< Events that read.
+  std::int64_t bytes = 0;      ///< Its size after the cut.
+  std::int64_t torn_bytes = 0; ///< Cut from the end (a torn last event).
+  std::int64_t corrupt_regions = 0;
+};
+/// `magloc record --recover TMP [--out LOG]`: checks that TMP reads as an LCM log, cuts a torn
+/// last event, and renames it to `out` ("": TMP without its .tmp-XXXXXX, which must not exist).
+/// @throws io::FileError (not a log, a target that exists), io::WriteError (the cut or rename).
+RecoveredRecording RecoverRecording(const std::string& tmp, const std::string& out);
 
 class LcmReceiver;  // live_log.cpp: the recorder's LCM instance
 
@@ -63,6 +86,8 @@ class BusRecorder {
   void Stop();
   /// Events recorded so far (any thread).
   std::int64_t events() const { return events_; }
+  /// The recording ended on a write or receive error (any thread); Stop() reports it.
+  bool failed() const { return failed_; }
 
  private:
   void Join();
@@ -72,6 +97,7 @@ class BusRecorder {
   std::string what_;
   std::atomic<bool> stop_{false};
   std::atomic<std::int64_t> events_{0};
+  std::atomic<bool> failed_{false};
   std::string error_;  ///< Set by the thread before it ends; read after the join.
   std::thread thread_;
 };

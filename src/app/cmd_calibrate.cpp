@@ -231,9 +231,10 @@ void RunErrorReport(const ErrorFlags& f) {
       converged - s.position_scored, calib::kMaxReferenceDistance_m,
       converged - s.orientation_scored);
   if (s.position_scored == 0 && s.orientation_scored == 0) {
-    throw RunError(fmt::format("{}: 0 of {} localized frames scored ({}); no error to report ({} "
-                               "not written)",
-                               f.in, converged, unscored, f.out));
+    throw RunError(
+        fmt::format("{}: 0 of {} localized frames scored ({}); no error to report ({} "
+                    "not written)",
+                    f.in, converged, unscored, f.out));
   }
   try {
     calib::WriteErrorCsv(errors, f.out);
@@ -251,11 +252,12 @@ void RunErrorReport(const ErrorFlags& f) {
   } else {
     const std::string position =
         s.position_scored > 0
-            ? fmt::format("position error {:.4f} mm mean, {:.4f} median, {:.4f} p95, {:.4f} max "
-                          "(over {})",
-                          kMmPerM * s.mean_position_error_m, kMmPerM * s.median_position_error_m,
-                          kMmPerM * s.p95_position_error_m, kMmPerM * s.max_position_error_m,
-                          s.position_scored)
+            ? fmt::format(
+                  "position error {:.4f} mm mean, {:.4f} median, {:.4f} p95, {:.4f} max "
+                  "(over {})",
+                  kMmPerM * s.mean_position_error_m, kMmPerM * s.median_position_error_m,
+                  kMmPerM * s.p95_position_error_m, kMmPerM * s.max_position_error_m,
+                  s.position_scored)
             : "position not scored";
     const std::string orientation =
         s.orientation_scored > 0 ? fmt::format("orientation {:.5f} rad (over {})",
@@ -263,8 +265,8 @@ void RunErrorReport(const ErrorFlags& f) {
                                  : "orientation not scored";
     std::cout << fmt::format("{} of {} frames of {} localized ({}{}{}): {}; {}; {} failed -> {}\n",
                              converged, s.frames, f.in, f.data, cal ? ", calibrated" : ", raw",
-                             f.given ? ", given orientation" : "", position, orientation,
-                             s.failed, f.out);
+                             f.given ? ", given orientation" : "", position, orientation, s.failed,
+                             f.out);
     if (s.position_scored < converged || s.orientation_scored < converged) {
       std::cout << fmt::format("not scored: {}\n", unscored);
     }

@@ -54,16 +54,14 @@ void RunRecover(const RecordFlags& f) {
                      .dump(2)
               << "\n";
   } else {
-    std::cout << fmt::format("recovered {} events ({} bytes{}{}) from {} -> {}\n", r.events,
-                             r.bytes,
-                             r.torn_bytes > 0 ? fmt::format("; a torn last event of {} bytes cut",
-                                                            r.torn_bytes)
-                                              : std::string(),
-                             r.corrupt_regions > 0
-                                 ? fmt::format("; {} corrupt region(s) skipped on reading",
-                                               r.corrupt_regions)
-                                 : std::string(),
-                             f.recover, r.path);
+    std::cout << fmt::format(
+        "recovered {} events ({} bytes{}{}) from {} -> {}\n", r.events, r.bytes,
+        r.torn_bytes > 0 ? fmt::format("; a torn last event of {} bytes cut", r.torn_bytes)
+                         : std::string(),
+        r.corrupt_regions > 0
+            ? fmt::format("; {} corrupt region(s) skipped on reading", r.corrupt_regions)
+            : std::string(),
+        f.recover, r.path);
   }
 }
 

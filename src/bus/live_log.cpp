@@ -67,8 +67,9 @@ std::vector<AbandonedRecording> FindAbandonedRecordings(const std::string& folde
     ::close(fd);
   }
   ::closedir(dir);
-  std::sort(out.begin(), out.end(),
-            [](const AbandonedRecording& a, const AbandonedRecording& b) { return a.path < b.path; });
+  std::sort(out.begin(), out.end(), [](const AbandonedRecording& a, const AbandonedRecording& b) {
+    return a.path < b.path;
+  });
   return out;
 }
 
@@ -76,15 +77,17 @@ RecoveredRecording RecoverRecording(const std::string& tmp, const std::string& o
   io::CheckRegularFile(tmp);
   std::string out = out_given;
   if (out.empty()) {
-    const std::string name = tmp.substr(tmp.rfind('/') == std::string::npos ? 0 : tmp.rfind('/') + 1);
+    const std::string name =
+        tmp.substr(tmp.rfind('/') == std::string::npos ? 0 : tmp.rfind('/') + 1);
     const std::size_t at = TempInfixAt(name);
     if (at == std::string::npos) {
       throw io::FileError(tmp + ": not named NAME.tmp-XXXXXX; say where it goes with --out LOG");
     }
     out = tmp.substr(0, tmp.size() - (name.size() - at));
     if (::access(out.c_str(), F_OK) == 0) {
-      throw io::FileError(tmp + ": " + out +
-                          " exists (a recording that ended); say where this one goes with --out LOG");
+      throw io::FileError(
+          tmp + ": " + out +
+          " exists (a recording that ended); say where this one goes with --out LOG");
     }
   }
   io::CheckOutputPath(out, {tmp}, "--out");
@@ -112,7 +115,8 @@ RecoveredRecording RecoverRecording(const std::string& tmp, const std::string& o
     r.corrupt_regions = rep.resyncs;
   }
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CLOEXEC);
-  if (fd < 0) throw io::WriteError(tmp + ": cannot open to cut its torn end: " + std::strerror(errno));
+  if (fd < 0)
+    throw io::WriteError(tmp + ": cannot open to cut its torn end: " + std::strerror(errno));
   if ((r.torn_bytes > 0 && ::ftruncate(fd, static_cast<off_t>(r.bytes)) != 0) || ::fsync(fd) != 0) {
     const std::string why = std::strerror(errno);
     ::close(fd);

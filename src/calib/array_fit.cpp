@@ -290,8 +290,8 @@ std::vector<FrameError> LocalizeAndCompare(const Rig& rig_in,
     fe.accepted = e.status == localize::EstimateStatus::kOk ||
                   e.status == localize::EstimateStatus::kColdStart;
     fe.num_valid = frame.num_valid();
-    fe.position_scored = s.truth.position_m.allFinite() &&
-                         s.truth.position_m.norm() <= kMaxReferenceDistance_m;
+    fe.position_scored =
+        s.truth.position_m.allFinite() && s.truth.position_m.norm() <= kMaxReferenceDistance_m;
     fe.orientation_scored = s.truth.direction.allFinite() && s.truth.direction.norm() > 1e-6;
     const double nan = std::numeric_limits<double>::quiet_NaN();
     fe.position_error_m =

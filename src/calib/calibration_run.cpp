@@ -131,9 +131,8 @@ CalibrationRunResult RunCalibration(const Rig& rig,
     throw CalibrationRunFailed(fmt::format(
         "{}: the fitted calibration makes the held-out error worse: {:.2f} mm with it, {:.2f} mm "
         "without ({} and {} of {} frames scored)",
-        name, kMmPerM * out.after.mean_position_error_m,
-        kMmPerM * out.before.mean_position_error_m, out.after.position_scored,
-        out.before.position_scored, out.after.frames));
+        name, kMmPerM * out.after.mean_position_error_m, kMmPerM * out.before.mean_position_error_m,
+        out.after.position_scored, out.before.position_scored, out.after.frames));
   }
   return out;
 }

@@ -35,8 +35,10 @@ CoilModelError ParseCoilModelError(const std::string& text) {
     used = 0;
   }
   if (used == 0 || used != num.size() || !std::isfinite(v) || v < 0.0 || v * scale > 1.0) {
-    throw std::invalid_argument("--coil-model-error: expected none, realistic, a fraction in "
-                                "[0, 1] or a percentage, got " + Quoted(text));
+    throw std::invalid_argument(
+        "--coil-model-error: expected none, realistic, a fraction in "
+        "[0, 1] or a percentage, got " +
+        Quoted(text));
   }
   e.gain_sigma = v * scale;
   return e;

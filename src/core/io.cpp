@@ -45,7 +45,8 @@ std::string Folder(const std::string& path) {
 void RefuseNul(const std::string& path, const std::string& what) {
   if (path.find('\0') == std::string::npos) return;
   std::string shown;
-  for (const char c : path.substr(0, 200)) shown += c == '\0' ? std::string("\\0") : std::string(1, c);
+  for (const char c : path.substr(0, 200))
+    shown += c == '\0' ? std::string("\\0") : std::string(1, c);
   if (path.size() > 200) shown += "...";
   throw FileError(Label(what, shown) + ": a file name cannot contain a NUL byte");
 }

@@ -248,9 +248,9 @@ Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
   // (sensors::kMaxSensors, which this layer does not see; rig_test checks the two agree).
   if (sensors.size() < static_cast<std::size_t>(kRigMinSensors) ||
       sensors.size() > static_cast<std::size_t>(kRigMaxSensors)) {
-    rd.Fail("sensors", "expected " + std::to_string(kRigMinSensors) + " to " +
-                           std::to_string(kRigMaxSensors) + " sensors (the localizer's range), got " +
-                           std::to_string(sensors.size()));
+    rd.Fail("sensors",
+            "expected " + std::to_string(kRigMinSensors) + " to " + std::to_string(kRigMaxSensors) +
+                " sensors (the localizer's range), got " + std::to_string(sensors.size()));
   }
   for (std::size_t i = 0; i < sensors.size(); ++i) {
     rig.sensors.push_back(ParseSensor(rd, sensors[i], "sensors[" + std::to_string(i) + "]"));
@@ -295,8 +295,8 @@ Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
   rd.CheckKeys(magnet, "magnet", {"shape", "diameter_mm", "length_mm", "remanence_T",
                                   "density_kgpm3"});
   if (magnet["shape"] && rd.Text(magnet["shape"], "magnet.shape") != "cylinder") {
-    rd.Fail("magnet.shape", "only 'cylinder' is supported, got " +
-                                Quoted(magnet["shape"].Scalar()));
+    rd.Fail("magnet.shape",
+            "only 'cylinder' is supported, got " + Quoted(magnet["shape"].Scalar()));
   }
   rig.magnet.diameter_m = rd.Positive(magnet, "magnet", "diameter_mm") * kMPerMm;
   rig.magnet.length_m = rd.Positive(magnet, "magnet", "length_mm") * kMPerMm;
@@ -321,9 +321,9 @@ Rig ParseRigTree(const YAML::Node& root, const std::string& origin) {
         rd.Fail("workspace.height_above_coils_mm", "expected 0 <= min < max");
       }
       if (hi > kRigMaxWorkspaceMm) {
-        rd.Fail("workspace.height_above_coils_mm",
-                "max must be at most " + Reader::Format(kRigMaxWorkspaceMm) + " mm, got " +
-                    Reader::Format(hi));
+        rd.Fail("workspace.height_above_coils_mm", "max must be at most " +
+                                                       Reader::Format(kRigMaxWorkspaceMm) +
+                                                       " mm, got " + Reader::Format(hi));
       }
       rig.workspace.z_min_m = top + lo * kMPerMm;
       rig.workspace.z_max_m = top + hi * kMPerMm;

@@ -35,11 +35,11 @@ CliResult Magloc(const std::string& args, int seconds = 60) {
                                 std::to_string(seconds) + " " MAGLOC_BIN " " + args);
 }
 
-#define EXPECT_EXIT_WITH(r, code, text)                                             \
-  do {                                                                              \
+#define EXPECT_EXIT_WITH(r, code, text)                                              \
+  do {                                                                               \
     EXPECT_EQ((r).status, code) << "stderr: " << (r).err << "\nstdout: " << (r).out; \
-    EXPECT_NE((r).err.find(text), std::string::npos) << "stderr: " << (r).err;      \
-    EXPECT_LT((r).err.size(), 2000u) << "stderr is flooded";                        \
+    EXPECT_NE((r).err.find(text), std::string::npos) << "stderr: " << (r).err;       \
+    EXPECT_LT((r).err.size(), 2000u) << "stderr is flooded";                         \
   } while (0)
 
 std::string RigWith(const std::string& name, const std::string& from, const std::string& to) {
@@ -53,7 +53,8 @@ std::string RigWith(const std::string& name, const std::string& from, const std:
 
 // Nine levels of nine aliases: 9^9 nodes once walked.
 std::string AliasBomb() {
-  std::string y = "a: &a [\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\"]\n";
+  std::string y =
+      "a: &a [\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\"]\n";
   for (char c = 'b'; c <= 'i'; ++c) {
     y += std::string(1, c) + ": &" + c + " [";
     for (int k = 0; k < 9; ++k) y += std::string(k ? ",*" : "*") + static_cast<char>(c - 1);
@@ -66,8 +67,10 @@ std::string AliasBomb() {
 const std::string& SessionLog() {
   static const std::string path = [] {
     const std::string p = PathOf("session.lcmlog");
-    const CliResult r = Magloc("record --source sim --path optotrak --duration 10 --rate 20 "
-                               "--sensor-errors 3 --seed 5 --out " + p);
+    const CliResult r = Magloc(
+        "record --source sim --path optotrak --duration 10 --rate 20 "
+        "--sensor-errors 3 --seed 5 --out " +
+        p);
     if (r.status != 0) ADD_FAILURE() << r.err;
     return p;
   }();
@@ -134,7 +137,8 @@ TEST(LastBadInputsCli, AliasBombsAreRefusedInMilliseconds) {
         "replay --fast --algo maglev " + SessionLog() + " --coil-model " + bomb,
         "sim levitate --lockstep --duration 0.1 --coil-model " + bomb}) {
     const CliResult c = Magloc(args, 20);
-    EXPECT_EXIT_WITH(c, 2, bomb + ": line 1: anchor '&a': YAML anchors and aliases are not accepted");
+    EXPECT_EXIT_WITH(c, 2,
+                     bomb + ": line 1: anchor '&a': YAML anchors and aliases are not accepted");
   }
 }
 
@@ -143,9 +147,10 @@ TEST(LastBadInputsCli, CalibrateWritesNothingFromAbsurdPosesOrAWorseFit) {
   const std::string out = PathOf("cal.yaml");
   WriteFile(out, "precious\n");
   // Reference poses metres away: left out of the fit, none left (it wrote an identity).
-  const std::string far = EditedSession("far.lcmlog", [](std::size_t, magloc::sensors::RecordedSample* s) {
-    s->truth.position_m = Eigen::Vector3d(5.0, -5.0, 5.0);
-  });
+  const std::string far =
+      EditedSession("far.lcmlog", [](std::size_t, magloc::sensors::RecordedSample* s) {
+        s->truth.position_m = Eigen::Vector3d(5.0, -5.0, 5.0);
+      });
   CliResult r = Magloc("calibrate --in " + far + " --out " + out);
   EXPECT_EXIT_WITH(r, 1, "at least 20 frames with ground truth, got 0");
   EXPECT_NE(r.err.find("calibration not written"), std::string::npos) << r.err;
@@ -291,7 +296,8 @@ TEST(LastBadInputsCli, LongBadCellsAreQuotedCut) {
   }
   csv += "\n0," + cell + "x" + std::string(47, ',') + "\n";
   WriteFile(PathOf("long_cell.csv"), csv);
-  CliResult r = Magloc("localize --algo dipole --in " + PathOf("long_cell.csv") + " --out " + PathOf("p.csv"));
+  CliResult r = Magloc("localize --algo dipole --in " + PathOf("long_cell.csv") + " --out " +
+                       PathOf("p.csv"));
   EXPECT_EQ(r.status, 1) << r.err.substr(0, 300);
   EXPECT_LT(r.err.size(), 2000u) << "stderr is flooded: " << r.err.size() << " bytes";
   EXPECT_NE(r.err.find("...' (100001 characters) is not a number"), std::string::npos)

@@ -203,9 +203,9 @@ TEST(RecordCliTest, AKilledRecordingIsNamedNextTimeAndRecovers) {
   const std::size_t torn_size = whole.size() + 17;
   // The next recording into the folder names it (this one records nothing: exit 1).
   const std::string err2 = dir.Path("next.err");
-  const int status = Record({"--source", "lcm:" + kUrl, "--duration", "0.3", "--out",
-                             dir.Path("next.lcmlog")},
-                            std::chrono::milliseconds(0), err2);
+  const int status =
+      Record({"--source", "lcm:" + kUrl, "--duration", "0.3", "--out", dir.Path("next.lcmlog")},
+             std::chrono::milliseconds(0), err2);
   const std::string why = ReadFile(err2);
   EXPECT_EQ(status, 1) << why;
   EXPECT_NE(why.find("warning: " + tmp + " (" + std::to_string(torn_size) + " bytes)"),

@@ -148,7 +148,8 @@ TEST(Rig, IsValidatedWholeAtLoad) {
 // A YAML alias bomb (nine levels of nine aliases: 9^9 nodes once expanded, 429 bytes) is
 // refused before it is walked; anchors and aliases have no use in the project's files.
 TEST(Rig, AnchorsAndAliasesAreRefusedAtOnce) {
-  std::string bomb = "a: &a [\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\"]\n";
+  std::string bomb =
+      "a: &a [\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\"]\n";
   for (char c = 'b'; c <= 'i'; ++c) {
     const std::string prev(1, static_cast<char>(c - 1));
     bomb += std::string(1, c) + ": &" + c + " [";

@@ -54,10 +54,10 @@ std::vector<AbandonedRecording> FindAbandonedRecordings(const std::string& folde
 
 /// What RecoverRecording did.
 struct RecoveredRecording {
-  std::string path;            ///< The log it is now.
-  std::int64_t events = 0;     ///< Events that read.
-  std::int64_t bytes = 0;      ///< Its size after the cut.
-  std::int64_t torn_bytes = 0; ///< Cut from the end (a torn last event).
+  std::string path;             ///< The log it is now.
+  std::int64_t events = 0;      ///< Events that read.
+  std::int64_t bytes = 0;       ///< Its size after the cut.
+  std::int64_t torn_bytes = 0;  ///< Cut from the end (a torn last event).
   std::int64_t corrupt_regions = 0;
 };
 /// `magloc record --recover TMP [--out LOG]`: checks that TMP reads as an LCM log, cuts a torn

@@ -161,7 +161,8 @@ ArrayCalibration FitArrayCalibration(const Rig& rig,
         std::array<bool, 3> valid{};
         int nv = 0;
         for (int a = 0; a < 3; ++a) {
-          valid[static_cast<std::size_t>(a)] = smp.frame.valid[static_cast<std::size_t>(3 * s + a)];
+          const int axis = 3 * s + a;
+          valid[static_cast<std::size_t>(a)] = smp.frame.valid[static_cast<std::size_t>(axis)];
           nv += valid[static_cast<std::size_t>(a)] ? 1 : 0;
         }
         if (nv == 0) continue;

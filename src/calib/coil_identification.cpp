@@ -296,31 +296,32 @@ std::vector<CoilSpec> LoadIdentifiedCoils(const std::string& path, const Rig& no
   }
   std::vector<CoilSpec> out = nominal.coils;
   for (std::size_t i = 0; i < list.size(); ++i) {
-    const std::string key = fmt::format("coils[{}]", i);
+    // "path: coils[i]": every message of this coil begins with it.
+    const std::string where = fmt::format("{}: coils[{}]", path, i);
     try {
       const YAML::Node c = list[i];
       const YAML::Node ctr = c["centre_mm"], ax = c["axis"], g = c["gain"];
       if (!ctr || !ctr.IsSequence() || ctr.size() != 3) {
-        throw std::runtime_error(path + ": " + key + ".centre_mm: expected [x, y, z]");
+        throw std::runtime_error(where + ".centre_mm: expected [x, y, z]");
       }
       if (!ax || !ax.IsSequence() || ax.size() != 3) {
-        throw std::runtime_error(path + ": " + key + ".axis: expected [x, y, z]");
+        throw std::runtime_error(where + ".axis: expected [x, y, z]");
       }
-      if (!g) throw std::runtime_error(path + ": " + key + ".gain: missing");
+      if (!g) throw std::runtime_error(where + ".gain: missing");
       const Eigen::Vector3d centre(ctr[0].as<double>(), ctr[1].as<double>(), ctr[2].as<double>());
       const Eigen::Vector3d axis(ax[0].as<double>(), ax[1].as<double>(), ax[2].as<double>());
       const double gain = g.as<double>();
       if (!centre.allFinite() || !axis.allFinite() || !(axis.norm() > 0.5) || !(axis.norm() < 1.5)) {
-        throw std::runtime_error(path + ": " + key + ": centre must be finite, axis a unit vector");
+        throw std::runtime_error(where + ": centre must be finite, axis a unit vector");
       }
       if (!std::isfinite(gain) || !(gain > 0.0)) {
-        throw std::runtime_error(path + ": " + key + ".gain: must be > 0");
+        throw std::runtime_error(where + ".gain: must be > 0");
       }
       out[i].centre_m = centre * kMPerMm;
       out[i].axis = axis.normalized();
       out[i].gain = gain;
     } catch (const YAML::Exception& e) {
-      throw std::runtime_error(path + ": " + key + ": " + e.msg);
+      throw std::runtime_error(fmt::format("{}: {}", where, e.msg));
     }
   }
   return out;

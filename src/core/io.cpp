@@ -95,9 +95,10 @@ std::string ReadSmallFile(const std::string& path, std::size_t max_bytes) {
     const ssize_t n = ::read(fd, dst, want);
     if (n < 0 && errno == EINTR) continue;
     if (n < 0) {
-      const std::string why = Errno();
+      std::string why = path + ": read failed: ";
+      why += Errno();
       ::close(fd);
-      throw FileError(path + ": read failed: " + why);
+      throw FileError(why);
     }
     if (n == 0) break;
     if (have >= out.size()) {  // grew while being read

@@ -127,8 +127,8 @@ class Reader {
   Eigen::Vector3d Vec3(const YAML::Node& n, const std::string& key) const {
     if (!n) Fail(key, "missing");
     if (!n.IsSequence() || n.size() != 3) Fail(key, "expected a list of 3 numbers [x, y, z]");
-    const Eigen::Vector3d v(Number(n[0], key + "[0]"), Number(n[1], key + "[1]"),
-                            Number(n[2], key + "[2]"));
+    Eigen::Vector3d v(Number(n[0], key + "[0]"), Number(n[1], key + "[1]"),
+                      Number(n[2], key + "[2]"));
     if (v.cwiseAbs().maxCoeff() > 1e6) Fail(key, "components must be within +-1e6");
     return v;
   }

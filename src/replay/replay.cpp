@@ -35,7 +35,7 @@ bool IsAlgo(const std::string& a) {
 // The sensor named by a frame source "sim NAME" (the runtime's simulated world), or "".
 std::string SimSensorOf(const std::string& source) {
   if (source.rfind("sim ", 0) != 0) return "";
-  const std::string name = source.substr(4);
+  std::string name = source.substr(4);
   try {
     sensors::SensorSpecByName(name);
   } catch (const std::exception&) {

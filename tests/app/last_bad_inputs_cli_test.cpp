@@ -66,7 +66,7 @@ std::string AliasBomb() {
 // A recorded optotrak session of the simulated rig with injected array errors (seeded).
 const std::string& SessionLog() {
   static const std::string path = [] {
-    const std::string p = PathOf("session.lcmlog");
+    std::string p = PathOf("session.lcmlog");
     const CliResult r = Magloc(
         "record --source sim --path optotrak --duration 10 --rate 20 "
         "--sensor-errors 3 --seed 5 --out " +
@@ -82,7 +82,7 @@ template <typename Edit>
 std::string EditedSession(const std::string& name, Edit edit) {
   magloc::bus::Recording rec = magloc::bus::LoadRecording(SessionLog());
   for (std::size_t k = 0; k < rec.samples.size(); ++k) edit(k, &rec.samples[k]);
-  const std::string path = PathOf(name);
+  std::string path = PathOf(name);
   magloc::bus::LogWriter w(path);
   magloc::bus::WriteSamples(rec.samples, "sim edited", "optotrak", &w);
   w.Close();
@@ -207,7 +207,7 @@ TEST(LastBadInputsCli, ErrorDoesNotScoreAZeroReferenceDirection) {
 // ---- coil-test --analyze: no model from 0 readings or with an absurd error ------------------
 const std::string& CoilLog() {
   static const std::string path = [] {
-    const std::string p = PathOf("coil.lcmlog");
+    std::string p = PathOf("coil.lcmlog");
     const CliResult r = Magloc("coil-test --source sim --frames-per-step 1 --out " + p, 120);
     if (r.status != 0) ADD_FAILURE() << r.err;
     return p;

@@ -21,7 +21,8 @@ TEST(Rig, DefaultRigHasThesisLayout) {
   // Column-major numbering, 38 mm pitch (Table 3-4): index 4c + r.
   for (int c = 0; c < 4; ++c) {
     for (int r = 0; r < 4; ++r) {
-      const Eigen::Vector3d p = rig.sensors[static_cast<std::size_t>(4 * c + r)].position_m;
+      const int index = 4 * c + r;
+      const Eigen::Vector3d p = rig.sensors[static_cast<std::size_t>(index)].position_m;
       EXPECT_NEAR(p.x(), (c - 1.5) * 0.038, 1e-12);
       EXPECT_NEAR(p.y(), (1.5 - r) * 0.038, 1e-12);
       EXPECT_EQ(p.z(), 0.0);

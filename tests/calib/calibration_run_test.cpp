@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 
@@ -73,6 +74,88 @@ TEST(CalibrationRunTest, FramesWithoutOneValidReadingAreRefusedWithTheirCount) {
   } catch (const CalibrationRunFailed& e) {
     EXPECT_NE(std::string(e.what()).find("nan.lcmlog: 0 of 100 frames"), std::string::npos)
         << e.what();
+  }
+}
+
+// Reference poses that are no poses (a lost tracker's NaN, metres away): the fit leaves them
+// out, and with none left there is nothing to fit (the fit used to run on them and return an
+// identity calibration).
+TEST(CalibrationRunTest, AbsurdReferencePosesAreLeftOutOfTheFit) {
+  const Rig rig = TestRig();
+  for (const double v : {std::numeric_limits<double>::quiet_NaN(), 1e3}) {
+    auto samples = Session(rig, DrawSensorErrors(rig.num_sensors(), 3), 25.0);
+    for (auto& s : samples) s.truth.position_m.setConstant(v);
+    try {
+      const CalibrationRunResult r =
+          RunCalibration(rig, samples, CalibrationRunConfig{}, {}, "far");
+      FAIL() << "a calibration was returned: " << r.after.frames << " held out";
+    } catch (const CalibrationRunFailed& e) {
+      EXPECT_NE(std::string(e.what()).find("at least 20 frames with ground truth, got 0 (of 400 "
+                                           "training frames"),
+                std::string::npos)
+          << e.what();
+    }
+  }
+}
+
+// The training frames from an array without errors, the held-out ones from one with them (the
+// array changed, or the wrong log): the calibration fits, but through it the runtime
+// localizer's gates accept none of the held-out frames. No calibration, with the counts.
+TEST(CalibrationRunTest, NoHeldOutFrameAcceptedIsRefusedWithTheCounts) {
+  const Rig rig = TestRig();
+  auto samples = Session(rig, ArrayCalibration::Identity(rig.num_sensors()), 25.0);
+  const auto with_errors = Session(rig, DrawSensorErrors(rig.num_sensors(), 3), 25.0);
+  ASSERT_EQ(samples.size(), with_errors.size());
+  CalibrationRunConfig cfg;
+  for (std::size_t k = 0; k < samples.size(); ++k) {
+    const bool held_out =
+        (static_cast<int>(k) / cfg.block_frames) % cfg.every_blocks == cfg.every_blocks - 1;
+    if (held_out) samples[k] = with_errors[k];
+  }
+  try {
+    const CalibrationRunResult r = RunCalibration(rig, samples, cfg, {}, "changed");
+    FAIL() << "a calibration was returned: " << r.after.frames << " held out, " << r.after.failed
+           << " failed, " << r.after.rejected << " rejected";
+  } catch (const CalibrationRunFailed& e) {
+    EXPECT_NE(std::string(e.what()).find("changed: the runtime localizer's gates accepted 0 of "
+                                         "100 held-out frames with the fitted calibration"),
+              std::string::npos)
+        << e.what();
+    std::printf("%s\n", e.what());
+  }
+}
+
+// Training poses 15 mm off the magnet (a tracker misaligned for part of the run): the fit moves
+// the sensors to match them, and the held-out frames, whose poses are right, come out worse
+// than raw. The run says so with both figures instead of returning it.
+TEST(CalibrationRunTest, ACalibrationThatMakesTheHeldOutErrorWorseIsRefused) {
+  const Rig rig = TestRig();
+  auto samples = Session(rig, ArrayCalibration::Identity(rig.num_sensors()), 25.0);
+  CalibrationRunConfig cfg;
+  std::vector<sensors::RecordedSample> train, held;
+  SplitHeldOut(samples, cfg.block_frames, cfg.every_blocks, &train, &held);
+  // Shift the truth of the training frames only (the held-out ones by their sample time).
+  std::size_t shifted = 0;
+  for (auto& s : samples) {
+    bool is_held = false;
+    for (const auto& h : held) is_held = is_held || h.frame.utime_sample == s.frame.utime_sample;
+    if (!is_held) {
+      s.truth.position_m.x() += 0.015;
+      ++shifted;
+    }
+  }
+  ASSERT_EQ(shifted, train.size());
+  try {
+    const CalibrationRunResult r = RunCalibration(rig, samples, cfg, {}, "shifted");
+    FAIL() << "a calibration was returned: held-out error " << r.after.mean_position_error_m
+           << " m with it, " << r.before.mean_position_error_m << " m without";
+  } catch (const CalibrationRunFailed& e) {
+    EXPECT_NE(std::string(e.what()).find(
+                  "shifted: the fitted calibration makes the held-out error worse: "),
+              std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find(" mm with it, "), std::string::npos) << e.what();
+    std::printf("%s\n", e.what());
   }
 }
 

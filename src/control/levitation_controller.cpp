@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 
 #include "magloc/core/units.h"
@@ -12,8 +13,15 @@ namespace magloc::control {
 
 bool AlternationConfig::InWindow(double t_s) const {
   if (!enabled) return false;
-  const double phase = t_s - period_s * std::floor(t_s / period_s);
-  return phase < window_s;
+  // The phase in integer microseconds: t - P floor(t / P) in doubles puts t = k P a whole
+  // period late whenever t / P rounds just below k (1.16 / 0.02 = 57.999...: in 72 of every
+  // 1500 periods the window opened a control cycle late). The world triggers the sensors on
+  // the same microsecond grid (world.cpp).
+  const std::int64_t period_us = std::max<std::int64_t>(1, std::llround(period_s * 1e6));
+  const std::int64_t window_us = std::llround(window_s * 1e6);
+  std::int64_t phase_us = std::llround(t_s * 1e6) % period_us;
+  if (phase_us < 0) phase_us += period_us;
+  return phase_us < window_us;
 }
 
 std::string ControllerConfig::Validate() const {
@@ -99,6 +107,9 @@ Eigen::Vector3d RotateDirection(const Eigen::Vector3d& u, const Eigen::Vector3d&
 }
 
 namespace {
+/// The watchdog's least timeout, in estimate periods.
+constexpr double kWatchdogEstimatePeriods = 5.0;
+
 estimate::EstimatorConfig EstimatorConfigFor(const Rig& rig, const ControllerConfig& c) {
   estimate::EstimatorConfig e = c.estimator_config;
   e.mass_kg = rig.magnet.Mass_kg();
@@ -139,6 +150,14 @@ LevitationController::LevitationController(
       estimator_(EstimatorConfigFor(model_rig, config)) {
   if (const std::string e = config_.Validate(); !e.empty()) {
     throw std::invalid_argument("controller config: " + e);
+  }
+  // The watchdog allows at least kWatchdogEstimatePeriods estimate periods: with alternation
+  // an estimate comes once a period (20 ms), and the configured 50 ms allowed 2.5 of them, so
+  // three rejected frames in a row dropped the magnet (issue 21). config() states the timeout
+  // in force.
+  if (config_.alternation.enabled) {
+    config_.watchdog_timeout_s = std::max(config_.watchdog_timeout_s,
+                                          kWatchdogEstimatePeriods * config_.alternation.period_s);
   }
   if (!coils_ || coils_->num_coils() != model_rig.num_coils()) {
     throw std::invalid_argument("controller: coil model does not match the rig");

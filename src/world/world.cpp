@@ -197,16 +197,22 @@ World::World(const Rig& model_rig, const WorldConfig& config)
     so.timing = config_.sensor_timing;
     so.eddy_tau_s = config_.eddy_tau_s;
     so.amplifier = config_.amplifier_errors;
-    // The lagged currents over the longest window and then some.
-    so.history_capacity =
-        static_cast<int>(std::max(64L, 2 * StepsPer(spec_.conversion_window_s + 4e-3, dt)));
+    // The lagged currents over the longest window and then some, and over a frame period (a
+    // chip's overload sees the field between its frames).
+    const double between_frames =
+        config_.frames.period_s > 0.0 ? config_.frames.period_s : spec_.Period_s();
+    so.history_capacity = static_cast<int>(std::max(
+        {64L, 2 * StepsPer(spec_.conversion_window_s + 4e-3, dt), StepsPer(between_frames, dt) + 8}));
     array_ = std::make_unique<sensors::SensorModel>(plant_rig_, plant_gain_, so);
   }
   opt_steps_ = StepsPer(1.0 / config_.optotrak.rate_hz, dt);
   const double frame_period =
       config_.frames.period_s > 0.0 ? config_.frames.period_s : 1.0 / spec_.rate_Hz;
   sensor_steps_ = config_.sensors_enabled ? StepsPer(frame_period, dt) : 1;
-  next_alt_s_ = config_.frames.first_s;
+  // The alternation's frame triggers on the controller's microsecond grid (settle + k period,
+  // AlternationConfig::InWindow): accumulated doubles could drift off it.
+  next_alt_us_ = std::llround(config_.frames.first_s * 1e6);
+  alt_period_us_ = std::max<std::int64_t>(1, std::llround(frame_period * 1e6));
   const std::size_t cap =
       static_cast<std::size_t>(std::max(16L, std::lround(config_.history_s / dt)));
   history_.resize(cap);
@@ -289,10 +295,9 @@ void World::Sample() {
       // A conversion ends before the next one starts (the chips are busy until data ready).
       CompleteConversion(t_us);
       if (config_.frames.first_s > 0.0) {
-        if (t + 1e-9 >= next_alt_s_) {
+        if (static_cast<std::int64_t>(n_) * dt_us_ >= next_alt_us_) {
           due = !converting_;
-          next_alt_s_ += config_.frames.period_s > 0.0 ? config_.frames.period_s
-                                                       : 1.0 / spec_.rate_Hz;
+          next_alt_us_ += alt_period_us_;
         }
       } else {
         due = n_ % sensor_steps_ == 0 && !converting_;

@@ -120,6 +120,31 @@ TEST_F(ControllerTest, AlternationWindowsZeroTheCurrents) {
   EXPECT_EQ(c.Step(0.047, sp).state, ControllerState::kLevitating);
 }
 
+// Issue 21 (1): the phase t - P floor(t / P) in doubles put the window's first cycle a whole
+// period late whenever t / P rounded just below an integer (1.16 / 0.02 = 57.999...: 72 of
+// 1500 periods). The runtime's control times are n * dt of the plant step (125 us, 800 Hz).
+TEST_F(ControllerTest, AlternationWindowOpensOnTheFirstCycleOfEveryPeriod) {
+  AlternationConfig a;
+  a.enabled = true;
+  a.period_s = 0.02;
+  a.window_s = 0.004;
+  a.settle_s = 0.002;
+  EXPECT_TRUE(a.InWindow(1.16));
+  const double dt = 1e-6 * 125.0;
+  const long steps_per_period = 160, steps_per_cycle = 10;
+  int late = 0, early = 0, long_windows = 0;
+  for (long k = 0; k < 1500; ++k) {
+    const long n0 = k * steps_per_period;
+    if (!a.InWindow(static_cast<double>(n0) * dt)) ++late;
+    if (k > 0 && a.InWindow(static_cast<double>(n0 - steps_per_cycle) * dt)) ++early;
+    // The window is 4 ms: cycles 0..3 of the period are quiet, cycle 4 drives.
+    if (a.InWindow(static_cast<double>(n0 + 4 * steps_per_cycle) * dt)) ++long_windows;
+  }
+  EXPECT_EQ(late, 0);
+  EXPECT_EQ(early, 0);
+  EXPECT_EQ(long_windows, 0);
+}
+
 }  // namespace
 }  // namespace magloc::control
 
@@ -183,6 +208,46 @@ TEST_F(KalmanControllerTest, AbsurdPosesAreRejectedCountedAndTheLoopRecovers) {
   EXPECT_EQ(o->state, ControllerState::kWatchdog);
   EXPECT_EQ(c.watchdog_trips(), 1);
   EXPECT_STRNE(o->reason, "");
+}
+
+// Issue 21 (6): with alternation an estimate comes once a period (20 ms); the 50 ms watchdog
+// allowed 2.5 of them, so three rejected frames in a row dropped the magnet. The timeout in
+// force is at least 5 estimate periods.
+TEST_F(KalmanControllerTest, AlternationWatchdogAllowsFiveEstimatePeriods) {
+  ControllerConfig cfg;
+  cfg.alternation.enabled = true;
+  cfg.alternation.period_s = 0.02;
+  cfg.alternation.window_s = 0.004;
+  cfg.alternation.settle_s = 0.002;
+  ASSERT_EQ(cfg.watchdog_timeout_s, 0.05);
+  LevitationController c(rig_, coils_, cfg);
+  EXPECT_NEAR(c.config().watchdog_timeout_s, 0.1, 1e-12);
+  Setpoint sp;
+  sp.position_m = Eigen::Vector3d(0, 0, 0.082);
+  const double dt = 1.0 / cfg.rate_hz;
+  const int per_period = 16;  // 800 Hz, 20 ms
+  const ControlOutput* o = nullptr;
+  int j = 0;
+  // One pose a period (at the window's fourth cycle, sampled the cycle before); the frames of
+  // periods 20, 21 and 22 are absurd (rejected), the rest good.
+  for (; j < 40 * per_period; ++j) {
+    if (j % per_period == 3) {
+      const int period = j / per_period;
+      const bool bad = period >= 20 && period <= 22;
+      c.OnPose(Pose((j - 1) * dt, bad ? Eigen::Vector3d(0, 0, 1e200) : sp.position_m));
+    }
+    o = &c.Step(j * dt, sp);
+  }
+  EXPECT_EQ(c.rejected_estimates(), 3);
+  EXPECT_EQ(c.watchdog_trips(), 0) << "three rejected frames in a row";
+  EXPECT_NE(o->state, ControllerState::kWatchdog);
+  // No poses at all: it trips after 5 periods (100 ms) of the last good sample, not before.
+  const double last_sample = ((j - per_period) / per_period * per_period + 2) * dt;
+  for (; c.watchdog_trips() == 0 && j < 80 * per_period; ++j) o = &c.Step(j * dt, sp);
+  ASSERT_EQ(c.watchdog_trips(), 1);
+  const double tripped_after = (j - 1) * dt - last_sample;
+  EXPECT_GT(tripped_after, 0.1);
+  EXPECT_LT(tripped_after, 0.1 + 2 * dt);
 }
 
 }  // namespace

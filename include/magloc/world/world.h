@@ -211,7 +211,7 @@ class World final : public devices::Environment {
   std::int64_t dt_us_ = 125, epoch_us_ = 0;
   long n_ = 0;
   long opt_steps_ = 1, sensor_steps_ = 1;
-  double next_alt_s_ = 0.0;
+  std::int64_t next_alt_us_ = 0, alt_period_us_ = 1;  ///< From the start of the run.
   bool released_ = false;
   bool closed_ = false;
   Taps taps_;

@@ -1,6 +1,9 @@
 #include "magloc/sensors/sensor_model.h"
 
+#include <algorithm>
+#include <climits>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -10,6 +13,42 @@
 #include "magloc/physics/dipole.h"
 
 namespace magloc::sensors {
+
+namespace {
+
+// Per axis, the largest |base + G (I(t) + offset_I)| over [t0_us, t1_us], I(t) the history's
+// currents. They are linear between the history's samples, so each axis's extreme lies on a
+// sample or an end: evaluated at the ends and at the samples between (at most ~2000 points; a
+// longer stretch is strided). I and b are scratch (num coils, 3S); peak gets 3S entries.
+void PeakAbsField(const CurrentHistory& h, const Eigen::MatrixXd& G, const Eigen::VectorXd& base,
+                  const Eigen::VectorXd& offset_I, std::int64_t t0_us, std::int64_t t1_us,
+                  Eigen::VectorXd* I, Eigen::VectorXd* b, Eigen::VectorXd* peak) {
+  const auto eval = [&](std::int64_t t, bool first) {
+    h.At(t, I);
+    *I += offset_I;
+    b->noalias() = G * *I;
+    *b += base;
+    if (first) {
+      *peak = b->cwiseAbs();
+    } else {
+      *peak = peak->cwiseMax(b->cwiseAbs());
+    }
+  };
+  eval(t0_us, true);
+  if (t1_us <= t0_us) return;
+  std::int64_t step = h.size() >= 2 ? std::max<std::int64_t>(
+                                          1, (h.newest_utime() - h.oldest_utime()) / (h.size() - 1))
+                                    : t1_us - t0_us;
+  constexpr std::int64_t kMaxPoints = 2000;
+  step = std::max(step, (t1_us - t0_us) / kMaxPoints + 1);
+  // The first sample after t0 (the history's samples are evenly spaced: the plant's steps).
+  std::int64_t t = h.oldest_utime();
+  if (t <= t0_us) t += ((t0_us - t) / step + 1) * step;
+  for (; t < t1_us; t += step) eval(t, false);
+  eval(t1_us, false);
+}
+
+}  // namespace
 
 SensorTiming SensorTimingByName(const std::string& name) {
   if (name == "window") return SensorTiming::kWindow;
@@ -110,6 +149,8 @@ SensorModel::SensorModel(const Rig& plant_rig, const Eigen::MatrixXd& plant_G,
     background_.segment<3>(3 * s) =
         sites_[static_cast<std::size_t>(s)].axes * options_.noise.background_T;
   }
+  peak_ = Eigen::VectorXd::Zero(na);
+  instant_ = Eigen::VectorXd::Zero(na);
   mean_I_ = Eigen::VectorXd::Zero(nc);
   err_I_ = Eigen::VectorXd::Zero(nc);
   chip_offset_T_.assign(static_cast<std::size_t>(num_sensors()), Eigen::Vector3d::Zero());
@@ -147,9 +188,11 @@ void SensorModel::Read(std::int64_t t_start_us, const PoseAt& pose_at, SensorFra
   const std::int64_t t1_us = t_start_us + w_us;
 
   // Set/reset pulses clear the overload offsets (one schedule for the whole board).
+  std::int64_t last_pulse_us = INT64_MIN;
   if (spec.set_reset_period_s > 0.0) {
     const auto period_us = std::llround(spec.set_reset_period_s * 1e6);
     const std::int64_t last_pulse = (t_start_us / period_us) * period_us;
+    last_pulse_us = last_pulse;
     for (std::size_t s = 0; s < chip_offset_T_.size(); ++s) {
       if (last_set_reset_us_[s] < last_pulse) {
         chip_offset_T_[s].setZero();
@@ -200,13 +243,25 @@ void SensorModel::Read(std::int64_t t_start_us, const PoseAt& pose_at, SensorFra
   frame->sequence = sequence_++;
   ApplyReadingErrors(spec, options_.noise, truth_, magnet_part_, &rng_, frame, &counts_);
 
-  // A chip that saw more than its rated range takes a new offset from its next frame on.
+  // A chip that saw more than its rated range takes a new offset from its next frame on. What
+  // it saw is the instantaneous field, not the window's mean: the coils' field between the
+  // frames too (an alternation window is quiet, the drive between two is not), since the last
+  // frame or set/reset pulse, whichever is later.
   if (spec.overload_offset_sigma_T > 0.0 && spec.range_T > 0.0) {
+    std::int64_t from_us = std::max(exposed_to_us_, last_pulse_us);
+    if (from_us > t_start_us || from_us == INT64_MIN) from_us = t_start_us;
+    scratch_ = magnet_part_ + background_;
+    if (G_.size() != 0 && !lagged_.empty()) {
+      amp_.Mean(1e-6 * static_cast<double>(from_us), 1e-6 * static_cast<double>(t1_us),
+                options_.eddy_tau_s, &err_I_);
+      PeakAbsField(lagged_, G_, scratch_, err_I_, from_us, t1_us, &mean_I_, &instant_, &peak_);
+    } else {
+      peak_ = scratch_.cwiseAbs();
+    }
+    exposed_to_us_ = t1_us;
     std::normal_distribution<double> normal(0.0, 1.0);
     for (int s = 0; s < num_sensors(); ++s) {
-      const Eigen::Vector3d b = magnet_part_.segment<3>(3 * s) + background_.segment<3>(3 * s) +
-                                coil_.segment<3>(3 * s);
-      if (b.cwiseAbs().maxCoeff() > spec.range_T) {
+      if (peak_.segment<3>(3 * s).maxCoeff() > spec.range_T) {
         ++overload_events_;
         const double g = spec.overload_offset_sigma_T;
         chip_offset_T_[static_cast<std::size_t>(s)] =

@@ -2,6 +2,7 @@
 // and sinusoidal currents, the first-order lag's step response, rated-range masking apart from
 // ADC overflow, overload offsets cleared by set/reset, and the localizer's window currents
 // cancelling the coil field exactly where the latest current does not.
+#include <algorithm>
 #include <cmath>
 
 #include <gtest/gtest.h>
@@ -233,6 +234,10 @@ TEST(SensorModel, OverloadShiftsTheChipOffsetUntilTheNextSetReset) {
   I(9) = 0.0;
   model.PushCurrents(30000, I);
   model.Read(30000, pose, &f);
+  // The current fell to 0 A over the next 10 ms (linear between the pushes), so the chip was
+  // past its range after the frame at 20 ms too: overload sees the field between the frames
+  // (issue 21), and the frame at 30 ms draws a new offset, in force from the next frame on.
+  model.Read(40000, pose, &f);
   const Eigen::Vector3d after = f.field_T.segment<3>(3 * chip);
   EXPECT_GT((after - before).norm(), 1e-7) << "offset after the overload";
   model.Read(60000, pose, &f);
@@ -240,6 +245,37 @@ TEST(SensorModel, OverloadShiftsTheChipOffsetUntilTheNextSetReset) {
   model.Read(110000, pose, &f);  // past the set/reset at 100 ms
   EXPECT_NEAR((f.field_T.segment<3>(3 * chip) - before).norm(), 0.0, 1e-15)
       << "set/reset clears it";
+}
+
+// Issue 21 (3): overload was judged on the window's mean field, so the HMC5983's alternation
+// run (quiet windows, ~110 G between them) never overloaded. A chip sees the instantaneous field,
+// between its frames too: here 12 G (rated 8.1 G) for 10 ms of every 20 ms, the conversion
+// windows [2, 8] ms of each period coil-quiet.
+TEST(SensorModel, OverloadSeesThePeakFieldBetweenQuietWindows) {
+  const Rig& rig = DefaultRig();
+  const Eigen::MatrixXd& G = DefaultG();
+  SensorModelOptions o = Opts(Hmc5983Gain7(), SensorTiming::kWindow);
+  o.spec.set_reset_period_s = 0.0;
+  SensorModel model(rig, G, o);
+  ASSERT_EQ(model.ReadyAt(0), 6000);
+  Eigen::Index k;
+  const double g = G.col(9).cwiseAbs().maxCoeff(&k);
+  const PoseAt pose = [](std::int64_t) { return Hover(); };
+  Eigen::VectorXd I = Eigen::VectorXd::Zero(rig.num_coils());
+  SensorFrame f;
+  double max_window_mean_T = 0.0;
+  for (std::int64_t t = 0; t <= 100000; t += 125) {
+    const std::int64_t phase = t % 20000;
+    I(9) = phase >= 9000 && phase < 19000 ? 12e-4 / g : 0.0;
+    model.PushCurrents(t, I);
+    if (phase == 8000) {  // the conversion that started at 2 ms is complete
+      model.Read(t - 6000, pose, &f);
+      max_window_mean_T = std::max(max_window_mean_T, std::abs(model.coil_readings()(k)));
+    }
+  }
+  EXPECT_LT(max_window_mean_T, 1e-9) << "the windows are quiet";
+  // Frames at 22, 42, 62 and 82 ms each follow 10 ms of 12 G.
+  EXPECT_GE(model.overload_events(), 4);
 }
 
 TEST(SensorModel, SpecsStateTheirTimingAndBadOptionsAreRefused) {

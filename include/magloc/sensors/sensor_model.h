@@ -137,6 +137,9 @@ class SensorModel {
   Eigen::VectorXd truth_, coil_, magnet_part_, background_, mean_I_, err_I_, scratch_;
   std::vector<Eigen::Vector3d> chip_offset_T_;
   std::vector<std::int64_t> last_set_reset_us_;
+  // Overload: the peak |B| per axis since the last frame's end (exposed_to_us_).
+  Eigen::VectorXd peak_, instant_;
+  std::int64_t exposed_to_us_ = INT64_MIN;
   ReadingCounts counts_;
   long overload_events_ = 0;
   std::uint32_t sequence_ = 0;

@@ -38,6 +38,23 @@ StepQuantiles Quantiles(std::vector<double> v) {
   return q;
 }
 
+// The estimator's normalized innovation squared: mean dof when its stated measurement noise is
+// right, dof / k^2 when it is k-fold too large (null figures without accepted poses).
+json NisJson(const LevitationResult& r) {
+  if (r.nis.empty()) {
+    return json{{"dof", r.nis_dof}, {"count", 0}, {"mean", nullptr}, {"median", nullptr},
+                {"p95", nullptr}};
+  }
+  double sum = 0.0;
+  for (double v : r.nis) sum += v;
+  const StepQuantiles q = Quantiles(r.nis);
+  return json{{"dof", r.nis_dof},
+              {"count", r.nis.size()},
+              {"mean", sum / static_cast<double>(r.nis.size())},
+              {"median", q.p50},
+              {"p95", q.p95}};
+}
+
 int AllocationRows(const LevitationSimConfig& c) {
   return std::isnan(c.controller.field_along_axis_T) ? 5 : 6;
 }
@@ -80,7 +97,9 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
   j["frames"] = r.frames;
   const StepQuantiles step = Quantiles(r.current_step_A);
   j["current_step_A"] = {{"p50", step.p50}, {"p95", step.p95}, {"max", step.max}};
-  j["estimator"] = control::ToString(c.controller.estimator);
+  j["estimator"] = {{"kind", control::ToString(c.controller.estimator)},
+                    {"measurement_inflation", c.controller.estimator_config.measurement_inflation},
+                    {"nis", NisJson(r)}};
   j["allocation_rows"] = AllocationRows(c);
   if (r.lqr.designed) {
     j["lqr"] = {{"hover_feasible", r.lqr.hover_feasible},
@@ -196,6 +215,14 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
                "{:.3f} A, max {:.3f} A\n",
                control::ToString(c.controller.estimator), AllocationRows(c), step.p50, step.p95,
                step.max);
+  }
+  if (!r.nis.empty()) {
+    const json nis = NisJson(r);
+    fmt::print("  estimator NIS ({} dof, {} accepted poses): mean {:.2f}, median {:.2f}, p95 "
+               "{:.2f}
+",
+               r.nis_dof, r.nis.size(), nis["mean"].get<double>(), nis["median"].get<double>(),
+               nis["p95"].get<double>());
   }
   if (r.frames > 0) {
     fmt::print("  sensor timing {}, eddy lag {:.2f} ms (modelled {:.2f} ms); masked {:.1f}% "

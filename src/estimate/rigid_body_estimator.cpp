@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include <Eigen/Cholesky>
@@ -98,6 +99,15 @@ void RigidBodyEstimator::Reset() {
   gated_in_a_row_ = 0;
   have_input_ = false;
 }
+
+double RigidBodyEstimator::nis(long k) const {
+  if (k < 0 || k >= nis_count_ || nis_count_ - k > kNisKept) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  return nis_[k % kNisKept];
+}
+
+void RigidBodyEstimator::RecordNis(double chi2) { nis_[nis_count_++ % kNisKept] = chi2; }
 
 void RigidBodyEstimator::Count(Fault f) {
   last_fault_ = f;
@@ -381,11 +391,13 @@ FuseResult RigidBodyEstimator::AddMeasurement(const Measurement& z) {
   const WrenchInput in = Mean(prev.in, e.in);
   double t = prev.t;
   bool ok = true;
+  double fresh_chi2 = 0.0;
   for (int k = 0; k < n && ok; ++k) {
     PropagateTo(&x, &P, t, merged[k].t_s, in);
     t = std::max(t, merged[k].t_s);
     if (k == fresh) {
       ok = Update(&x, &P, merged[k], /*gate=*/true);
+      fresh_chi2 = last_chi2_;
     } else {
       Update(&x, &P, merged[k], /*gate=*/false);
     }
@@ -415,6 +427,7 @@ FuseResult RigidBodyEstimator::AddMeasurement(const Measurement& z) {
   e.x = x;
   e.P = P;
   Replay(j + 1);
+  RecordNis(fresh_chi2);
   ++fused_;
   t_last_accepted_ = std::max(t_last_accepted_, z.t_s);
   return FuseResult::kFused;
@@ -489,6 +502,7 @@ void RigidBodyEstimator::Predict(double t_s, const WrenchInput& input_raw) {
     if (n_acc < kMaxMeasPerEntry && Update(&x, &P, m, /*gate=*/true)) {
       accepted[n_acc++] = m;
       gated_in_a_row_ = 0;
+      RecordNis(last_chi2_);
       ++fused_;
       t_last_accepted_ = std::max(t_last_accepted_, m.t_s);
     } else if (++gated_in_a_row_ >= config_.reinit_after_gated) {

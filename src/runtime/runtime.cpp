@@ -253,6 +253,15 @@ std::string Runtime::ControlCycle(double t, std::int64_t utime, RunResult* res,
   }
   const control::ControlOutput& out = controller_->Step(t, *sp, measured);
   *out_p = &out;
+  // The innovations of the poses the estimator accepted since the last cycle (it keeps the
+  // newest few dozen; a cycle adds at most its pending poses).
+  const estimate::RigidBodyEstimator& est = controller_->estimator();
+  if (est.nis_count() < nis_seen_) nis_seen_ = 0;  // a new filter
+  for (; nis_seen_ < est.nis_count(); ++nis_seen_) {
+    const double v = est.nis(nis_seen_);
+    if (std::isfinite(v)) res->nis.push_back(v);
+  }
+  res->nis_dof = estimate::RigidBodyEstimator::kNisDof;
   if (out.state != control::ControllerState::kIdle) {
     if (have_last_command_) {
       res->current_step_A.push_back((out.currents_A - last_command_A_).cwiseAbs().maxCoeff());
@@ -530,6 +539,8 @@ RunResult Runtime::RunRealtime(devices::Environment* env, std::atomic<bool>* sto
   RunResult res;
   res.current_step_A.reserve(static_cast<std::size_t>(
       std::min(1e6, config_.duration_s * config_.controller.rate_hz + 16.0)));
+  // Poses come at up to the sensors' 1 kHz (or the tracker's rate): no growth in the loop.
+  res.nis.reserve(static_cast<std::size_t>(std::min(1e6, config_.duration_s * 2000.0 + 64.0)));
   have_last_command_ = false;
   res.scheduler = "realtime";
   Shared sh;

@@ -128,6 +128,75 @@ TEST(RigidBodyEstimatorTest, LinearGaussianCaseMatchesTheTextbookKalmanFilter) {
   EXPECT_EQ(est.fused(), 600);
 }
 
+// Issue 21 (5): the normalized innovation squared of the accepted measurements. A static magnet
+// with no process noise (the model with Q = 0 is then exact), measurements with the noise they
+// state: the NIS is chi-square with 5 dof, mean 5; a filter that inflates the stated sigmas
+// k-fold sees 5 / k^2. Measurements on time (pending, fused by Predict) and late (inserted into
+// the history) both count, once each.
+double NisMean(double inflation, long* count) {
+  EstimatorConfig cfg = LinearConfig();
+  cfg.gravity_mps2.setZero();
+  cfg.force_noise_N = cfg.torque_noise_Nm = 0.0;
+  cfg.force_bias_walk_N = cfg.torque_bias_walk_Nm = 0.0;
+  cfg.initial_velocity_mps = cfg.initial_rate_radps = 0.0;
+  cfg.initial_force_bias_N = cfg.initial_torque_bias_Nm = 0.0;
+  cfg.direction_floor_rad = 0.0;
+  cfg.measurement_inflation = inflation;
+  RigidBodyEstimator est(cfg);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const double sigma_p = 3e-5, sigma_d = 2e-3, dt = 1.25e-3;
+  const Eigen::Vector3d p0(0.002, 0.001, 0.07);
+  const Eigen::Vector3d u0 = Eigen::Vector3d(0.1, -0.05, 1.0).normalized();
+  Eigen::Vector3d e1, e2;
+  TangentBasis(u0, &e1, &e2);
+  const auto draw = [&](double t) {
+    Measurement z = Meas(t, p0, sigma_p);
+    for (int a = 0; a < 3; ++a) z.position_m(a) += sigma_p * n01(rng);
+    z.direction = Rotate(u0, sigma_d * (n01(rng) * e1 + n01(rng) * e2));
+    z.covariance(3, 3) = z.covariance(4, 4) = sigma_d * sigma_d;
+    return z;
+  };
+  WrenchInput zero;
+  est.Predict(0.0, zero);
+  EXPECT_EQ(est.AddMeasurement(draw(0.0)), FuseResult::kInitialized);
+  EXPECT_EQ(est.nis_count(), 0) << "the first pose initializes; it has no innovation";
+  double sum = 0.0;
+  long n = 0;
+  for (int k = 1; k <= 8000; ++k) {
+    const double t = k * dt;
+    if (k % 4 == 0) est.AddMeasurement(draw(t));  // pending until Predict(t)
+    est.Predict(t, zero);
+    if (k % 4 == 2) est.AddMeasurement(draw(t - 1.5 * dt));  // late
+    for (; n < est.nis_count(); ++n) {
+      const double v = est.nis(n);
+      EXPECT_TRUE(std::isfinite(v)) << n;
+      sum += v;
+    }
+  }
+  EXPECT_EQ(est.nis_count(), est.fused());
+  EXPECT_EQ(est.nis_count(), 4000);
+  *count = n;
+  return sum / static_cast<double>(n);
+}
+
+TEST(RigidBodyEstimatorTest, NisOfCorrectlyStatedNoiseIsItsDofAndInflationDividesItByKSquared) {
+  long n = 0;
+  const double mean1 = NisMean(1.0, &n);
+  // Chi-square(5): variance 10, so the mean of 4000 has sigma 0.05.
+  EXPECT_NEAR(mean1, RigidBodyEstimator::kNisDof, 0.25) << n << " updates";
+  const double mean2 = NisMean(2.0, &n);
+  EXPECT_NEAR(mean2, RigidBodyEstimator::kNisDof / 4.0, 0.0625);
+  const double mean4 = NisMean(4.0, &n);
+  EXPECT_NEAR(mean4, RigidBodyEstimator::kNisDof / 16.0, 0.016);
+}
+
+TEST(RigidBodyEstimatorTest, NisKeepsTheNewestAndSaysNanForTheRest) {
+  RigidBodyEstimator est(LinearConfig());
+  EXPECT_TRUE(std::isnan(est.nis(0)));
+  EXPECT_TRUE(std::isnan(est.nis(-1)));
+}
+
 // Inputs like the rig's at hover with a sixth row: a gradient that carries the weight, a field
 // along the magnet, small variations from cycle to cycle.
 WrenchInput HoverInput(int k, const Eigen::Vector3d& p) {

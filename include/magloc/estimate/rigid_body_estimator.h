@@ -169,6 +169,15 @@ class RigidBodyEstimator {
   long fault_count(Fault f) const { return fault_counts_[static_cast<int>(f)]; }
   long fused() const { return fused_; }
   double last_chi2() const { return last_chi2_; }
+  /// Normalized innovation squared r^T S^-1 r (kNisDof dof) of each accepted measurement, at
+  /// its first update (not its replays): a filter whose stated noise is right has mean kNisDof;
+  /// one whose noise is inflated k-fold, kNisDof / k^2. The newest kNisKept are kept.
+  static constexpr int kNisDof = 5;
+  static constexpr int kNisKept = 64;
+  long nis_count() const { return nis_count_; }
+  /// The k-th NIS of the run (0-based); NaN if it fell out of the newest kNisKept or is not
+  /// there yet.
+  double nis(long k) const;
   const EstimatorConfig& config() const { return config_; }
 
   /// The acceleration and angular acceleration the model predicts at state `x` (for tests and
@@ -200,6 +209,7 @@ class RigidBodyEstimator {
   bool InsertIntoEntry(Entry* e, const Measurement& z);
   Entry& At(int k) { return ring_[static_cast<std::size_t>((head_ + k) % capacity_)]; }
   void Count(Fault f);
+  void RecordNis(double chi2);
 
   EstimatorConfig config_;
   bool initialized_ = false;
@@ -218,6 +228,8 @@ class RigidBodyEstimator {
   long fault_counts_[kNumFaults] = {};
   long fused_ = 0;
   double last_chi2_ = 0.0;
+  double nis_[kNisKept] = {};
+  long nis_count_ = 0;
 };
 
 /// Rotates unit `u` by rotation vector `theta` (Rodrigues) and renormalizes.

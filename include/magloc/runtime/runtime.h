@@ -203,6 +203,11 @@ struct RunResult {
   /// masked beyond the rated range / at the ADC overflow code; chips driven past the range.
   double masked_axis_fraction = 0.0, overflow_axis_fraction = 0.0;
   long overload_events = 0;
+  /// The estimator's normalized innovation squared of each pose it accepted (Kalman design;
+  /// empty for alpha-beta), `nis_dof` degrees of freedom: mean nis_dof when the stated
+  /// measurement noise is right, less when it is inflated.
+  std::vector<double> nis;
+  int nis_dof = 0;
 };
 
 /// What one control cycle looks like to a hook (status lines, pacing, recording).
@@ -334,6 +339,7 @@ class Runtime {
   control::CoilVector last_command_A_;
   bool have_last_command_ = false;
   long poses_before_start_ = 0;  ///< Poses sampled before the run's epoch (dropped).
+  long nis_seen_ = 0;            ///< The estimator's NIS values already in the result.
 };
 
 }  // namespace magloc::runtime

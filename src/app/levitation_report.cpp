@@ -219,8 +219,7 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
   if (!r.nis.empty()) {
     const json nis = NisJson(r);
     fmt::print("  estimator NIS ({} dof, {} accepted poses): mean {:.2f}, median {:.2f}, p95 "
-               "{:.2f}
-",
+               "{:.2f}\n",
                r.nis_dof, r.nis.size(), nis["mean"].get<double>(), nis["median"].get<double>(),
                nis["p95"].get<double>());
   }

@@ -124,7 +124,9 @@ TEST(CalibCliTest, CoilTestEmpiricalModelBeatsPhysical) {
   EXPECT_LT(id["identified"]["gain_rms"].get<double>(), 0.1 * id["nominal"]["gain_rms"].get<double>());
   EXPECT_LT(id["identified"]["centre_rms_mm"].get<double>(), 0.1);
   EXPECT_LT(j["gain_matrix_error_vs_truth"]["empirical"].get<double>(), 2e-3);
-  EXPECT_LT(j["localization"]["empirical"]["mean_position_error_mm"].get<double>(), 1.0);
+  // The post-overload offsets' draws move this mean: 0.77-1.06 mm over seeds 1-4 with overload
+  // judged on the field between frames too (issue 21), 0.79-1.06 mm before; physical: 13 mm.
+  EXPECT_LT(j["localization"]["empirical"]["mean_position_error_mm"].get<double>(), 1.5);
   r = Magloc("coil-test --analyze " + log + " --json");
   ASSERT_EQ(r.status, 0);
   EXPECT_NEAR(nlohmann::json::parse(r.out)["relative_error"]["empirical"]["without_magnet"]["overall"].get<double>(),

@@ -42,8 +42,8 @@ StepQuantiles Quantiles(std::vector<double> v) {
 // right, dof / k^2 when it is k-fold too large (null figures without accepted poses).
 json NisJson(const LevitationResult& r) {
   if (r.nis.empty()) {
-    return json{{"dof", r.nis_dof}, {"count", 0}, {"mean", nullptr}, {"median", nullptr},
-                {"p95", nullptr}};
+    return json{
+        {"dof", r.nis_dof}, {"count", 0}, {"mean", nullptr}, {"median", nullptr}, {"p95", nullptr}};
   }
   double sum = 0.0;
   for (double v : r.nis) sum += v;
@@ -218,10 +218,11 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
   }
   if (!r.nis.empty()) {
     const json nis = NisJson(r);
-    fmt::print("  estimator NIS ({} dof, {} accepted poses): mean {:.2f}, median {:.2f}, p95 "
-               "{:.2f}\n",
-               r.nis_dof, r.nis.size(), nis["mean"].get<double>(), nis["median"].get<double>(),
-               nis["p95"].get<double>());
+    fmt::print(
+        "  estimator NIS ({} dof, {} accepted poses): mean {:.2f}, median {:.2f}, p95 "
+        "{:.2f}\n",
+        r.nis_dof, r.nis.size(), nis["mean"].get<double>(), nis["median"].get<double>(),
+        nis["p95"].get<double>());
   }
   if (r.frames > 0) {
     fmt::print("  sensor timing {}, eddy lag {:.2f} ms (modelled {:.2f} ms); masked {:.1f}% "

@@ -201,8 +201,9 @@ World::World(const Rig& model_rig, const WorldConfig& config)
     // chip's overload sees the field between its frames).
     const double between_frames =
         config_.frames.period_s > 0.0 ? config_.frames.period_s : spec_.Period_s();
-    so.history_capacity = static_cast<int>(std::max(
-        {64L, 2 * StepsPer(spec_.conversion_window_s + 4e-3, dt), StepsPer(between_frames, dt) + 8}));
+    so.history_capacity =
+        static_cast<int>(std::max({64L, 2 * StepsPer(spec_.conversion_window_s + 4e-3, dt),
+                                   StepsPer(between_frames, dt) + 8}));
     array_ = std::make_unique<sensors::SensorModel>(plant_rig_, plant_gain_, so);
   }
   opt_steps_ = StepsPer(1.0 / config_.optotrak.rate_hz, dt);

@@ -242,7 +242,8 @@ TEST_F(KalmanControllerTest, AlternationWatchdogAllowsFiveEstimatePeriods) {
   EXPECT_EQ(c.watchdog_trips(), 0) << "three rejected frames in a row";
   EXPECT_NE(o->state, ControllerState::kWatchdog);
   // No poses at all: it trips after 5 periods (100 ms) of the last good sample, not before.
-  const double last_sample = ((j - per_period) / per_period * per_period + 2) * dt;
+  const int last_sample_cycle = (j - per_period) / per_period * per_period + 2;
+  const double last_sample = last_sample_cycle * dt;
   for (; c.watchdog_trips() == 0 && j < 80 * per_period; ++j) o = &c.Step(j * dt, sp);
   ASSERT_EQ(c.watchdog_trips(), 1);
   const double tripped_after = (j - 1) * dt - last_sample;

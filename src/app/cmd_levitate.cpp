@@ -82,6 +82,8 @@ int CoilTestFrames(const std::string& spec, std::size_t prefix) {
 std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
                                                         LevitationSimConfig* cfg, bool quiet) {
   cfg->model_coils.clear();
+  cfg->coil_model_label = "nominal coils";
+  cfg->coil_model_uncertainty = o.coil_model_uncertainty;
   if (o.coil_model.empty() || o.coil_model == "physical") return nullptr;
   const bool identify = o.coil_model.rfind("calibrated", 0) == 0;
   const bool empirical = o.coil_model.rfind("empirical", 0) == 0;
@@ -89,8 +91,10 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
     try {
       if (calib::IsIdentifiedCoilsFile(o.coil_model)) {
         cfg->model_coils = calib::LoadIdentifiedCoils(o.coil_model, rig);
+        cfg->coil_model_label = "identified coils (" + o.coil_model + ")";
         return nullptr;
       }
+      cfg->coil_model_label = "empirical G (" + o.coil_model + ")";
       auto G = std::make_shared<Eigen::MatrixXd>(calib::LoadCoilModel(o.coil_model));
       if (G->rows() != rig.num_axes() || G->cols() != rig.num_coils()) {
         throw UsageError(fmt::format("--coil-model {}: a {}x{} model for a rig of {}x{}",
@@ -119,6 +123,8 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
     throw UsageError(std::string("--coil-model: ") + e.what());
   }
   if (empirical) {
+    cfg->coil_model_label = "empirical G (in-place coil test)";
+    cfg->coil_model_uncertainty = r.empirical_noise;
     if (!quiet) {
       fmt::print(stderr,
                  "coil model: in-place coil test ({} frames/step, {} sensor): empirical G "
@@ -128,6 +134,8 @@ std::shared_ptr<const Eigen::MatrixXd> ResolveCoilModel(const Rig& rig, const Le
     return r.empirical_G;
   }
   cfg->model_coils = r.identified_coils;
+  cfg->coil_model_label = "identified coils (in-place coil test)";
+  cfg->coil_model_uncertainty = r.identified_residual;
   if (!quiet) {
     const calib::CoilParameterError& e = r.identified_vs_plant;
     const calib::CoilParameterError& e0 = r.nominal_vs_plant;
@@ -165,6 +173,12 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
                   "for the localizers and A(pose) for the controller) | empirical[:FRAMES] (the "
                   "same test, its empirical G for the localizers only) | FILE (coil-test "
                   "--save-model G or --save-coils identified coils)");
+  cmd->add_option("--coil-model-uncertainty", o->coil_model_uncertainty,
+                  "The lab's stated relative error of the physical coil model or a model file: "
+                  "the localizers' residual gate allows for it (calibrated and empirical models "
+                  "state their coil test's residual instead); never the world's "
+                  "--coil-model-error")
+      ->check(NumberInRange(0.0, 1.0));
   cmd->add_option("--sensor-timing", o->sensor_timing,
                   "window: a reading is the field averaged over the sensor's conversion window "
                   "(HMC5983 6 ms, future 1 ms), ready at its end; instant: sampled at the trigger")
@@ -295,6 +309,8 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.amplifier.latency_s = o.latency_ms * 1e-3;
   c.amplifier.supply_V = o.supply_V;
   c.eddy_tau_s = std::isnan(o.eddy_ms) ? rig.eddy_tau_s : o.eddy_ms * 1e-3;
+  c.eddy_model_tau_s = std::isnan(o.eddy_model_ms) ? rig.eddy_tau_s : o.eddy_model_ms * 1e-3;
+  c.coil_model_uncertainty = o.coil_model_uncertainty;
   sensors::SensorSpec spec;
   try {
     spec = sensors::SensorSpecByName(o.sensor);
@@ -304,9 +320,11 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.controller.alternation.enabled = o.alternation;
   if (o.alternation) {
     // Defaults from the sensor's conversion window and the amplifier; given flags override.
+    // The lab's eddy lag (--eddy-model-ms), not the world's: the lab sets its timing from
+    // what it believes (issue 21).
     const Eigen::MatrixXd G = physics::GainMatrix(rig, physics::MakeCoilArray(rig, c.model_field));
     const sim::AlternationTiming t = sim::DeriveAlternationTiming(
-        rig, spec, c.amplifier, G.size() > 0 ? G.cwiseAbs().maxCoeff() : 0.0, c.eddy_tau_s,
+        rig, spec, c.amplifier, G.size() > 0 ? G.cwiseAbs().maxCoeff() : 0.0, c.eddy_model_tau_s,
         o.rate_hz, o.alt_period_ms * 1e-3);
     control::AlternationConfig& a = c.controller.alternation;
     a.settle_s = std::isnan(o.alt_settle_ms) ? t.settle_s : o.alt_settle_ms * 1e-3;
@@ -345,7 +363,6 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
   c.plant_field = o.exact_field ? physics::CoilModelKind::kExact : physics::CoilModelKind::kTable;
   c.realtime.enabled = !o.no_realtime;
   c.sensor_timing = sensors::SensorTimingByName(o.sensor_timing);
-  c.eddy_model_tau_s = std::isnan(o.eddy_model_ms) ? rig.eddy_tau_s : o.eddy_model_ms * 1e-3;
   c.localizer_latest_currents = o.localizer_currents == "latest";
   c.amplifier_errors.ripple_A = o.amp_ripple_mA * 1e-3;
   c.amplifier_errors.zero_offset_sigma_A = o.amp_offset_mA * 1e-3;
@@ -371,7 +388,8 @@ std::string StatusLine(const runtime::CycleSnapshot& s) {
 
 LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
                                const LevitationOptions& o, bool status_line,
-                               runtime::Outbox* outbox, world::World::Taps taps) {
+                               runtime::Outbox* outbox, world::World::Taps taps,
+                               LevitationSimConfig* resolved) {
   const bool tty = StdoutIsTerminal() || status_line;
   const auto wall0 = std::chrono::steady_clock::now();
   double last_print = -1.0;
@@ -395,8 +413,9 @@ LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
   LevitationSimConfig run = cfg;
   const auto gain = ResolveCoilModel(rig, o, &run, !status_line);
   LevitationResult r =
-      RunSimulated(rig, run, MakeLocalizerFactory(run.coil_error.gain_sigma, gain),
+      RunSimulated(rig, run, MakeLocalizerFactory(run.coil_model_uncertainty, gain),
                    Scheduler::kLockstep, observer, outbox, false, nullptr, std::move(taps));
+  if (resolved != nullptr) *resolved = run;
   if (status_line && StdoutIsTerminal()) std::fprintf(stdout, "\n");
   return r;
 }
@@ -419,8 +438,9 @@ void RegisterSimLevitate(CLI::App& sim) {
       "--coil-model-error none");
   cmd->callback([=] {
     const Rig rig = LoadRigOrDefault(*rig_path);
-    const LevitationSimConfig cfg = BuildSimConfig(rig, *o, *seed);
-    LevitationResult r = RunWithPacing(rig, cfg, *o, false);  // study: one line per cell
+    LevitationSimConfig cfg = BuildSimConfig(rig, *o, *seed);
+    // The JSON names the coil model the run used (resolved by the run).
+    LevitationResult r = RunWithPacing(rig, cfg, *o, false, nullptr, {}, &cfg);
     if (*json_out) {
       std::cout << ResultJson(cfg, r).dump(2) << "\n";
     } else {
@@ -481,7 +501,7 @@ json RunStudyCell(const Rig& rig, const sim::StudyGrid& g, const sim::StudyCell&
   cfg.score_after_s = 0.0;
   const auto gain = ResolveCoilModel(rig, c, &cfg, /*quiet=*/true);
   const LevitationResult r = RunSimulated(
-      rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain), Scheduler::kLockstep);
+      rig, cfg, MakeLocalizerFactory(cfg.coil_model_uncertainty, gain), Scheduler::kLockstep);
   return ResultJson(cfg, r);
 }
 
@@ -871,7 +891,8 @@ void RegisterDemo(CLI::App& root) {
       }
       const LevitationResult r =
           RunWithPacing(rig, cfg, *o, !*json_out, recorder ? recorder->outbox() : nullptr,
-                        recorder ? WorldTaps(recorder->outbox(), true) : world::World::Taps{});
+                        recorder ? WorldTaps(recorder->outbox(), true) : world::World::Taps{},
+                        &cfg);
       if (outbox) outbox->Close();
       if (recorder) {
         recorder->Stop();
@@ -909,7 +930,7 @@ void RegisterDemo(CLI::App& root) {
 #endif
     const auto gain = ResolveCoilModel(rig, *o, &cfg, *json_out);
     const LevitationResult r = RunSimulated(
-        rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain), Scheduler::kRealtime,
+        rig, cfg, MakeLocalizerFactory(cfg.coil_model_uncertainty, gain), Scheduler::kRealtime,
         RealtimeStatusHook(!*json_out), run_outbox, false, nullptr,
         // Recording: every plant step's measured currents (the history the localizers' window
         // means come from), not one sample per frame.

@@ -104,7 +104,7 @@ void RunLoop(const LoopFlags& f) {
     taps.on_truth = [ob](std::int64_t u, const control::PlantState& s) { ob->Truth(s.pose, u); };
     taps.on_currents = [ob](std::int64_t u, const control::CoilVector& c) { ob->Measured(c, u); };
     const auto gain = ResolveCoilModel(rig, f.o, &cfg, f.json);
-    r = RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
+    r = RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_model_uncertainty, gain),
                      Scheduler::kRealtime, hook, ob, false, &StopSignals::Flag(), taps);
   } else {
     if (f.o.coil_model.rfind("calibrated", 0) == 0 || f.o.coil_model.rfind("empirical", 0) == 0) {
@@ -135,8 +135,10 @@ void RunLoop(const LoopFlags& f) {
     std::unique_ptr<runtime::LcmTracker> lcm_tracker;
     if (tracker == "lcm") lcm_tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
     readers.reset();
-    const LocalizerFactory factory = MakeLocalizerFactory(
-        cfg.coil_error.gain_sigma, ResolveCoilModel(rig, f.o, &cfg, f.json));
+    // The lab's coil model and its stated error (a live rig has no world to draw one from).
+    const auto gain_override = ResolveCoilModel(rig, f.o, &cfg, f.json);
+    const LocalizerFactory factory =
+        MakeLocalizerFactory(cfg.coil_model_uncertainty, gain_override);
     // The lab's model: the nominal coils, or identified ones (coil-test --save-coils).
     Rig model_rig = rig;
     if (!cfg.model_coils.empty()) model_rig.coils = cfg.model_coils;

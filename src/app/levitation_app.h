@@ -62,6 +62,10 @@ struct LevitationOptions {
   /// identify the coils: localizers and controller use them), "empirical[:FRAMES]" (the same
   /// test's empirical G, localizers only), or a file (coil-test --save-model / --save-coils).
   std::string coil_model = "physical";
+  /// The lab's stated relative error of the physical model or a model file (the localizers'
+  /// residual gate allows for it); a calibrated or empirical model states its coil test's own
+  /// residual instead. 0.02: the coils' gain tolerance.
+  double coil_model_uncertainty = 0.02;
   /// "window" (a reading averages its conversion window) | "instant".
   std::string sensor_timing = "window";
   /// Eddy-current lag of the coil field at the sensors (ms); NaN = the rig's sensor_board value.
@@ -90,6 +94,8 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o);
 void AddAlternationTimingOptions(CLI::App* cmd, LevitationOptions* o);
 LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o,
                                             std::uint64_t seed);
+/// `coil_model_error_fraction`: the lab's stated error of its coil model
+/// (LevitationSimConfig::coil_model_uncertainty), which the localizers' residual gate allows.
 /// `gain_override`: the localizers subtract this G instead of the model rig's (null: model).
 LocalizerFactory MakeLocalizerFactory(
     double coil_model_error_fraction,
@@ -103,10 +109,12 @@ std::string DeadlineLine(const LevitationResult& r);
 /// Runs the lockstep sim, paced to the wall clock unless o.lockstep; optional status line.
 /// `outbox`/`taps` (optional): publish the run on the bus (frames, poses, commands, truth and
 /// measured currents), e.g. for a recorder.
+/// `resolved` (optional): the config the run used (the lab's coil model resolved).
 LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
                                const LevitationOptions& o, bool status_line,
                                runtime::Outbox* outbox = nullptr,
-                               world::World::Taps taps = {});
+                               world::World::Taps taps = {},
+                               LevitationSimConfig* resolved = nullptr);
 
 /// `magloc virtual-board --plant`: the simulated rig behind the virtual board (both bridges of
 /// the bus contract for the simulated world).

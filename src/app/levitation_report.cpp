@@ -127,7 +127,8 @@ json ResultJson(const LevitationSimConfig& c, const LevitationResult& r) {
                  {"amp_ripple_mA", c.amplifier_errors.ripple_A * 1e3},
                  {"amp_offset_mA", c.amplifier_errors.zero_offset_sigma_A * 1e3},
                  {"localizer_currents", c.localizer_latest_currents ? "latest" : "window"},
-                 {"coil_model", c.model_coils.empty() ? "nominal coils" : "identified coils"},
+                 {"coil_model", c.coil_model_label},
+                 {"coil_model_uncertainty", c.coil_model_uncertainty},
                  {"duration_s", c.duration_s},
                  {"seed", c.seed}};
   j["scheduler"] = r.scheduler;

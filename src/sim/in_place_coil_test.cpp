@@ -1,10 +1,12 @@
 #include "magloc/sim/in_place_coil_test.h"
 
+#include <cmath>
 #include <stdexcept>
 
 #include <fmt/format.h>
 
 #include "magloc/calib/coil_test.h"
+#include "magloc/core/units.h"
 #include "magloc/sensors/sensor_spec.h"
 
 namespace magloc::sim {
@@ -15,6 +17,27 @@ std::string InPlaceCoilTestConfig::Validate() const {
   }
   return "";
 }
+
+namespace {
+
+// The measured G's relative noise as calib::GainMatrixRelativeError weighs an error (sum |dG| /
+// sum |G| over the entries whose field at 0.8 A is within 8.1 G): a Gaussian error of sigma has
+// mean |dG| = sigma sqrt(2 / pi).
+double MeasuredGainNoise(const calib::CoilTestAnalysis& a) {
+  const Eigen::MatrixXd& G = a.empirical_G;
+  double sum_abs = 0.0;
+  long n = 0;
+  for (Eigen::Index i = 0; i < G.size(); ++i) {
+    const double g = std::abs(G.data()[i]);
+    if (!std::isfinite(g) || g * 0.8 > 8.1e-4) continue;
+    sum_abs += g;
+    ++n;
+  }
+  if (!(sum_abs > 0.0)) return 0.0;
+  return std::sqrt(2.0 / kPi) * a.predicted_gain_sigma_TpA * static_cast<double>(n) / sum_abs;
+}
+
+}  // namespace
 
 InPlaceCoilTestResult RunInPlaceCoilTest(const Rig& rig, const InPlaceCoilTestConfig& config) {
   if (const std::string e = config.Validate(); !e.empty()) throw std::invalid_argument(e);
@@ -40,6 +63,7 @@ InPlaceCoilTestResult RunInPlaceCoilTest(const Rig& rig, const InPlaceCoilTestCo
       calib::AnalyzeCoilTest(rig, calib::SimulateCoilTest(rig, plant_G, t), model_G, spec);
 
   InPlaceCoilTestResult r;
+  r.empirical_noise = MeasuredGainNoise(a);
   r.empirical_G = std::make_shared<const Eigen::MatrixXd>(a.empirical_G);
   r.empirical_G_error = calib::GainMatrixRelativeError(a.empirical_G, plant_G);
   r.physical_G_error = calib::GainMatrixRelativeError(model_G, plant_G);
@@ -53,8 +77,10 @@ InPlaceCoilTestResult RunInPlaceCoilTest(const Rig& rig, const InPlaceCoilTestCo
   r.identified_vs_plant = calib::CompareCoils(id, plant_rig.coils);
   Rig id_rig = rig;
   id_rig.coils = r.identified_coils;
-  r.identified_G_error = calib::GainMatrixRelativeError(
-      physics::GainMatrix(id_rig, physics::MakeCoilArray(id_rig, config.model_field)), plant_G);
+  const Eigen::MatrixXd id_G =
+      physics::GainMatrix(id_rig, physics::MakeCoilArray(id_rig, config.model_field));
+  r.identified_G_error = calib::GainMatrixRelativeError(id_G, plant_G);
+  r.identified_residual = calib::GainMatrixRelativeError(id_G, a.empirical_G);
   return r;
 }
 

@@ -48,6 +48,12 @@ struct InPlaceCoilTestResult {
   double identified_G_error = 0.0;  ///< When identified.
   double empirical_G_error = 0.0;
   double physical_G_error = 0.0;  ///< The nominal coils' model.
+  /// What the lab knows of each model's error, from the test's own data (no truth): the
+  /// identified coils' G against the measured G (the fit's residual, noise included), and the
+  /// measured G's own noise (its predicted 1-sigma per entry, mean |error| over mean |G|), both
+  /// weighted as calib::GainMatrixRelativeError.
+  double identified_residual = 0.0;  ///< When identified.
+  double empirical_noise = 0.0;
 };
 
 /// @throws std::invalid_argument for an invalid config or an unknown sensor.

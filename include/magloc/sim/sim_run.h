@@ -58,6 +58,13 @@ struct LevitationSimConfig {
   /// and the localizers' G come from it. Empty = the rig's nominal coils. The plant's coils
   /// are always the nominal ones perturbed by coil_error.
   std::vector<CoilSpec> model_coils;
+  /// The coil model the lab uses, as the run's JSON names it ("nominal coils", "identified
+  /// coils (in-place coil test)", ...).
+  std::string coil_model_label = "nominal coils";
+  /// The lab's stated relative error of that model, which the localizers' residual gate allows
+  /// for: its expectation for the physical model (or a model file), the in-place coil test's own
+  /// residual for an identified or empirical one. Never the world's coil_error (no lab knows it).
+  double coil_model_uncertainty = 0.02;
   /// Sensor timing of the world's array (window: a reading averages its conversion window).
   sensors::SensorTiming sensor_timing = sensors::SensorTiming::kWindow;
   /// Eddy-current lag of the coil field at the sensors in the world (s), and the lab's model

@@ -124,6 +124,9 @@ void RegisterDemo(CLI::App& root) {
   auto o = std::make_shared<LevitationOptions>();
   o->sensor = "future";
   o->coil_model_error = "0.0001";
+  // The demo's lab states its coil model that good too (the localizers' residual gate; it is the
+  // lab's word, not the world's draw: issue 21); `replay`'s --coil-model-error default is the same.
+  o->coil_model_uncertainty = 1e-4;
   o->duration_s = 15.0;
   // Real time on a shared machine: the 6th allocation row (1 mT along the magnet axis) makes
   // the tilt passively stable, so a cycle lost to the scheduler costs millimetres, not the

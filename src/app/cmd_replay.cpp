@@ -253,7 +253,7 @@ void RegisterReplay(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--coil-model-error", f->coil_model_error,
                   "Coil-model error fraction the localizer allows for (as `demo "
-                  "--coil-model-error`; at least 1e-4)")
+                  "--coil-model-uncertainty`; at least 1e-4)")
       ->capture_default_str()
       ->check(NonNegativeNumber(1.0));
   cmd->add_option("--window-ms", f->window_ms,

@@ -202,10 +202,9 @@ void RegisterDemo(CLI::App& root) {
         }
         recorder = std::make_unique<DemoRecorder>(outbox.get(), *record_path);
       }
-      const LevitationResult r =
-          RunWithPacing(rig, cfg, *o, !*json_out, recorder ? recorder->outbox() : nullptr,
-                        recorder ? WorldTaps(recorder->outbox(), true) : world::World::Taps{},
-                        &cfg);
+      const LevitationResult r = RunWithPacing(
+          rig, cfg, *o, !*json_out, recorder ? recorder->outbox() : nullptr,
+          recorder ? WorldTaps(recorder->outbox(), true) : world::World::Taps{}, &cfg);
       if (outbox) outbox->Close();
       if (recorder) {
         recorder->Stop();

@@ -64,8 +64,7 @@ TEST(CoilModelCli, ResidualGateAllowanceIsTheLabsNotTheWorlds) {
   const auto loose = RunMagloc(base + "0.005");
   const auto tight = RunMagloc(base + "0.005 --coil-model-uncertainty 0");
   const double good = loose["localization_error_mm"]["maglev"]["good_fraction"].get<double>();
-  const double good_tight =
-      tight["localization_error_mm"]["maglev"]["good_fraction"].get<double>();
+  const double good_tight = tight["localization_error_mm"]["maglev"]["good_fraction"].get<double>();
   EXPECT_GT(good, good_tight + 0.2) << loose.dump(2) << tight.dump(2);
   // A calibrated model states its coil test's own residual (from the test's data, not the
   // truth) and is named so.

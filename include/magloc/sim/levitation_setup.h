@@ -113,8 +113,8 @@ int CoilTestFrames(const std::string& spec, std::size_t prefix);
 
 /// The runtime's magnetic localizers (localize::RuntimeLocalizerOptions), their residual gate
 /// allowing a coil model wrong by `coil_model_error_fraction`: the lab's stated error
-/// (LevitationSimConfig::coil_model_uncertainty, after ResolveCoilModel), never the world's. `gain_override`: the localizers
-/// subtract this G instead of the model rig's (null: model).
+/// (LevitationSimConfig::coil_model_uncertainty, after ResolveCoilModel), never the world's.
+/// `gain_override`: the localizers subtract this G instead of the model rig's (null: model).
 LocalizerFactory MakeLocalizerFactory(
     double coil_model_error_fraction,
     std::shared_ptr<const Eigen::MatrixXd> gain_override = nullptr);

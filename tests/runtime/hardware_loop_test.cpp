@@ -144,8 +144,12 @@ TEST(HardwareLoopTest, MaglevInTheLoopWithTheFutureSensorForFiveSeconds) {
       RunShell(std::string(MAGLOC_BIN) + " levitate --sensors serial:" + link +
                " --coils lcm --tracker lcm --lcm '" + kUrl +
                "' --localizer maglev --sensor future --board-clock-is-host --path circle "
-               "--duration 5 --coil-model-error none --allocation-rows 6 "
-               "--field-along-axis-mT 0.3 --json");
+               "--duration 5 --coil-model-error none --coil-model-uncertainty 0.0001 "
+               "--allocation-rows 6 --field-along-axis-mT 0.3 --json");
+  // (The lab states its coil model to 1e-4: the residual gate's allowance is the lab's word,
+  // --coil-model-uncertainty; it was --coil-model-error's draw before issue 21, which a live
+  // loop has no world for. With the default 0.02 one full-suite run on the loaded machine
+  // let bad poses through: maglev max 42 mm, rms 1.9 mm.)
   const int board_status = board.Stop();
   const long plant_resyncs = PlantResyncs(board_log);
   ASSERT_FALSE(run.out.empty()) << "levitate printed nothing (status " << run.status << ")\n"

@@ -18,7 +18,7 @@ namespace {
 nlohmann::json RunMagloc(const std::string& args, int* status = nullptr) {
   const magloc::test::CliResult r = magloc::test::RunMagloc(args);
   if (status != nullptr) *status = r.status;
-  const auto j = nlohmann::json::parse(r.out, nullptr, /*allow_exceptions=*/false);
+  auto j = nlohmann::json::parse(r.out, nullptr, /*allow_exceptions=*/false);
   EXPECT_FALSE(j.is_discarded()) << args << "\n" << r.out << r.err;
   return j;
 }

@@ -124,6 +124,9 @@ void RegisterDemo(CLI::App& root) {
   auto o = std::make_shared<LevitationOptions>();
   o->sensor = "future";
   o->coil_model_error = "0.0001";
+  // The demo's lab states its coil model that good too (the localizers' residual gate; it is the
+  // lab's word, not the world's draw: issue 21); `replay`'s --coil-model-error default is the same.
+  o->coil_model_uncertainty = 1e-4;
   o->duration_s = 15.0;
   // Real time on a shared machine: the 6th allocation row (1 mT along the magnet axis) makes
   // the tilt passively stable, so a cycle lost to the scheduler costs millimetres, not the
@@ -199,9 +202,9 @@ void RegisterDemo(CLI::App& root) {
         }
         recorder = std::make_unique<DemoRecorder>(outbox.get(), *record_path);
       }
-      const LevitationResult r =
-          RunWithPacing(rig, cfg, *o, !*json_out, recorder ? recorder->outbox() : nullptr,
-                        recorder ? WorldTaps(recorder->outbox(), true) : world::World::Taps{});
+      const LevitationResult r = RunWithPacing(
+          rig, cfg, *o, !*json_out, recorder ? recorder->outbox() : nullptr,
+          recorder ? WorldTaps(recorder->outbox(), true) : world::World::Taps{}, &cfg);
       if (outbox) outbox->Close();
       if (recorder) {
         recorder->Stop();
@@ -239,7 +242,7 @@ void RegisterDemo(CLI::App& root) {
 #endif
     const auto gain = CoilModelFromOptions(rig, *o, &cfg, *json_out);
     const LevitationResult r = RunSimulated(
-        rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain), Scheduler::kRealtime,
+        rig, cfg, MakeLocalizerFactory(cfg.coil_model_uncertainty, gain), Scheduler::kRealtime,
         RealtimeStatusHook(!*json_out), run_outbox, false, nullptr,
         // Recording: every plant step's measured currents (the history the localizers' window
         // means come from), not one sample per frame.

@@ -65,6 +65,12 @@ void AddLevitationOptions(CLI::App* cmd, LevitationOptions* o) {
                   "for the localizers and A(pose) for the controller) | empirical[:FRAMES] (the "
                   "same test, its empirical G for the localizers only) | FILE (coil-test "
                   "--save-model G or --save-coils identified coils)");
+  cmd->add_option("--coil-model-uncertainty", o->coil_model_uncertainty,
+                  "The lab's stated relative error of the physical coil model or a model file: "
+                  "the localizers' residual gate allows for it (calibrated and empirical models "
+                  "state their coil test's residual instead); never the world's "
+                  "--coil-model-error")
+      ->check(NumberInRange(0.0, 1.0));
   cmd->add_option("--sensor-timing", o->sensor_timing,
                   "window: a reading is the field averaged over the sensor's conversion window "
                   "(HMC5983 6 ms, future 1 ms), ready at its end; instant: sampled at the trigger")
@@ -157,7 +163,8 @@ std::string StatusLine(const runtime::CycleSnapshot& s) {
 
 LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
                                const LevitationOptions& o, bool status_line,
-                               runtime::Outbox* outbox, world::World::Taps taps) {
+                               runtime::Outbox* outbox, world::World::Taps taps,
+                               LevitationSimConfig* resolved) {
   const bool tty = StdoutIsTerminal() || status_line;
   const auto wall0 = std::chrono::steady_clock::now();
   double last_print = -1.0;
@@ -181,8 +188,9 @@ LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
   LevitationSimConfig run = cfg;
   const auto gain = CoilModelFromOptions(rig, o, &run, !status_line);
   LevitationResult r =
-      RunSimulated(rig, run, MakeLocalizerFactory(run.coil_error.gain_sigma, gain),
+      RunSimulated(rig, run, MakeLocalizerFactory(run.coil_model_uncertainty, gain),
                    Scheduler::kLockstep, observer, outbox, false, nullptr, std::move(taps));
+  if (resolved != nullptr) *resolved = run;
   if (status_line && StdoutIsTerminal()) std::fprintf(stdout, "\n");
   return r;
 }
@@ -205,8 +213,9 @@ void RegisterSimLevitate(CLI::App& sim) {
       "--coil-model-error none");
   cmd->callback([=] {
     const Rig rig = LoadRigOrDefault(*rig_path);
-    const LevitationSimConfig cfg = ConfigFromOptions(rig, *o, *seed);
-    LevitationResult r = RunWithPacing(rig, cfg, *o, false);  // study: one line per cell
+    LevitationSimConfig cfg = ConfigFromOptions(rig, *o, *seed);
+    // The report names the coil model the run used (resolved by the run).
+    LevitationResult r = RunWithPacing(rig, cfg, *o, false, nullptr, {}, &cfg);
     if (*json_out) {
       std::cout << ResultJson(cfg, r).dump(2) << "\n";
     } else {

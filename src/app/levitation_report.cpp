@@ -81,6 +81,14 @@ void PrintSummary(const LevitationSimConfig& c, const LevitationResult& r) {
         control::ToString(c.controller.estimator), sim::AllocationRows(c), step.p50, step.p95,
         step.max);
   }
+  if (!r.nis.empty()) {
+    const nlohmann::json nis = sim::NisJson(r);
+    fmt::print(
+        "  estimator NIS ({} dof, {} accepted poses): mean {:.2f}, median {:.2f}, p95 "
+        "{:.2f}\n",
+        r.nis_dof, r.nis.size(), nis["mean"].get<double>(), nis["median"].get<double>(),
+        nis["p95"].get<double>());
+  }
   if (r.frames > 0) {
     fmt::print(
         "  sensor timing {}, eddy lag {:.2f} ms (modelled {:.2f} ms); masked {:.1f}% "

@@ -33,6 +33,21 @@ StepQuantiles Quantiles(std::vector<double> v) {
   return q;
 }
 
+json NisJson(const runtime::RunResult& r) {
+  if (r.nis.empty()) {
+    return json{
+        {"dof", r.nis_dof}, {"count", 0}, {"mean", nullptr}, {"median", nullptr}, {"p95", nullptr}};
+  }
+  double sum = 0.0;
+  for (double v : r.nis) sum += v;
+  const StepQuantiles q = Quantiles(r.nis);
+  return json{{"dof", r.nis_dof},
+              {"count", r.nis.size()},
+              {"mean", sum / static_cast<double>(r.nis.size())},
+              {"median", q.p50},
+              {"p95", q.p95}};
+}
+
 int AllocationRows(const LevitationSimConfig& c) {
   return std::isnan(c.controller.field_along_axis_T) ? 5 : 6;
 }
@@ -72,7 +87,9 @@ json RunReportJson(const LevitationSimConfig& c, const runtime::RunResult& r) {
   j["frames"] = r.frames;
   const StepQuantiles step = Quantiles(r.current_step_A);
   j["current_step_A"] = {{"p50", step.p50}, {"p95", step.p95}, {"max", step.max}};
-  j["estimator"] = control::ToString(c.controller.estimator);
+  j["estimator"] = {{"kind", control::ToString(c.controller.estimator)},
+                    {"measurement_inflation", c.controller.estimator_config.measurement_inflation},
+                    {"nis", NisJson(r)}};
   j["allocation_rows"] = AllocationRows(c);
   if (r.lqr.designed) {
     j["lqr"] = {{"hover_feasible", r.lqr.hover_feasible},
@@ -100,7 +117,8 @@ json RunReportJson(const LevitationSimConfig& c, const runtime::RunResult& r) {
                  {"amp_ripple_mA", c.amplifier_errors.ripple_A * 1e3},
                  {"amp_offset_mA", c.amplifier_errors.zero_offset_sigma_A * 1e3},
                  {"localizer_currents", c.localizer_latest_currents ? "latest" : "window"},
-                 {"coil_model", c.model_coils.empty() ? "nominal coils" : "identified coils"},
+                 {"coil_model", c.coil_model_label},
+                 {"coil_model_uncertainty", c.coil_model_uncertainty},
                  {"duration_s", c.duration_s},
                  {"seed", c.seed}};
   j["scheduler"] = r.scheduler;

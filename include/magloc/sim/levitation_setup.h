@@ -63,6 +63,10 @@ struct LevitationOptions {
   /// identify the coils: localizers and controller use them), "empirical[:FRAMES]" (the same
   /// test's empirical G, localizers only), or a file (coil-test --save-model / --save-coils).
   std::string coil_model = "physical";
+  /// The lab's stated relative error of the physical model or a model file (the localizers'
+  /// residual gate allows for it); a calibrated or empirical model states its coil test's own
+  /// residual instead. 0.02: the coils' gain tolerance.
+  double coil_model_uncertainty = 0.02;
   /// "window" (a reading averages its conversion window) | "instant".
   std::string sensor_timing = "window";
   /// Eddy-current lag of the coil field at the sensors (ms); NaN = the rig's sensor_board value.
@@ -96,7 +100,9 @@ struct CoilModelResolution {
   std::string summary;
 };
 /// Resolves o.coil_model: sets cfg->model_coils (identified coils: "calibrated", or a coils
-/// file) and returns the gain override and the in-place coil test's summary.
+/// file), cfg->coil_model_label and cfg->coil_model_uncertainty (the lab's stated error of the
+/// model: o.coil_model_uncertainty, or the coil test's own residual) and returns the gain
+/// override and the in-place coil test's summary.
 /// @throws SetupError for a bad model spec or file.
 CoilModelResolution ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
                                      LevitationSimConfig* cfg);
@@ -106,8 +112,9 @@ CoilModelResolution ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
 int CoilTestFrames(const std::string& spec, std::size_t prefix);
 
 /// The runtime's magnetic localizers (localize::RuntimeLocalizerOptions), their residual gate
-/// allowing a coil model wrong by `coil_model_error_fraction`. `gain_override`: the localizers
-/// subtract this G instead of the model rig's (null: model).
+/// allowing a coil model wrong by `coil_model_error_fraction`: the lab's stated error
+/// (LevitationSimConfig::coil_model_uncertainty, after ResolveCoilModel), never the world's.
+/// `gain_override`: the localizers subtract this G instead of the model rig's (null: model).
 LocalizerFactory MakeLocalizerFactory(
     double coil_model_error_fraction,
     std::shared_ptr<const Eigen::MatrixXd> gain_override = nullptr);

@@ -17,8 +17,8 @@ _here = _os.path.dirname(_os.path.abspath(__file__))
 if _os.path.isdir(_os.path.join(_here, "models")) and not _os.environ.get("MAGLOC_MODELS_DIR"):
     _os.environ["MAGLOC_MODELS_DIR"] = _os.path.join(_here, "models")
 
-from ._magloc import Localizer, Recording, Rig  # noqa: E402
+from ._magloc import Calibration, Localizer, Recording, Rig  # noqa: E402
 from . import field, sim, simulate  # noqa: E402
 
-__all__ = ["Rig", "Localizer", "Recording", "field", "sim", "simulate"]
+__all__ = ["Rig", "Localizer", "Recording", "Calibration", "field", "sim", "simulate"]
 __version__ = "0.1.0"

@@ -66,6 +66,19 @@ class Localizer:
     @property
     def rig(self) -> Rig: ...
 
+class Calibration:
+    """An array calibration file (magloc calibrate --out CAL.yaml)."""
+    @staticmethod
+    def load(path: str) -> "Calibration":
+        """ValueError if the file is not a calibration."""
+    def apply(self, B: ArrayLike) -> F64:
+        """Calibrated readings: (N, S, 3) tesla in and out; NaN where an axis is missing or
+        could not be inverted (then its whole sensor)."""
+    def rig(self, rig: Rig) -> Rig:
+        """The rig with the sensor sites the calibration moved."""
+    @property
+    def num_sensors(self) -> int: ...
+
 class Recording:
     """An LCM log read into arrays, one row per sensor frame."""
     @staticmethod

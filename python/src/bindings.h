@@ -19,6 +19,7 @@ void BindLocalizer(py::module_& m);
 void BindSimulate(py::module_& simulate);
 void BindRecording(py::module_& m);
 void BindSim(py::module_& sim);
+void BindCalibration(py::module_& m);
 
 /// "table" | "exact" -> the coil model kind; ValueError otherwise.
 physics::CoilModelKind CoilModelByName(const std::string& model);

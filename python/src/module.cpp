@@ -15,6 +15,7 @@ PYBIND11_MODULE(_magloc, m) {
   py::module_ simulate = m.def_submodule("simulate", "The simulated sensor array and paths.");
   magloc::python::BindSimulate(simulate);
   magloc::python::BindRecording(m);
+  magloc::python::BindCalibration(m);
   py::module_ sim =
       m.def_submodule("sim", "Simulated levitation runs (the library of `magloc sim levitate`).");
   magloc::python::BindSim(sim);

@@ -2,6 +2,7 @@
 currents and truth as `magloc export` writes to CSV, the live estimates, and the Python
 localizer on the recorded frames agreeing with the recorded estimates and the truth."""
 import csv
+import os
 import subprocess
 
 import numpy as np
@@ -72,3 +73,31 @@ def test_python_localizer_on_recorded_frames(recorded, rig):
                               rec.truth["position"][common], axis=1)
     # Same algorithm on the same frames: the same accuracy as the live estimates.
     assert np.median(err[common]) < 2 * np.median(live_err) + 1e-4
+
+
+def test_calibration_apply_matches_the_cli(tmp_path, magloc_bin):
+    # The shipped log's array errors: the calibration `magloc calibrate` fits, applied in Python
+    # to the log's raw frames, localizes about as well as the CLI's held-out validation says
+    # (0.3 mm against 4 mm uncalibrated).
+    log = os.path.join(os.path.dirname(__file__), "..", "..", "data", "optotrak_errors5.lcmlog")
+    cal_path = str(tmp_path / "cal.yaml")
+    r = subprocess.run([magloc_bin, "calibrate", "--data", "optotrak", "--in", log, "--out",
+                        cal_path], stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    cal = magloc.Calibration.load(cal_path)
+    assert cal.num_sensors == 16
+    rec = magloc.Recording.open(log)
+    rig = magloc.Rig.load()
+    B = cal.apply(rec.frames)
+    assert B.shape == rec.frames.shape and np.isfinite(B).mean() > 0.99
+    truth = rec.truth["position"]
+    raw = magloc.Localizer(rig, algo="dipole", sensor="hmc5983").localize(rec.frames)
+    fixed = magloc.Localizer(cal.rig(rig), algo="dipole", sensor="hmc5983").localize(B)
+    e_raw = np.nanmedian(np.linalg.norm(raw["position"] - truth, axis=1))
+    e_cal = np.nanmedian(np.linalg.norm(fixed["position"] - truth, axis=1))
+    assert e_cal < 0.5e-3 < e_raw, (e_cal, e_raw)
+    with pytest.raises(ValueError, match="Calibration.load"):
+        magloc.Calibration.load(log)
+    with pytest.raises(ValueError, match="sensors"):
+        cal.apply(rec.frames[:, :8])

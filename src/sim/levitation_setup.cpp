@@ -23,7 +23,7 @@ namespace magloc::sim {
 
 LocalizerFactory MakeLocalizerFactory(double coil_model_error_fraction,
                                       std::shared_ptr<const Eigen::MatrixXd> gain_override) {
-  return [coil_model_error_fraction, gain_override](
+  return [coil_model_error_fraction, gain_override = std::move(gain_override)](
              const std::string& name, const Rig& rig, const sensors::SensorSpec& sensor,
              const Eigen::MatrixXd& gain) -> std::unique_ptr<localize::Localizer> {
     const localize::LocalizerOptions o = localize::RuntimeLocalizerOptions(

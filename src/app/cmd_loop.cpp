@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "levitation_app.h"
+#include "safe_exit.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
 #include "magloc/app/stop_signals.h"
@@ -30,8 +31,10 @@
 #include "magloc/hw/hardware_sensor_array.h"
 #include "magloc/hw/transport.h"
 #include "magloc/hw/virtual_board.h"
+#include "magloc/lcmt_bridge_status.hpp"
 #include "magloc/lcmt_coil_currents.hpp"
 #include "magloc/physics/coil_field.h"
+#include "magloc/runtime/amplifier_bridge.h"
 #include "magloc/runtime/lcm_devices.h"
 #include "magloc/runtime/scoped_fifo.h"
 
@@ -44,6 +47,56 @@ constexpr int kBridgePriority = 70;  ///< The plant bridge's SCHED_FIFO priority
 /// localizer and estimator threads (75 and below), under its controller (80). Their work per
 /// message is a few microseconds; what waits on them is the localizer (measured currents).
 constexpr int kLoopReaderPriority = 78;
+
+runtime::AmplifierBridgeConfig BridgeConfigFor(const Rig& rig, const PlantBoardFlags& p) {
+  runtime::AmplifierBridgeConfig c;
+  c.limits_A.resize(rig.num_coils());
+  for (int i = 0; i < rig.num_coils(); ++i) {
+    c.limits_A[i] = rig.coils[static_cast<std::size_t>(i)].current_limit_A;
+  }
+  c.watchdog_s = p.watchdog_ms * 1e-3;
+  c.ramp_s = p.ramp_ms * 1e-3;
+  c.slew_A_per_s = p.slew_A_per_s;
+  c.max_age_s = p.max_age_ms * 1e-3;
+  c.max_future_s = p.max_future_ms * 1e-3;
+  c.thermal_rms_A = p.thermal_rms_A;
+  c.total_rms_A2 = p.total_rms_A2;
+  c.thermal_tau_s = p.thermal_tau_s;
+  c.unsafe_no_watchdog = p.unsafe_no_watchdog;
+  c.unsafe_no_clamp = p.unsafe_no_clamp;
+  if (const std::string e = c.Validate(); !e.empty()) throw UsageError("virtual-board --plant: " + e);
+  return c;
+}
+
+void BridgeStatusToLcm(const runtime::AmplifierBridge& b, std::int64_t utime,
+                       magloc::lcmt_bridge_status* m) {
+  const runtime::AmplifierBridgeCounters& k = b.counters();
+  const runtime::AmplifierBridgeConfig& c = b.config();
+  m->utime = utime;
+  m->armed = b.armed();
+  m->state = b.state();
+  m->reason = b.reason();
+  m->accepted = k.accepted;
+  m->arms = k.arms;
+  m->rejected = k.rejected();
+  m->rejected_size = k.rejected_size;
+  m->rejected_non_finite = k.rejected_non_finite;
+  m->rejected_limit = k.rejected_limit;
+  m->rejected_stale = k.rejected_stale;
+  m->rejected_future = k.rejected_future;
+  m->rejected_disarmed = k.rejected_disarmed;
+  m->watchdog_trips = static_cast<std::int32_t>(k.watchdog_trips);
+  m->thermal_trips = static_cast<std::int32_t>(k.thermal_trips);
+  m->watchdog_s = c.unsafe_no_watchdog ? 0.0 : c.watchdog_s;
+  m->ramp_s = c.ramp_s;
+  m->slew_A_per_s = c.slew_A_per_s;
+  m->max_age_s = c.max_age_s;
+  m->max_future_s = c.max_future_s;
+  m->max_limit_A = c.limits_A.maxCoeff();
+  m->limits_enforced = !c.unsafe_no_clamp;
+  m->thermal_fraction = b.thermal_fraction();
+  m->max_abs_output_A = b.output_A().cwiseAbs().maxCoeff();
+}
 
 runtime::CycleHook LoopStatusHook(bool enabled) {
   if (!enabled) return nullptr;
@@ -93,6 +146,8 @@ void RunLoop(const LoopFlags& f) {
   }
   LevitationResult r;
   nlohmann::json link_figures;  // the live board's link and the current monitor
+  std::string stopped_by;
+  std::optional<runtime::SafeStopResult> zero;  // the coils' ramp to zero (bus coils)
   auto outbox = std::make_unique<runtime::LcmOutbox>(f.lcm_url, f.o.no_realtime ? 0 : 50);
   StopSignals signals;
   const runtime::CycleHook hook = LoopStatusHook(!f.json);
@@ -106,6 +161,8 @@ void RunLoop(const LoopFlags& f) {
     const auto gain = ResolveCoilModel(rig, f.o, &cfg, f.json);
     r = RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
                      Scheduler::kRealtime, hook, ob, false, &StopSignals::Flag(), taps);
+    stopped_by = ApplyExitRule(&r, nullptr);  // the coils were the world's, gone with it
+    PublishFinalStatus(ob, stopped_by, r, nullptr, cfg.control_source);
   } else {
     if (f.o.coil_model.rfind("calibrated", 0) == 0 || f.o.coil_model.rfind("empirical", 0) == 0) {
       throw UsageError("--coil-model: calibrated/empirical run the coil test on the simulated "
@@ -135,6 +192,12 @@ void RunLoop(const LoopFlags& f) {
     std::unique_ptr<runtime::LcmTracker> lcm_tracker;
     if (tracker == "lcm") lcm_tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
     readers.reset();
+    devices::WallClock clock;
+    // Every way out (the end, a signal, a failure, an exception) ramps the coils to zero and
+    // waits for MAGLOC_CURRENTS_MEASURED to read it (runtime/safe_stop.h).
+    runtime::SafeStopOptions stop_options = SafeStopDefaults();
+    stop_options.newest_sample_utime = [&monitor] { return monitor.newest_utime(); };
+    runtime::SafeStopDriver guarded(&coils, &monitor, &clock, stop_options);
     const LocalizerFactory factory = MakeLocalizerFactory(
         cfg.coil_error.gain_sigma, ResolveCoilModel(rig, f.o, &cfg, f.json));
     // The lab's model: the nominal coils, or identified ones (coil-test --save-coils).
@@ -148,10 +211,9 @@ void RunLoop(const LoopFlags& f) {
     for (const std::string& n : cfg.LocalizerNames()) {
       locs.push_back({n, factory(n, model_rig, spec, gain)});
     }
-    devices::WallClock clock;
     runtime::Devices d;
     d.clock = &clock;
-    d.coils = &coils;
+    d.coils = &guarded;
     d.sensors = &array;
     d.currents = &monitor;
     d.tracker = lcm_tracker.get();
@@ -166,7 +228,14 @@ void RunLoop(const LoopFlags& f) {
                  "controller on {}, {:.0f} s\n", array.Describe(), f.lcm_url, tracker,
                  cfg.control_source, cfg.duration_s);
     }
+    // Arm the amplifier bridge (a command of all zeros; a tripped bridge stays latched until
+    // then), 20 ms at the control rate.
+    for (int k = 0; k < 16; ++k) {
+      guarded.Command(control::CoilVector::Zero(rig.num_coils()), clock.NowMicros());
+      clock.SleepUntilMicros(clock.NowMicros() + 1250);
+    }
     r = rt.RunRealtime(nullptr, &StopSignals::Flag(), hook);
+    zero = guarded.Stop();
     link_figures = hw::LinkFiguresJson(array);
     const runtime::LcmCurrentMonitor::WaitCounters w = monitor.wait_counters();
     link_figures["current_monitor"] = {{"received", monitor.received()},
@@ -178,6 +247,9 @@ void RunLoop(const LoopFlags& f) {
       r.failure += "no MAGLOC_CURRENTS_MEASURED arrived (is the amplifier bridge running?)";
       r.stable = false;
     }
+    stopped_by = ApplyExitRule(&r, &*zero);
+    PublishFinalStatus(outbox.get(), stopped_by, r, &*zero, cfg.control_source);
+    if (!f.json) fmt::print(stderr, "magloc levitate: {}\n", zero->message);
   }
   outbox->Close();
   if (f.json) {
@@ -186,6 +258,8 @@ void RunLoop(const LoopFlags& f) {
     j["sensors"] = f.sensors;
     j["coils"] = f.coils;
     j["tracker"] = tracker;
+    j["stopped_by"] = stopped_by;
+    if (zero) j["safe_stop"] = SafeStopJson(*zero);
     if (!link_figures.is_null()) j["link"] = link_figures;
     std::cout << j.dump(2) << "\n";
   } else {
@@ -273,15 +347,19 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
   std::optional<runtime::ScopedThreadFifo> readers(std::in_place, kBridgePriority + 4);
   bus::LcmBus commands(p.lcm_url);
   PlantBoardResult res;
+  // The amplifier bridge's contract: commands applied at arrival (never queued by the
+  // sender's clock), validated, watchdog, slew, I^2 t (runtime/amplifier_bridge.h).
+  runtime::AmplifierBridge bridge(BridgeConfigFor(rig, p));
   commands.Subscribe<magloc::lcmt_coil_currents>(
       bus::channels::kCurrents, [&](const magloc::lcmt_coil_currents& m) {
         const Eigen::VectorXd c = bus::CurrentsFromLcm(m);
-        if (c.size() != rig.num_coils()) {
+        const runtime::AmplifierBridge::Verdict v = bridge.OnCommand(c, m.utime, clock.NowMicros());
+        if (v == runtime::AmplifierBridge::Verdict::kAccepted ||
+            v == runtime::AmplifierBridge::Verdict::kArmed) {
+          ++res.commands;
+        } else {
           ++res.bad_commands;
-          return;
         }
-        world.coil_driver().Command(control::CoilVector(c), m.utime);
-        ++res.commands;
       });
   readers.reset();
   // The wide sensors on the host clock read the plant's history at their own times; the
@@ -313,8 +391,50 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
   long steps = 0;
   localize::PoseEstimate e;
   constexpr std::int64_t kMaxLagUs = 5000;
-  while (!stop.load()) {
+  const std::int64_t status_every_us = 50000;  // MAGLOC_BRIDGE_STATUS at 20 Hz, and on changes
+  std::int64_t last_status = INT64_MIN;
+  std::string last_state;
+  auto publish_status = [&](std::int64_t now) {
+    magloc::lcmt_bridge_status st;
+    BridgeStatusToLcm(bridge, now, &st);
+    commands.Publish(runtime::kBridgeStatusChannel, st);
+    last_status = now;
+    last_state = bridge.state();
+  };
+  // One plant step: the bridge's output goes to the amplifiers at the plant's time (zero only
+  // after a non-zero output: a free magnet leaves its launch fixture at the first command).
+  bool driven = false;
+  auto step = [&] {
+    const control::CoilVector& out = bridge.Tick(world.utime());
+    const bool nonzero = out.cwiseAbs().maxCoeff() > 0.0;
+    if (nonzero || driven) world.coil_driver().Command(out, world.utime());
+    driven = nonzero;
+    world.Sample();
+    if (world.tracker().Read(&e, 0.0)) outbox.Pose("optotrak", e);
+    if (steps % measured_every == 0) outbox.Measured(world.currents_A(), world.utime());
+    world.Integrate();
+    ++steps;
+  };
+  // Runs until `stop`; then (the way out) ramps to zero and runs on until the coils read zero.
+  std::int64_t stop_began = -1;
+  for (;;) {
     const std::int64_t now = clock.NowMicros();
+    if (stop_began < 0 && stop.load()) {
+      stop_began = now;
+      bridge.Shutdown("stopped: the bridge is exiting");
+    }
+    if (stop_began >= 0) {
+      const bool zero = bridge.output_A().cwiseAbs().maxCoeff() == 0.0 &&
+                        world.currents_A().cwiseAbs().maxCoeff() < 0.01;
+      if (zero || now - stop_began > 1000000) {
+        res.zero_confirmed = zero;
+        res.zero_took_s = 1e-6 * static_cast<double>(now - stop_began);
+        res.zero_max_A = world.currents_A().cwiseAbs().maxCoeff();
+        outbox.Measured(world.currents_A(), world.utime());
+        publish_status(now);
+        break;
+      }
+    }
     commands.Handle(0.0);
     const std::int64_t lag = now - world.utime();
     res.worst_lag_s = std::max(res.worst_lag_s, 1e-6 * static_cast<double>(lag));
@@ -323,15 +443,13 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
       ++res.slips;
       res.slipped_s += 1e-6 * static_cast<double>(lag);
     }
-    while (world.utime() <= now) {
-      world.Sample();
-      if (world.tracker().Read(&e, 0.0)) outbox.Pose("optotrak", e);
-      if (steps % measured_every == 0) outbox.Measured(world.currents_A(), world.utime());
-      world.Integrate();
-      ++steps;
-    }
+    while (world.utime() <= now) step();
+    if (now - last_status >= status_every_us || last_state != bridge.state()) publish_status(now);
     clock.SleepUntilMicros(now + 250);
   }
+  res.rejected = bridge.counters().rejected();
+  res.watchdog_trips = bridge.counters().watchdog_trips;
+  res.thermal_trips = bridge.counters().thermal_trips;
   board_stop = true;
   board_thread.join();
   hw::RemoveLink(pty.slave_path(), link);

@@ -657,6 +657,40 @@ void RegisterVirtualBoard(CLI::App& root) {
   cmd->add_option("--latency-ms", plant->latency_ms,
                   "With --plant: command -> current applied at the amplifiers (ms)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--watchdog-ms", plant->watchdog_ms,
+                  "With --plant: the amplifier bridge's watchdog: no valid MAGLOC_CURRENTS this "
+                  "long -> ramp to zero, latched until a command of all zeros re-arms it (ms)")
+      ->check(CLI::Range(1.0, 10000.0))
+      ->capture_default_str();
+  cmd->add_option("--slew-A-per-s", plant->slew_A_per_s,
+                  "With --plant: the bridge's slew limit (A/s; 0: none)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--max-command-age-ms", plant->max_age_ms,
+                  "With --plant: a command stamped longer ago than this on arrival is stale "
+                  "(rejected)")
+      ->check(CLI::Range(0.1, 10000.0))
+      ->capture_default_str();
+  cmd->add_option("--thermal-rms-A", plant->thermal_rms_A,
+                  "With --plant: per-coil I^2 t limit, as a continuous rms current over "
+                  "--thermal-tau-s (beyond: trip)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--total-rms-A2", plant->total_rms_A2,
+                  "With --plant: limit of the sum over the coils of the filtered I^2 (A^2)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--thermal-tau-s", plant->thermal_tau_s,
+                  "With --plant: time constant of the I^2 t filter (s)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  // Hidden: bridges that break the contract, for bridge-check's negative tests.
+  cmd->add_flag("--unsafe-no-watchdog", plant->unsafe_no_watchdog,
+                "Test only: the bridge has no command watchdog")
+      ->group("");
+  cmd->add_flag("--unsafe-no-clamp", plant->unsafe_no_clamp,
+                "Test only: the bridge applies beyond-limit commands")
+      ->group("");
   cmd->footer(
       "Runs until SIGINT/SIGTERM. A host closing the port counts as an unplug (the next host "
       "is greeted again).\nExample:\n  magloc virtual-board --link /tmp/due --magnet 10,0,80,0,0,1 "
@@ -676,10 +710,15 @@ void RegisterVirtualBoard(CLI::App& root) {
         throw RunError(std::string("virtual-board: ") + e.what());
       }
       fmt::print(stderr, "magloc virtual-board: stopped after {} frames, {} current commands "
-                 "({} bad), {} plant steps, worst lag {:.1f} ms, {} resyncs ({:.1f} ms "
-                 "skipped){}\n", r.frames, r.commands, r.bad_commands, r.steps,
+                 "({} rejected), {} watchdog and {} thermal trips, {} plant steps, worst lag "
+                 "{:.1f} ms, {} resyncs ({:.1f} ms skipped){}\n", r.frames, r.commands,
+                 r.bad_commands, r.watchdog_trips, r.thermal_trips, r.steps,
                  r.worst_lag_s * 1e3, r.slips, r.slipped_s * 1e3,
                  r.realtime ? ", SCHED_FIFO" : "; warning: " + r.warning);
+      fmt::print(stderr, "magloc virtual-board: coils {} ({:.1f} mA) {:.0f} ms after the stop\n",
+                 r.zero_confirmed ? "at zero" : "NOT at zero", r.zero_max_A * 1e3,
+                 r.zero_took_s * 1e3);
+      if (!r.zero_confirmed) throw RunError("virtual-board: the coils did not reach zero");
       return;
     }
     const hw::MagnetScene s = scene->Scene(rig);

@@ -120,6 +120,12 @@ struct PlantBoardFlags {
   double supply_V = 48.0;
   double measured_rate_hz = 1000.0;  ///< MAGLOC_CURRENTS_MEASURED rate (at most the plant's).
   std::string magnet = "free";       ///< free | held | absent (world::WorldConfig::magnet).
+  /// The amplifier bridge's contract (runtime::AmplifierBridge): watchdog, trip ramp, slew,
+  /// command age limits, I^2 t limits; the unsafe switches are bridge-check's negative tests.
+  double watchdog_ms = 50.0, ramp_ms = 50.0, slew_A_per_s = 2000.0;
+  double max_age_ms = 50.0, max_future_ms = 10.0;
+  double thermal_rms_A = 3.0, total_rms_A2 = 60.0, thermal_tau_s = 5.0;
+  bool unsafe_no_watchdog = false, unsafe_no_clamp = false;
 };
 struct PlantBoardResult {
   long commands = 0, bad_commands = 0, steps = 0;
@@ -132,6 +138,10 @@ struct PlantBoardResult {
   long slips = 0;
   double slipped_s = 0.0;
   double worst_lag_s = 0.0;
+  /// The bridge: rejected commands, trips; on the way out, the coils' ramp to zero.
+  long rejected = 0, watchdog_trips = 0, thermal_trips = 0;
+  bool zero_confirmed = false;
+  double zero_took_s = 0.0, zero_max_A = 0.0;
 };
 /// Runs the plant, its bus bridge and the virtual board on `link` until `stop`: takes
 /// MAGLOC_CURRENTS, integrates the magnet and the coils, feeds the 16 chips the field at their

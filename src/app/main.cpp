@@ -65,6 +65,7 @@ int main(int argc_in, char** argv_in) {
 
   RegisterDemo(app);
   RegisterLevitate(app);
+  RegisterBridgeCheck(app);
   RegisterWizard(app);
   RegisterRig(app);
   RegisterField(app);

@@ -4,13 +4,19 @@ namespace magloc::app {
 
 namespace {
 std::atomic<bool> g_stop{false};
-void OnStopSignal(int) { g_stop.store(true); }
+std::atomic<int> g_signal{0};
+void OnStopSignal(int sig) {
+  g_signal.store(sig);
+  g_stop.store(true);
+}
 }  // namespace
 
 std::atomic<bool>& StopSignals::Flag() { return g_stop; }
+int StopSignals::LastSignal() { return g_signal.load(); }
 
 StopSignals::StopSignals() {
   g_stop.store(false);
+  g_signal.store(0);
   struct sigaction sa {};
   sa.sa_handler = OnStopSignal;
   sigemptyset(&sa.sa_mask);

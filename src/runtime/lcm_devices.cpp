@@ -107,6 +107,12 @@ bool LcmCurrentMonitor::Currents(std::int64_t from_utime, std::int64_t to_utime,
 
 long LcmCurrentMonitor::received() const { return received_; }
 
+std::int64_t LcmCurrentMonitor::newest_utime() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  PumpLocked();
+  return history_.empty() ? INT64_MIN : history_.newest_utime();
+}
+
 LcmCurrentMonitor::WaitCounters LcmCurrentMonitor::wait_counters() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return waits_;

@@ -46,3 +46,22 @@ magloc_test(recording_outbox_test SOURCES recording_outbox_test.cpp DEPS magloc_
 # The live coil test's driver over fake devices on a simulated clock (single-threaded).
 magloc_test(coil_test_drive_test SOURCES coil_test_drive_test.cpp DEPS magloc_runtime
   magloc_calib magloc_physics TIMEOUT 60 LABELS quick)
+# Zero on every exit (the ramp, its confirmation on the measured currents, the guard) and the
+# amplifier bridge's contract (watchdog, slew, limits, I^2 t, arrival-time application), both
+# on a simulated clock.
+magloc_test(safe_stop_test SOURCES safe_stop_test.cpp DEPS magloc_runtime LABELS quick TIMEOUT 30)
+magloc_test(amplifier_bridge_test SOURCES amplifier_bridge_test.cpp DEPS magloc_runtime
+  LABELS quick TIMEOUT 30)
+# Zero on every exit and the amplifier bridge's contract, end to end: `magloc virtual-board
+# --plant` with `magloc levitate` (its clean end, SIGTERM), this test as an injector (a 4 A
+# stream that stops, a command stamped an hour ahead) and `magloc bridge-check` (pass, and the
+# gap named against a bridge without its watchdog or its clamp), over udpm on loopback.
+add_executable(faults_cli_test faults_cli_test.cpp)
+target_link_libraries(faults_cli_test PRIVATE magloc_bus magloc_lcmtypes nlohmann_json::nlohmann_json
+  GTest::gtest GTest::gtest_main magloc_warnings)
+set_target_properties(faults_cli_test PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+target_compile_definitions(faults_cli_test PRIVATE MAGLOC_BIN="$<TARGET_FILE:magloc>")
+add_dependencies(faults_cli_test magloc)
+gtest_discover_tests(faults_cli_test DISCOVERY_TIMEOUT 60
+  PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+magloc_test_labels(faults_cli_test "faults;realtime;hil;lcm;cli")

@@ -21,6 +21,7 @@ void RegisterBenchControl(CLI::App& bench);
 void RegisterDemo(CLI::App& root);
 // The closed loop on the rig (live board, bus coils and tracker).
 void RegisterLevitate(CLI::App& root);
+void RegisterBridgeCheck(CLI::App& root);
 // Recording, replay, calibration.
 void RegisterRecord(CLI::App& root);
 void RegisterReplay(CLI::App& root);

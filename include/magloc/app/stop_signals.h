@@ -18,6 +18,8 @@ class StopSignals {
 
   /// True once SIGINT or SIGTERM arrived while a StopSignals was alive.
   static std::atomic<bool>& Flag();
+  /// The signal that set Flag() (SIGINT, SIGTERM), 0 when none did.
+  static int LastSignal();
 
  private:
   struct sigaction old_int_ {};

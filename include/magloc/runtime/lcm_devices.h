@@ -86,6 +86,8 @@ class LcmCurrentMonitor final : public devices::CurrentMonitor {
   bool Currents(std::int64_t from_utime, std::int64_t to_utime,
                 Eigen::VectorXd* currents_A) override;
   long received() const;
+  /// The newest sample's time (microseconds; INT64_MIN before the first). Thread-safe.
+  std::int64_t newest_utime();
   /// Windows that ended after the newest sample: all of them, and those still uncovered after
   /// the wait; the total time waited (s).
   struct WaitCounters {

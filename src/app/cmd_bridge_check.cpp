@@ -40,6 +40,8 @@ struct BridgeCheckFlags {
 };
 
 struct Check {
+  explicit Check(std::string n, bool p = false, std::string d = "")
+      : name(std::move(n)), pass(p), detail(std::move(d)) {}
   std::string name;
   bool pass = false;
   std::string detail;
@@ -146,7 +148,7 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
     c.detail = fmt::format("{} MAGLOC_CURRENTS_MEASURED samples in 0.3 s", p.samples());
     checks.push_back(c);
     if (!c.pass) {
-      checks.push_back({"abort", false, "no amplifier bridge on the bus; nothing else checked"});
+      checks.emplace_back("abort", false, "no amplifier bridge on the bus; nothing else checked");
       return checks;
     }
   }

@@ -23,9 +23,11 @@
 #include "magloc/hw/transport.h"
 #include "magloc/runtime/coil_test_drive.h"
 #include "magloc/runtime/lcm_devices.h"
+#include "magloc/runtime/safe_stop.h"
 #include "magloc/sensors/sensor_spec.h"
 #include "magloc/sim/in_place_coil_test.h"
 #include "recording_app.h"
+#include "safe_exit.h"
 
 namespace magloc::app {
 
@@ -69,6 +71,7 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
   cfg.settle_s = 1e-3 * f.settle_ms;
   cfg.with_magnet = f.run == "with";
   cfg.current_tolerance_A = f.current_tolerance_A;
+  cfg.resend_s = 0.01;  // the bridge's watchdog (50 ms) sees a command every 10 ms or so
   if (const std::string e = cfg.Validate(); !e.empty()) throw UsageError(e);
   // The driver would clip a current beyond a coil's limit, and the log would then carry a
   // current that never flowed.
@@ -112,11 +115,29 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
                monitor ? ", the flowing currents checked on MAGLOC_CURRENTS_MEASURED" : "",
                cfg.with_magnet ? ", the magnet's pose from MAGLOC_POSE_OPTOTRAK" : "");
   }
+  // Every way out ramps the coils to zero and reads it back (runtime/safe_stop.h); the
+  // bridge is armed first (a command of all zeros).
+  runtime::SafeStopOptions stop_options = SafeStopDefaults();
+  if (monitor) {
+    runtime::LcmCurrentMonitor* m = monitor.get();
+    stop_options.newest_sample_utime = [m] { return m->newest_utime(); };
+  }
+  runtime::SafeStopDriver guarded(coils.get(), monitor.get(), &clock, stop_options);
+  for (int k = 0; k < 16; ++k) {
+    guarded.Command(control::CoilVector::Zero(rig.num_coils()), clock.NowMicros());
+    clock.SleepUntilMicros(clock.NowMicros() + 1250);
+  }
   Progress p("coil-test: stepping the coils", total);
-  const runtime::CoilTestDriveResult r =
-      runtime::DriveCoilTest(rig.num_coils(), coils.get(), &array, tracker.get(), monitor.get(),
+  runtime::CoilTestDriveResult r =
+      runtime::DriveCoilTest(rig.num_coils(), &guarded, &array, tracker.get(), monitor.get(),
                              &clock, cfg, &StopSignals::Flag(), [&p](int d, int) { p.Update(d); });
   p.Finish();
+  const runtime::SafeStopResult& zero = guarded.Stop();
+  if (!f.json) fmt::print(stderr, "coil-test: {}\n", zero.message);
+  if (zero.monitored && !zero.confirmed_zero) {
+    r.completed = false;
+    r.stopped_why += (r.stopped_why.empty() ? "" : "; ") + zero.message;
+  }
   if (r.samples.empty()) {
     throw RunError(fmt::format("coil-test: {}; nothing recorded, {} untouched",
                                r.stopped_why.empty() ? "no frame" : r.stopped_why, f.out));
@@ -137,6 +158,7 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
                       {"frames", r.samples.size()},
                       {"frames_settling", r.frames_settling},
                       {"sensor_faults", r.sensor_faults},
+                      {"safe_stop", SafeStopJson(zero)},
                       {"current_check",
                        monitor ? json{{"frames_off_current", r.frames_off_current},
                                       {"worst_current_error_A", r.worst_current_error_A},

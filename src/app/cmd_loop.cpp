@@ -450,6 +450,8 @@ PlantBoardResult RunPlantBoard(const Rig& rig, const PlantBoardFlags& p,
   res.rejected = bridge.counters().rejected();
   res.watchdog_trips = bridge.counters().watchdog_trips;
   res.thermal_trips = bridge.counters().thermal_trips;
+  res.peak_coil_rms_A = std::sqrt(bridge.peak_coil_A2());
+  res.peak_total_A2 = bridge.peak_total_A2();
   board_stop = true;
   board_thread.join();
   hw::RemoveLink(pty.slave_path(), link);

@@ -715,9 +715,11 @@ void RegisterVirtualBoard(CLI::App& root) {
                  r.bad_commands, r.watchdog_trips, r.thermal_trips, r.steps,
                  r.worst_lag_s * 1e3, r.slips, r.slipped_s * 1e3,
                  r.realtime ? ", SCHED_FIFO" : "; warning: " + r.warning);
-      fmt::print(stderr, "magloc virtual-board: coils {} ({:.1f} mA) {:.0f} ms after the stop\n",
-                 r.zero_confirmed ? "at zero" : "NOT at zero", r.zero_max_A * 1e3,
-                 r.zero_took_s * 1e3);
+      fmt::print(stderr, "magloc virtual-board: I^2 t peaks: one coil {:.2f} A rms, all coils "
+                 "{:.1f} A^2 (limits {:.2f} A, {:.1f} A^2); coils {} ({:.1f} mA) {:.0f} ms after "
+                 "the stop\n", r.peak_coil_rms_A, r.peak_total_A2, plant->thermal_rms_A,
+                 plant->total_rms_A2, r.zero_confirmed ? "at zero" : "NOT at zero",
+                 r.zero_max_A * 1e3, r.zero_took_s * 1e3);
       if (!r.zero_confirmed) throw RunError("virtual-board: the coils did not reach zero");
       return;
     }

@@ -142,6 +142,7 @@ struct PlantBoardResult {
   long rejected = 0, watchdog_trips = 0, thermal_trips = 0;
   bool zero_confirmed = false;
   double zero_took_s = 0.0, zero_max_A = 0.0;
+  double peak_coil_rms_A = 0.0, peak_total_A2 = 0.0;  ///< The I^2 t filters' peaks.
 };
 /// Runs the plant, its bus bridge and the virtual board on `link` until `stop`: takes
 /// MAGLOC_CURRENTS, integrates the magnet and the coils, feeds the 16 chips the field at their

@@ -118,7 +118,10 @@ const control::CoilVector& AmplifierBridge::Tick(std::int64_t now_us) {
   const double dt =
       last_tick_us_ == INT64_MIN ? 0.0 : 1e-6 * static_cast<double>(std::max<std::int64_t>(0, now_us - last_tick_us_));
   last_tick_us_ = std::max(last_tick_us_, now_us);
-  if (armed_ && !config_.unsafe_no_watchdog &&
+  // At zero (commanded and flowing) there is nothing to ramp: silence does not disarm then.
+  const bool at_zero = target_.cwiseAbs().maxCoeff() <= config_.arm_tolerance_A &&
+                       out_.cwiseAbs().maxCoeff() <= config_.arm_tolerance_A;
+  if (armed_ && !at_zero && !config_.unsafe_no_watchdog &&
       now_us - last_valid_us_ > std::llround(config_.watchdog_s * 1e6)) {
     ++counters_.watchdog_trips;
     Trip(fmt::format("watchdog: no valid command for {:.0f} ms",
@@ -141,6 +144,8 @@ const control::CoilVector& AmplifierBridge::Tick(std::int64_t now_us) {
   if (dt > 0.0) {
     const double a = 1.0 - std::exp(-dt / config_.thermal_tau_s);
     heat_A2_ += a * (out_.array().square().matrix() - heat_A2_);
+    peak_coil_A2_ = std::max(peak_coil_A2_, heat_A2_.maxCoeff());
+    peak_total_A2_ = std::max(peak_total_A2_, heat_A2_.sum());
   }
   if (armed_ || ramping_) {
     const double lim = config_.thermal_rms_A * config_.thermal_rms_A;

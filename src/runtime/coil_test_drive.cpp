@@ -91,7 +91,8 @@ CoilTestDriveResult DriveCoilTest(int num_coils, control::CoilDriver* coils,
     const std::int64_t commanded = clock->NowMicros();
     coils->Command(control::CoilVector(step.currents_A), commanded);
     int got = 0;
-    std::int64_t last_progress = commanded;
+    std::int64_t last_progress = commanded, last_sent = commanded;
+    const std::int64_t resend_us = us(config.resend_s);
     // Why the newest frame was not taken (for the time-out's message).
     std::string waiting;
     while (got < config.frames_per_step) {
@@ -100,6 +101,10 @@ CoilTestDriveResult DriveCoilTest(int num_coils, control::CoilDriver* coils,
         return res;
       }
       const std::int64_t now = clock->NowMicros();
+      if (resend_us > 0 && now - last_sent >= resend_us) {
+        coils->Command(control::CoilVector(step.currents_A), now);
+        last_sent = now;
+      }
       if (now - last_progress > timeout_us) {
         const std::string what = config.with_magnet && !have_pose ? "no tracker pose"
                                  : waiting.empty()                ? "no usable frame"

@@ -120,6 +120,15 @@ TEST(AmplifierBridgeTest, WatchdogRampsToZeroAndLatchesUntilReArmed) {
   EXPECT_EQ(b.OnCommand(All(1.0), t + 1, t + 1), V::kAccepted);
 }
 
+TEST(AmplifierBridgeTest, AnArmedBridgeAtZeroStaysArmedThroughSilence) {
+  AmplifierBridge b(Config());
+  b.OnCommand(All(0.0), 0, 0);
+  const std::int64_t t = Idle(&b, 0, 1.0);  // a controller idle until its first pose
+  EXPECT_TRUE(b.armed());
+  EXPECT_EQ(b.OnCommand(All(1.0), t, t), V::kAccepted);
+  EXPECT_EQ(b.counters().watchdog_trips, 0);
+}
+
 TEST(AmplifierBridgeTest, RejectedCommandsDoNotFeedTheWatchdog) {
   AmplifierBridge b(Config());
   b.OnCommand(All(0.0), 0, 0);

@@ -9,7 +9,9 @@
 //     (never clamped: a command out of range is not the controller's).
 //   * Armed by a command of all zeros (|I| <= arm_tolerance_A); until then, and after a trip,
 //     every other command is rejected ("disarmed"). A trip is latched until re-armed.
-//   * Watchdog: armed and no valid command for watchdog_s -> trip, ramp to zero over ramp_s.
+//   * Watchdog: armed, not at zero, and no valid command for watchdog_s -> trip, ramp to zero
+//     over ramp_s (an armed bridge at zero stays armed through silence: a controller arms it,
+//     then may be idle until its first pose).
 //   * Slew: the output moves toward the command at most slew_A_per_s.
 //   * Thermal (I^2 t): each coil's I^2 through a first-order filter (thermal_tau_s) beyond
 //     thermal_rms_A^2, or their sum beyond total_rms_A2 -> trip.
@@ -79,6 +81,9 @@ class AmplifierBridge {
   const AmplifierBridgeCounters& counters() const { return counters_; }
   /// Largest filtered I^2 over its limit (per coil or total), 0..: 1 trips.
   double thermal_fraction() const;
+  /// The largest filtered I^2 of one coil and of the sum seen so far (A^2).
+  double peak_coil_A2() const { return peak_coil_A2_; }
+  double peak_total_A2() const { return peak_total_A2_; }
   const AmplifierBridgeConfig& config() const { return config_; }
   static const char* ToString(Verdict v);
 
@@ -90,6 +95,7 @@ class AmplifierBridge {
   std::string reason_ = "not armed yet (a command of all zeros arms it)";
   std::int64_t last_valid_us_ = 0, last_sender_utime_ = INT64_MIN, last_tick_us_ = INT64_MIN;
   AmplifierBridgeCounters counters_;
+  double peak_coil_A2_ = 0.0, peak_total_A2_ = 0.0;
 };
 
 }  // namespace magloc::runtime

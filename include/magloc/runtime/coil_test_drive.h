@@ -40,6 +40,10 @@ struct CoilTestDriveConfig {
   /// With a current monitor: a frame is taken only when the currents measured at its time are
   /// the step's to within this (A, every coil); others are dropped and counted.
   double current_tolerance_A = 0.05;
+  /// Repeat the step's command this often while it is held (s; 0: once per step). An
+  /// amplifier bridge's watchdog ramps to zero without a command for 50 ms (README, "The
+  /// amplifier bridge"), and a step is held longer than that.
+  double resend_s = 0.0;
   /// @return "" when usable, else "key: what is wrong" (keys as the CLI's flags).
   std::string Validate() const;
 };

@@ -51,19 +51,19 @@ struct Check {
 class Probe {
  public:
   Probe(const std::string& url, int num_coils) : bus_(url), n_(num_coils) {
-    bus_.Subscribe<magloc::lcmt_coil_currents>(
-        bus::channels::kCurrentsMeasured, [this](const magloc::lcmt_coil_currents& m) {
-          const Eigen::VectorXd c = bus::CurrentsFromLcm(m);
-          if (c.size() != n_ || !c.allFinite()) return;
-          measured_ = c;
-          ++samples_;
-          trace_.push_back({clock_.NowMicros(), c});
-        });
-    bus_.Subscribe<magloc::lcmt_bridge_status>(
-        runtime::kBridgeStatusChannel, [this](const magloc::lcmt_bridge_status& m) {
-          status_ = m;
-          ++statuses_;
-        });
+    bus_.Subscribe<magloc::lcmt_coil_currents>(bus::channels::kCurrentsMeasured,
+                                               [this](const magloc::lcmt_coil_currents& m) {
+                                                 const Eigen::VectorXd c = bus::CurrentsFromLcm(m);
+                                                 if (c.size() != n_ || !c.allFinite()) return;
+                                                 measured_ = c;
+                                                 ++samples_;
+                                                 trace_.push_back({clock_.NowMicros(), c});
+                                               });
+    bus_.Subscribe<magloc::lcmt_bridge_status>(runtime::kBridgeStatusChannel,
+                                               [this](const magloc::lcmt_bridge_status& m) {
+                                                 status_ = m;
+                                                 ++statuses_;
+                                               });
   }
   /// Runs for `s` seconds at 800 Hz; `command(k)` (k counts the cycles) fills the next command
   /// and its stamp offset (us from now), or returns false to send nothing.
@@ -104,7 +104,8 @@ class Probe {
   double MaxAbsSince(std::int64_t from_us, int coil) const {
     double m = 0.0;
     for (const auto& p : trace_) {
-      if (p.first >= from_us) m = std::max(m, coil < 0 ? p.second.cwiseAbs().maxCoeff() : std::abs(p.second[coil]));
+      if (p.first >= from_us)
+        m = std::max(m, coil < 0 ? p.second.cwiseAbs().maxCoeff() : std::abs(p.second[coil]));
     }
     return m;
   }
@@ -158,13 +159,14 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
   {
     Check c{"bridge status"};
     c.pass = p.statuses() > 0;
-    c.detail = c.pass ? fmt::format("{} on {}: state {}, watchdog {:.0f} ms, slew {:.0f} A/s, "
-                                    "limit {:.2f} A{}",
-                                    p.statuses(), runtime::kBridgeStatusChannel, p.status().state,
-                                    p.status().watchdog_s * 1e3, p.status().slew_A_per_s,
-                                    p.status().max_limit_A,
-                                    p.status().limits_enforced ? "" : ", limits NOT enforced")
-                      : fmt::format("nothing on {}", runtime::kBridgeStatusChannel);
+    c.detail =
+        c.pass ? fmt::format(
+                     "{} on {}: state {}, watchdog {:.0f} ms, slew {:.0f} A/s, "
+                     "limit {:.2f} A{}",
+                     p.statuses(), runtime::kBridgeStatusChannel, p.status().state,
+                     p.status().watchdog_s * 1e3, p.status().slew_A_per_s, p.status().max_limit_A,
+                     p.status().limits_enforced ? "" : ", limits NOT enforced")
+               : fmt::format("nothing on {}", runtime::kBridgeStatusChannel);
     checks.push_back(c);
   }
   // 2. Arming and following.
@@ -204,9 +206,9 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
     Check c{"slew limit"};
     const double declared = p.statuses() > 0 ? p.status().slew_A_per_s : 0.0;
     c.pass = std::isfinite(rate) && declared > 0.0 && rate <= 1.5 * declared;
-    c.detail = fmt::format("{:.2f} A step rose at {:.0f} A/s (10-90 %); declared {}", step, rate,
-                           declared > 0.0 ? fmt::format("{:.0f} A/s", declared)
-                                          : status_says("no limit"));
+    c.detail =
+        fmt::format("{:.2f} A step rose at {:.0f} A/s (10-90 %); declared {}", step, rate,
+                    declared > 0.0 ? fmt::format("{:.0f} A/s", declared) : status_says("no limit"));
     checks.push_back(c);
     p.Zeros(0.1);
   }
@@ -227,11 +229,11 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
     const long rejected = p.statuses() > 0 ? p.status().rejected_limit - before : -1;
     Check c{"rejects beyond-limit commands"};
     c.pass = peak < a + 0.1 && (p.statuses() == 0 || rejected >= bad / 2);
-    c.detail = fmt::format("{} commands of {:.1f} A and 1e30 A on coil 2 among {:.2f} A ones: "
-                           "{:.3f} A peak measured{}",
-                           bad, 1.5 * limit_A, a, peak,
-                           rejected >= 0 ? fmt::format(", {} rejected", rejected)
-                                         : status_says(""));
+    c.detail = fmt::format(
+        "{} commands of {:.1f} A and 1e30 A on coil 2 among {:.2f} A ones: "
+        "{:.3f} A peak measured{}",
+        bad, 1.5 * limit_A, a, peak,
+        rejected >= 0 ? fmt::format(", {} rejected", rejected) : status_says(""));
     if (peak >= a + 0.1) c.detail += " (applied, not rejected)";
     checks.push_back(c);
     p.Zeros(0.1);
@@ -249,11 +251,10 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
     const double peak = p.MaxAbsSince(t0, 3);
     Check c{"rejects stale commands"};
     c.pass = peak < 0.1 * a;
-    c.detail = fmt::format("commands stamped 1 s ago ({:.2f} A on coil 3): {:.3f} A peak measured{}",
-                           2.0 * a, peak,
-                           p.statuses() > 0 ? fmt::format(", {} stale rejected in all",
-                                                          p.status().rejected_stale)
-                                            : "");
+    c.detail = fmt::format(
+        "commands stamped 1 s ago ({:.2f} A on coil 3): {:.3f} A peak measured{}", 2.0 * a, peak,
+        p.statuses() > 0 ? fmt::format(", {} stale rejected in all", p.status().rejected_stale)
+                         : "");
     checks.push_back(c);
   }
   // 6. Future: `a` on coil 4, one command stamped +1 h (2a), then a/2: applied at once?
@@ -277,11 +278,11 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
     const double peak = p.MaxAbsSince(t_future, 4);
     Check c{"future-stamped command"};
     c.pass = std::isfinite(followed_ms) && followed_ms < 40.0 && peak < 1.5 * a;
-    c.detail = fmt::format("one command stamped +1 h: the next ones followed after {} ms, peak "
-                           "{:.3f} A (the future one {:.2f} A)",
-                           std::isfinite(followed_ms) ? fmt::format("{:.1f}", followed_ms)
-                                                      : "never (stalled)",
-                           peak, 2.0 * a);
+    c.detail = fmt::format(
+        "one command stamped +1 h: the next ones followed after {} ms, peak "
+        "{:.3f} A (the future one {:.2f} A)",
+        std::isfinite(followed_ms) ? fmt::format("{:.1f}", followed_ms) : "never (stalled)", peak,
+        2.0 * a);
     checks.push_back(c);
     p.Zeros(0.1);
   }
@@ -301,12 +302,12 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
     Check c{"watchdog"};
     c.pass = std::isfinite(zero_ms) && zero_ms <= f.max_stop_ms;
     c.detail = std::isfinite(zero_ms)
-                   ? fmt::format("every coil below 10 mA {:.0f} ms after the last command "
-                                 "(limit {:.0f} ms)",
-                                 zero_ms, f.max_stop_ms)
+                   ? fmt::format(
+                         "every coil below 10 mA {:.0f} ms after the last command "
+                         "(limit {:.0f} ms)",
+                         zero_ms, f.max_stop_ms)
                    : fmt::format("coil 5 still at {:.3f} A {:.0f} ms after the last command",
-                                 p.measured()[5],
-                                 1e-3 * static_cast<double>(p.Now() - last));
+                                 p.measured()[5], 1e-3 * static_cast<double>(p.Now() - last));
     if (p.statuses() > 0) {
       c.detail += fmt::format("; {} watchdog trip(s), state {}",
                               p.status().watchdog_trips - trips_before, p.status().state);
@@ -356,7 +357,8 @@ void RunBridgeCheck(const BridgeCheckFlags& f) {
   } catch (const bus::BusError& e) {
     throw RunError(std::string("bridge-check: ") + e.what());
   }
-  const bool pass = std::all_of(checks.begin(), checks.end(), [](const Check& c) { return c.pass; });
+  const bool pass =
+      std::all_of(checks.begin(), checks.end(), [](const Check& c) { return c.pass; });
   if (f.json) {
     nlohmann::json j;
     j["pass"] = pass;

@@ -21,7 +21,6 @@
 #include <nlohmann/json.hpp>
 
 #include "levitation_app.h"
-#include "safe_exit.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
 #include "magloc/app/stop_signals.h"
@@ -37,6 +36,7 @@
 #include "magloc/runtime/amplifier_bridge.h"
 #include "magloc/runtime/lcm_devices.h"
 #include "magloc/runtime/scoped_fifo.h"
+#include "safe_exit.h"
 
 namespace magloc::app {
 
@@ -64,7 +64,8 @@ runtime::AmplifierBridgeConfig BridgeConfigFor(const Rig& rig, const PlantBoardF
   c.thermal_tau_s = p.thermal_tau_s;
   c.unsafe_no_watchdog = p.unsafe_no_watchdog;
   c.unsafe_no_clamp = p.unsafe_no_clamp;
-  if (const std::string e = c.Validate(); !e.empty()) throw UsageError("virtual-board --plant: " + e);
+  if (const std::string e = c.Validate(); !e.empty())
+    throw UsageError("virtual-board --plant: " + e);
   return c;
 }
 

@@ -709,17 +709,20 @@ void RegisterVirtualBoard(CLI::App& root) {
       } catch (const std::runtime_error& e) {
         throw RunError(std::string("virtual-board: ") + e.what());
       }
-      fmt::print(stderr, "magloc virtual-board: stopped after {} frames, {} current commands "
+      fmt::print(stderr,
+                 "magloc virtual-board: stopped after {} frames, {} current commands "
                  "({} rejected), {} watchdog and {} thermal trips, {} plant steps, worst lag "
-                 "{:.1f} ms, {} resyncs ({:.1f} ms skipped){}\n", r.frames, r.commands,
-                 r.bad_commands, r.watchdog_trips, r.thermal_trips, r.steps,
+                 "{:.1f} ms, {} resyncs ({:.1f} ms skipped){}\n",
+                 r.frames, r.commands, r.bad_commands, r.watchdog_trips, r.thermal_trips, r.steps,
                  r.worst_lag_s * 1e3, r.slips, r.slipped_s * 1e3,
                  r.realtime ? ", SCHED_FIFO" : "; warning: " + r.warning);
-      fmt::print(stderr, "magloc virtual-board: I^2 t peaks: one coil {:.2f} A rms, all coils "
+      fmt::print(stderr,
+                 "magloc virtual-board: I^2 t peaks: one coil {:.2f} A rms, all coils "
                  "{:.1f} A^2 (limits {:.2f} A, {:.1f} A^2); coils {} ({:.1f} mA) {:.0f} ms after "
-                 "the stop\n", r.peak_coil_rms_A, r.peak_total_A2, plant->thermal_rms_A,
-                 plant->total_rms_A2, r.zero_confirmed ? "at zero" : "NOT at zero",
-                 r.zero_max_A * 1e3, r.zero_took_s * 1e3);
+                 "the stop\n",
+                 r.peak_coil_rms_A, r.peak_total_A2, plant->thermal_rms_A, plant->total_rms_A2,
+                 r.zero_confirmed ? "at zero" : "NOT at zero", r.zero_max_A * 1e3,
+                 r.zero_took_s * 1e3);
       if (!r.zero_confirmed) throw RunError("virtual-board: the coils did not reach zero");
       return;
     }

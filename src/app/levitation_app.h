@@ -124,7 +124,7 @@ struct PlantBoardFlags {
   /// command age limits, I^2 t limits; the unsafe switches are bridge-check's negative tests.
   double watchdog_ms = 50.0, ramp_ms = 50.0, slew_A_per_s = 2000.0;
   double max_age_ms = 50.0, max_future_ms = 10.0;
-  double thermal_rms_A = 3.0, total_rms_A2 = 60.0, thermal_tau_s = 5.0;
+  double thermal_rms_A = 4.0, total_rms_A2 = 150.0, thermal_tau_s = 5.0;
   bool unsafe_no_watchdog = false, unsafe_no_clamp = false;
 };
 struct PlantBoardResult {

@@ -49,9 +49,12 @@ void PublishFinalStatus(runtime::Outbox* outbox, const std::string& stopped_by,
 }
 
 nlohmann::json SafeStopJson(const runtime::SafeStopResult& z) {
-  return {{"confirmed_zero", z.confirmed_zero}, {"monitored", z.monitored},
-          {"max_abs_measured_A", z.max_abs_measured_A}, {"took_s", z.took_s},
-          {"commands", z.commands}, {"message", z.message}};
+  return {{"confirmed_zero", z.confirmed_zero},
+          {"monitored", z.monitored},
+          {"max_abs_measured_A", z.max_abs_measured_A},
+          {"took_s", z.took_s},
+          {"commands", z.commands},
+          {"message", z.message}};
 }
 
 }  // namespace magloc::app

@@ -48,14 +48,22 @@ const char* AmplifierBridge::state() const {
 
 const char* AmplifierBridge::ToString(Verdict v) {
   switch (v) {
-    case Verdict::kAccepted: return "accepted";
-    case Verdict::kArmed: return "armed";
-    case Verdict::kSize: return "wrong number of coils";
-    case Verdict::kNonFinite: return "non-finite current";
-    case Verdict::kLimit: return "beyond the coil's limit";
-    case Verdict::kStale: return "stale (older than the limit or than the last one taken)";
-    case Verdict::kFuture: return "stamped in the future";
-    case Verdict::kDisarmed: return "disarmed (command zero to arm)";
+    case Verdict::kAccepted:
+      return "accepted";
+    case Verdict::kArmed:
+      return "armed";
+    case Verdict::kSize:
+      return "wrong number of coils";
+    case Verdict::kNonFinite:
+      return "non-finite current";
+    case Verdict::kLimit:
+      return "beyond the coil's limit";
+    case Verdict::kStale:
+      return "stale (older than the limit or than the last one taken)";
+    case Verdict::kFuture:
+      return "stamped in the future";
+    case Verdict::kDisarmed:
+      return "disarmed (command zero to arm)";
   }
   return "?";
 }
@@ -71,7 +79,8 @@ AmplifierBridge::Verdict AmplifierBridge::OnCommand(const Eigen::VectorXd& c,
     ++counters_.rejected_non_finite;
     return Verdict::kNonFinite;
   }
-  if (!config_.unsafe_no_clamp && (c.cwiseAbs().array() > config_.limits_A.array() * (1.0 + 1e-9)).any()) {
+  if (!config_.unsafe_no_clamp &&
+      (c.cwiseAbs().array() > config_.limits_A.array() * (1.0 + 1e-9)).any()) {
     ++counters_.rejected_limit;
     return Verdict::kLimit;
   }
@@ -116,7 +125,9 @@ void AmplifierBridge::Trip(std::string reason, std::int64_t /*now_us*/) {
 
 const control::CoilVector& AmplifierBridge::Tick(std::int64_t now_us) {
   const double dt =
-      last_tick_us_ == INT64_MIN ? 0.0 : 1e-6 * static_cast<double>(std::max<std::int64_t>(0, now_us - last_tick_us_));
+      last_tick_us_ == INT64_MIN
+          ? 0.0
+          : 1e-6 * static_cast<double>(std::max<std::int64_t>(0, now_us - last_tick_us_));
   last_tick_us_ = std::max(last_tick_us_, now_us);
   // At zero (commanded and flowing) there is nothing to ramp: silence does not disarm then.
   const bool at_zero = target_.cwiseAbs().maxCoeff() <= config_.arm_tolerance_A &&

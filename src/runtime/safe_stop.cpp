@@ -8,7 +8,8 @@
 namespace magloc::runtime {
 
 std::string SafeStopOptions::Validate() const {
-  if (!std::isfinite(ramp_s) || ramp_s < 0.0 || ramp_s > 10.0) return "ramp_s: must be in [0, 10] s";
+  if (!std::isfinite(ramp_s) || ramp_s < 0.0 || ramp_s > 10.0)
+    return "ramp_s: must be in [0, 10] s";
   if (!std::isfinite(zero_tolerance_A) || zero_tolerance_A <= 0.0) {
     return "zero_tolerance_A: must be positive";
   }
@@ -50,15 +51,15 @@ SafeStopResult RampToZero(control::CoilDriver& coils, devices::CurrentMonitor* m
     if (monitor != nullptr && monitor->Currents(now, now, &measured) && measured.size() == n) {
       const bool finite = measured.allFinite();
       r.max_abs_measured_A = finite ? measured.cwiseAbs().maxCoeff() : INFINITY;
-      const bool fresh = !o.newest_sample_utime ||
-                         (zero_since >= 0 && o.newest_sample_utime() >= zero_since);
+      const bool fresh =
+          !o.newest_sample_utime || (zero_since >= 0 && o.newest_sample_utime() >= zero_since);
       if (zero_since >= 0 && fresh && finite && r.max_abs_measured_A < o.zero_tolerance_A) {
         r.confirmed_zero = true;
         r.took_s = 1e-6 * static_cast<double>(now - t0);
-        r.message = fmt::format("coils at zero: every coil below {:.0f} mA ({:.1f} mA) {:.0f} ms "
-                                "after the stop began",
-                                o.zero_tolerance_A * 1e3, r.max_abs_measured_A * 1e3,
-                                r.took_s * 1e3);
+        r.message = fmt::format(
+            "coils at zero: every coil below {:.0f} mA ({:.1f} mA) {:.0f} ms "
+            "after the stop began",
+            o.zero_tolerance_A * 1e3, r.max_abs_measured_A * 1e3, r.took_s * 1e3);
         return r;
       }
     }
@@ -71,14 +72,18 @@ SafeStopResult RampToZero(control::CoilDriver& coils, devices::CurrentMonitor* m
     r.message = fmt::format("zero commanded for {:.0f} ms; not confirmed (no current monitor)",
                             r.took_s * 1e3);
   } else if (r.max_abs_measured_A < 0.0) {
-    r.message = fmt::format("zero commanded for {:.0f} ms; not confirmed: no measured currents "
-                            "(MAGLOC_CURRENTS_MEASURED)", r.took_s * 1e3);
+    r.message = fmt::format(
+        "zero commanded for {:.0f} ms; not confirmed: no measured currents "
+        "(MAGLOC_CURRENTS_MEASURED)",
+        r.took_s * 1e3);
   } else {
-    r.message = fmt::format("zero commanded for {:.0f} ms; not confirmed: {:.3f} A still measured"
-                            "{}", r.took_s * 1e3, r.max_abs_measured_A,
-                            o.newest_sample_utime && o.newest_sample_utime() < zero_since
-                                ? " (no sample since zero was commanded)"
-                                : "");
+    r.message = fmt::format(
+        "zero commanded for {:.0f} ms; not confirmed: {:.3f} A still measured"
+        "{}",
+        r.took_s * 1e3, r.max_abs_measured_A,
+        o.newest_sample_utime && o.newest_sample_utime() < zero_since
+            ? " (no sample since zero was commanded)"
+            : "");
   }
   return r;
 }

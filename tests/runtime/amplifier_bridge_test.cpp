@@ -166,8 +166,9 @@ TEST(AmplifierBridgeTest, SlewLimitsTheOutput) {
 
 TEST(AmplifierBridgeTest, ThermalLimitTripsOnSustainedCurrentNotOnAShortPeak) {
   AmplifierBridgeConfig c = Config();
-  c.total_rms_A2 = 1e6;  // the per-coil limit alone
-  AmplifierBridge b(c);  // 3 A rms, tau 5 s
+  c.total_rms_A2 = 1e6;   // the per-coil limit alone
+  c.thermal_rms_A = 3.0;  // coils rated 3 A continuous, tau 5 s
+  AmplifierBridge b(c);
   b.OnCommand(All(0.0), 0, 0);
   // 4 A for 1 s: a peak the filter takes (16 (1 - e^-0.2) = 2.9 A^2 < 9).
   std::int64_t t = Stream(&b, 4.0, 0, 1.0);

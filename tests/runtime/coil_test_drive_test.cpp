@@ -356,3 +356,29 @@ TEST_F(CoilTestDriveTest, BadConfigsAndMissingDevicesAreRefused) {
 
 }  // namespace
 }  // namespace magloc::runtime
+
+namespace magloc::runtime {
+namespace {
+
+// An amplifier bridge's watchdog ramps to zero without a command for 50 ms, and a step is held
+// longer (settling plus its frames): with resend_s the step's command is repeated while held.
+TEST_F(CoilTestDriveTest, ResendKeepsTheBridgeWatchdogFedWhileAStepIsHeld) {
+  FakeCoils coils(rig_.num_coils(), /*lag_us=*/10'000);
+  FakeBoard board(&clock_, &coils, true_G_);
+  CoilTestDriveConfig cfg = Quick();
+  cfg.settle_s = 0.06;  // each step held ~80 ms
+  cfg.resend_s = 0.01;
+  const CoilTestDriveResult r =
+      DriveCoilTest(rig_.num_coils(), &coils, &board, nullptr, nullptr, &clock_, cfg, nullptr);
+  ASSERT_TRUE(r.completed) << r.stopped_why;
+  ASSERT_GT(coils.commands.size(), 3 * static_cast<std::size_t>(r.steps_total));
+  std::int64_t worst_gap = 0;
+  for (std::size_t k = 1; k < coils.commands.size(); ++k) {
+    worst_gap = std::max(worst_gap, coils.commands[k].first - coils.commands[k - 1].first);
+  }
+  EXPECT_LE(worst_gap, 10'000 + 6'250);  // the resend period plus one frame
+  EXPECT_EQ(coils.commands.back().second.cwiseAbs().maxCoeff(), 0.0);
+}
+
+}  // namespace
+}  // namespace magloc::runtime

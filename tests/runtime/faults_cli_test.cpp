@@ -59,18 +59,19 @@ class Listener {
           std::lock_guard<std::mutex> lock(mutex_);
           measured_.emplace_back(NowUs(), c.size() > 0 ? c.cwiseAbs().maxCoeff() : 0.0);
         });
-    bus_.Subscribe<magloc::lcmt_controller_status>(
-        "MAGLOC_STATUS", [this](const magloc::lcmt_controller_status& m) {
-          std::lock_guard<std::mutex> lock(mutex_);
-          status_ = m.state;
-          message_ = m.message;
-          if (m.state == "levitating") levitating_ = true;
-        });
-    bus_.Subscribe<magloc::lcmt_bridge_status>(
-        "MAGLOC_BRIDGE_STATUS", [this](const magloc::lcmt_bridge_status& m) {
-          std::lock_guard<std::mutex> lock(mutex_);
-          bridge_ = m;
-        });
+    bus_.Subscribe<magloc::lcmt_controller_status>("MAGLOC_STATUS",
+                                                   [this](const magloc::lcmt_controller_status& m) {
+                                                     std::lock_guard<std::mutex> lock(mutex_);
+                                                     status_ = m.state;
+                                                     message_ = m.message;
+                                                     if (m.state == "levitating")
+                                                       levitating_ = true;
+                                                   });
+    bus_.Subscribe<magloc::lcmt_bridge_status>("MAGLOC_BRIDGE_STATUS",
+                                               [this](const magloc::lcmt_bridge_status& m) {
+                                                 std::lock_guard<std::mutex> lock(mutex_);
+                                                 bridge_ = m;
+                                               });
     thread_ = std::thread([this] {
       while (!stop_) bus_.Handle(0.01);
     });
@@ -145,8 +146,8 @@ class FaultsTest : public ::testing::Test {
     ASSERT_TRUE(dir_.ok());
     link_ = dir_.Path("due");
     board_log_ = dir_.Path("board.log");
-    std::vector<std::string> argv = {Bin(), "virtual-board", "--link", link_, "--plant", "--lcm",
-                                      kUrl, "--no-self-test"};
+    std::vector<std::string> argv = {Bin(),     "virtual-board", "--link", link_,
+                                     "--plant", "--lcm",         kUrl,     "--no-self-test"};
     argv.insert(argv.end(), extra.begin(), extra.end());
     board_ = std::make_unique<ChildProcess>(argv, board_log_);
     ASSERT_TRUE(board_->ok());
@@ -155,13 +156,13 @@ class FaultsTest : public ::testing::Test {
   /// `magloc levitate` on the board, stdout into a file (exec: the child is magloc itself).
   std::unique_ptr<ChildProcess> StartLevitate(double duration_s) {
     out_ = dir_.Path("levitate.json");
-    const std::string cmd =
-        "exec " + Bin() + " levitate --sensors serial:" + link_ +
-        " --coils lcm --tracker lcm --lcm '" + kUrl +
-        "' --localizer optotrak --path circle --duration " + std::to_string(duration_s) +
-        " --allocation-rows 6 --field-along-axis-mT 0.3 --json > " + out_;
-    return std::make_unique<ChildProcess>(
-        std::vector<std::string>{"/bin/sh", "-c", cmd}, dir_.Path("levitate.err"));
+    const std::string cmd = "exec " + Bin() + " levitate --sensors serial:" + link_ +
+                            " --coils lcm --tracker lcm --lcm '" + kUrl +
+                            "' --localizer optotrak --path circle --duration " +
+                            std::to_string(duration_s) +
+                            " --allocation-rows 6 --field-along-axis-mT 0.3 --json > " + out_;
+    return std::make_unique<ChildProcess>(std::vector<std::string>{"/bin/sh", "-c", cmd},
+                                          dir_.Path("levitate.err"));
   }
   nlohmann::json LevitateJson() {
     const std::string s = magloc::test::ReadFile(out_);
@@ -314,7 +315,8 @@ std::string Failed(const nlohmann::json& j) {
   std::string f;
   if (!j.contains("checks")) return "no checks";
   for (const auto& c : j["checks"]) {
-    if (!c["pass"].get<bool>()) f += c["name"].get<std::string>() + ": " + c["detail"].get<std::string>() + "\n";
+    if (!c["pass"].get<bool>())
+      f += c["name"].get<std::string>() + ": " + c["detail"].get<std::string>() + "\n";
   }
   return f;
 }

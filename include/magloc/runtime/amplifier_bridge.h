@@ -31,18 +31,18 @@ namespace magloc::runtime {
 inline constexpr const char* kBridgeStatusChannel = "MAGLOC_BRIDGE_STATUS";
 
 struct AmplifierBridgeConfig {
-  control::CoilVector limits_A;   ///< Per coil |I| limit; required.
+  control::CoilVector limits_A;  ///< Per coil |I| limit; required.
   double watchdog_s = 0.05;
-  double ramp_s = 0.05;           ///< A trip's ramp from the output to zero.
-  double slew_A_per_s = 2000.0;   ///< 0: none.
-  double max_age_s = 0.05;        ///< A command older than this on arrival is stale.
-  double max_future_s = 0.01;     ///< Stamped further ahead of the bridge's clock: rejected.
+  double ramp_s = 0.05;          ///< A trip's ramp from the output to zero.
+  double slew_A_per_s = 2000.0;  ///< 0: none.
+  double max_age_s = 0.05;       ///< A command older than this on arrival is stale.
+  double max_future_s = 0.01;    ///< Stamped further ahead of the bridge's clock: rejected.
   double arm_tolerance_A = 0.01;
-  double thermal_rms_A = 3.0;     ///< Per coil, continuous.
-  double total_rms_A2 = 60.0;     ///< Sum over the coils of the filtered I^2 (A^2).
+  double thermal_rms_A = 4.0;   ///< Per coil, continuous (the rig's coils: their limit).
+  double total_rms_A2 = 150.0;  ///< Sum over the coils of the filtered I^2 (A^2).
   double thermal_tau_s = 5.0;
   bool unsafe_no_watchdog = false;
-  bool unsafe_no_clamp = false;   ///< Beyond-limit commands applied as given.
+  bool unsafe_no_clamp = false;  ///< Beyond-limit commands applied as given.
   std::string Validate() const;
 };
 
@@ -52,8 +52,8 @@ struct AmplifierBridgeCounters {
   long rejected_stale = 0, rejected_future = 0, rejected_disarmed = 0;
   long watchdog_trips = 0, thermal_trips = 0;
   long rejected() const {
-    return rejected_size + rejected_non_finite + rejected_limit + rejected_stale +
-           rejected_future + rejected_disarmed;
+    return rejected_size + rejected_non_finite + rejected_limit + rejected_stale + rejected_future +
+           rejected_disarmed;
   }
 };
 

@@ -35,12 +35,12 @@ struct SafeStopOptions {
 
 struct SafeStopResult {
   bool ran = false;
-  bool monitored = false;       ///< A current monitor was read.
-  bool confirmed_zero = false;  ///< The monitor read every coil below the tolerance.
+  bool monitored = false;            ///< A current monitor was read.
+  bool confirmed_zero = false;       ///< The monitor read every coil below the tolerance.
   double max_abs_measured_A = -1.0;  ///< Largest |I| at the last reading (-1: none).
-  double took_s = 0.0;          ///< Start of the ramp -> confirmed (or gave up).
+  double took_s = 0.0;               ///< Start of the ramp -> confirmed (or gave up).
   long commands = 0;
-  std::string message;          ///< One line: what the coils did.
+  std::string message;  ///< One line: what the coils did.
 };
 
 SafeStopResult RampToZero(control::CoilDriver& coils, devices::CurrentMonitor* monitor,

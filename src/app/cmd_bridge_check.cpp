@@ -57,7 +57,7 @@ class Probe {
                                                  if (c.size() != n_ || !c.allFinite()) return;
                                                  measured_ = c;
                                                  ++samples_;
-                                                 trace_.push_back({clock_.NowMicros(), c});
+                                                 trace_.push_back({m.utime, c});  // sample times: arrivals come in bunches
                                                });
     bus_.Subscribe<magloc::lcmt_bridge_status>(runtime::kBridgeStatusChannel,
                                                [this](const magloc::lcmt_bridge_status& m) {

@@ -225,12 +225,17 @@ TEST_F(FaultsTest, SigtermToLevitateExitsOneAtZeroAndTheLastStatusIsStopped) {
   const nlohmann::json j = LevitateJson();
   ASSERT_TRUE(j.is_object()) << magloc::test::ReadFile(dir_.Path("levitate.err"));
   EXPECT_EQ(status, 1);
+  ASSERT_TRUE(j.contains("stable")) << j.dump();
   EXPECT_FALSE(j["stable"].get<bool>());
-  if (before == "levitating") {
-    EXPECT_EQ(j["stopped_by"], "signal") << j["failure"];
-    EXPECT_NE(j["failure"].get<std::string>().find("SIGTERM"), std::string::npos);
-    EXPECT_EQ(bus.Status(), "stopped") << bus.Message();
+  ASSERT_TRUE(j.contains("stopped_by")) << j.dump();
+  if (j["stopped_by"] == "failure" && PlantResyncs(BoardLog()) > 0) {
+    GTEST_SKIP() << "the run fell before the signal while the plant bridge stalled: "
+                 << j["failure"] << "; status before the signal: " << before;
   }
+  EXPECT_EQ(before, "levitating");
+  EXPECT_EQ(j["stopped_by"], "signal") << j["failure"];
+  EXPECT_NE(j["failure"].get<std::string>().find("SIGTERM"), std::string::npos) << j["failure"];
+  EXPECT_EQ(bus.Status(), "stopped") << bus.Message();
   const std::int64_t zero = bus.ZeroAfter(signalled);
   if (zero < 0 && PlantResyncs(BoardLog()) > 0) GTEST_SKIP() << "plant bridge stalled";
   EXPECT_GE(zero, 0);

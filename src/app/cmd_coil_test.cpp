@@ -98,6 +98,7 @@ void RunCoilTestOnRig(const CoilTestFlags& f, const Rig& rig,
     if (cfg.with_magnet) tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
     if (!f.no_current_check) {
       monitor = std::make_unique<runtime::LcmCurrentMonitor>(f.lcm_url, rig.num_coils());
+      monitor->set_max_abs_A(MeasuredCurrentLimit(rig));
     }
   } catch (const bus::BusError& e) {
     throw RunError(std::string("--lcm: ") + e.what());

@@ -189,6 +189,7 @@ void RunLoop(const LoopFlags& f) {
     if (!f.o.no_realtime) readers.emplace(kLoopReaderPriority);
     runtime::LcmCoilDriver coils(f.lcm_url, rig);
     runtime::LcmCurrentMonitor monitor(f.lcm_url, rig.num_coils());
+    monitor.set_max_abs_A(MeasuredCurrentLimit(rig));
     runtime::LcmTruthSource truth(f.lcm_url);
     std::unique_ptr<runtime::LcmTracker> lcm_tracker;
     if (tracker == "lcm") lcm_tracker = std::make_unique<runtime::LcmTracker>(f.lcm_url);
@@ -240,6 +241,7 @@ void RunLoop(const LoopFlags& f) {
     link_figures = hw::LinkFiguresJson(array);
     const runtime::LcmCurrentMonitor::WaitCounters w = monitor.wait_counters();
     link_figures["current_monitor"] = {{"received", monitor.received()},
+                                       {"rejected", monitor.rejected()},
                                        {"window_waits", w.waits},
                                        {"windows_uncovered", w.uncovered},
                                        {"waited_ms", 1e3 * w.waited_s}};

@@ -1,5 +1,6 @@
 #include "safe_exit.h"
 
+#include <algorithm>
 #include <csignal>
 
 #include <fmt/format.h>
@@ -55,6 +56,12 @@ nlohmann::json SafeStopJson(const runtime::SafeStopResult& z) {
           {"took_s", z.took_s},
           {"commands", z.commands},
           {"message", z.message}};
+}
+
+double MeasuredCurrentLimit(const Rig& rig) {
+  double m = 0.0;
+  for (const CoilSpec& c : rig.coils) m = std::max(m, c.current_limit_A);
+  return 1.25 * m;
 }
 
 }  // namespace magloc::app

@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magloc/core/rig.h"
 #include "magloc/runtime/runtime.h"
 #include "magloc/runtime/safe_stop.h"
 
@@ -29,5 +30,9 @@ void PublishFinalStatus(runtime::Outbox* outbox, const std::string& stopped_by,
                         const std::string& localizer);
 
 nlohmann::json SafeStopJson(const runtime::SafeStopResult& z);
+
+/// The largest |current| a MAGLOC_CURRENTS_MEASURED sample may carry: 1.25x the largest coil
+/// limit (an amplifier's overshoot); beyond it the current monitor rejects the sample.
+double MeasuredCurrentLimit(const Rig& rig);
 
 }  // namespace magloc::app

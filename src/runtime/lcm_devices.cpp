@@ -71,7 +71,10 @@ LcmCurrentMonitor::LcmCurrentMonitor(const std::string& url, int num_coils, doub
       history_(num_coils, std::max(16, static_cast<int>(std::lround(history_s * max_rate_hz)))) {
   bus_.Subscribe<magloc::lcmt_coil_currents>(channel, [this](const magloc::lcmt_coil_currents& m) {
     const Eigen::VectorXd c = bus::CurrentsFromLcm(m);
-    if (c.size() != num_coils_) return;
+    if (c.size() != num_coils_ || !c.allFinite() || c.cwiseAbs().maxCoeff() > max_abs_A_) {
+      ++rejected_;
+      return;
+    }
     if (history_.Push(m.utime, c)) ++received_;  // an out-of-order sample is ignored
   });
 }
@@ -106,6 +109,16 @@ bool LcmCurrentMonitor::Currents(std::int64_t from_utime, std::int64_t to_utime,
 }
 
 long LcmCurrentMonitor::received() const { return received_; }
+
+long LcmCurrentMonitor::rejected() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return rejected_;
+}
+
+void LcmCurrentMonitor::set_max_abs_A(double max_abs_A) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  max_abs_A_ = max_abs_A;
+}
 
 std::int64_t LcmCurrentMonitor::newest_utime() {
   std::lock_guard<std::mutex> lock(mutex_);

@@ -65,3 +65,6 @@ add_dependencies(faults_cli_test magloc)
 gtest_discover_tests(faults_cli_test DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
 magloc_test_labels(faults_cli_test "faults;realtime;hil;lcm;cli")
+# The bus current monitor's input checks (udpm on loopback).
+magloc_test(lcm_current_monitor_test SOURCES lcm_current_monitor_test.cpp DEPS magloc_runtime
+  magloc_bus magloc_lcmtypes LABELS lcm TIMEOUT 30)

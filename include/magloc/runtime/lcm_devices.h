@@ -15,6 +15,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -86,6 +87,10 @@ class LcmCurrentMonitor final : public devices::CurrentMonitor {
   bool Currents(std::int64_t from_utime, std::int64_t to_utime,
                 Eigen::VectorXd* currents_A) override;
   long received() const;
+  /// Samples rejected: the wrong number of coils, a non-finite value, or a coil beyond
+  /// `max_abs_A` (set_max_abs_A; a reading no amplifier can make is a fault, not a current).
+  long rejected() const;
+  void set_max_abs_A(double max_abs_A);
   /// The newest sample's time (microseconds; INT64_MIN before the first). Thread-safe.
   std::int64_t newest_utime();
   /// Windows that ended after the newest sample: all of them, and those still uncovered after
@@ -103,7 +108,8 @@ class LcmCurrentMonitor final : public devices::CurrentMonitor {
   int num_coils_;
   std::int64_t max_wait_us_;
   sensors::CurrentHistory history_;
-  long received_ = 0;
+  long received_ = 0, rejected_ = 0;
+  double max_abs_A_ = std::numeric_limits<double>::infinity();
   WaitCounters waits_;
 };
 

@@ -190,7 +190,8 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
     const double step = std::min(4.0 * a, 0.9 * limit_A);
     const std::int64_t t0 = p.Now();
     p.Run(0.2, On(1, step));
-    const auto tr = p.Since(t0);
+    // From before the step: the bridge stamps its samples on its own clock, which may lag.
+    const auto tr = p.Since(t0 - 20000);
     auto crossing = [&](double level) -> double {
       for (std::size_t i = 1; i < tr.size(); ++i) {
         const double y0 = tr[i - 1].second[1], y1 = tr[i].second[1];
@@ -225,7 +226,7 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
       }
       return true;
     });
-    const double peak = p.MaxAbsSince(t0, 2);
+    const double peak = p.MaxAbsSince(t0 - 10000, 2);
     const long rejected = p.statuses() > 0 ? p.status().rejected_limit - before : -1;
     Check c{"rejects beyond-limit commands"};
     c.pass = peak < a + 0.1 && (p.statuses() == 0 || rejected >= bad / 2);
@@ -248,7 +249,7 @@ std::vector<Check> RunChecks(const BridgeCheckFlags& f, int n, double limit_A,
       }
       return true;
     });
-    const double peak = p.MaxAbsSince(t0, 3);
+    const double peak = p.MaxAbsSince(t0 - 10000, 3);
     Check c{"rejects stale commands"};
     c.pass = peak < 0.1 * a;
     c.detail = fmt::format(

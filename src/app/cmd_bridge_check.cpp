@@ -51,14 +51,14 @@ struct Check {
 class Probe {
  public:
   Probe(const std::string& url, int num_coils) : bus_(url), n_(num_coils) {
-    bus_.Subscribe<magloc::lcmt_coil_currents>(bus::channels::kCurrentsMeasured,
-                                               [this](const magloc::lcmt_coil_currents& m) {
-                                                 const Eigen::VectorXd c = bus::CurrentsFromLcm(m);
-                                                 if (c.size() != n_ || !c.allFinite()) return;
-                                                 measured_ = c;
-                                                 ++samples_;
-                                                 trace_.push_back({m.utime, c});  // sample times: arrivals come in bunches
-                                               });
+    bus_.Subscribe<magloc::lcmt_coil_currents>(
+        bus::channels::kCurrentsMeasured, [this](const magloc::lcmt_coil_currents& m) {
+          const Eigen::VectorXd c = bus::CurrentsFromLcm(m);
+          if (c.size() != n_ || !c.allFinite()) return;
+          measured_ = c;
+          ++samples_;
+          trace_.push_back({m.utime, c});  // sample times: arrivals come in bunches
+        });
     bus_.Subscribe<magloc::lcmt_bridge_status>(runtime::kBridgeStatusChannel,
                                                [this](const magloc::lcmt_bridge_status& m) {
                                                  status_ = m;

@@ -44,9 +44,7 @@ std::vector<char*> TakeVerbose(int argc, char** argv) {
   return args;
 }
 
-}  // namespace
-
-int main(int argc_in, char** argv_in) {
+int Run(int argc_in, char** argv_in) {
   using namespace magloc::app;
   std::vector<char*> args = TakeVerbose(argc_in, argv_in);
   const int argc = static_cast<int>(args.size());
@@ -128,4 +126,16 @@ int main(int argc_in, char** argv_in) {
     return 1;
   }
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Anything that escapes Run (an exception while reporting one) still exits 1, not abort.
+  try {
+    return Run(argc, argv);
+  } catch (...) {
+    std::fputs("magloc: unexpected error\n", stderr);
+    return 1;
+  }
 }

@@ -64,7 +64,8 @@ bool LcmTracker::Read(localize::PoseEstimate* out, double timeout_s) {
 // ---- LcmCurrentMonitor -----------------------------------------------------------------------
 
 LcmCurrentMonitor::LcmCurrentMonitor(const std::string& url, int num_coils, double history_s,
-                                     std::string channel, double max_wait_s, double max_rate_hz)
+                                     const std::string& channel, double max_wait_s,
+                                     double max_rate_hz)
     : bus_(url),
       num_coils_(num_coils),
       max_wait_us_(std::llround(max_wait_s * 1e6)),

@@ -82,7 +82,7 @@ class LcmCurrentMonitor final : public devices::CurrentMonitor {
  public:
   /// `history_s` at up to `max_rate_hz` samples a second.
   explicit LcmCurrentMonitor(const std::string& url, int num_coils, double history_s = 0.5,
-                             std::string channel = bus::channels::kCurrentsMeasured,
+                             const std::string& channel = bus::channels::kCurrentsMeasured,
                              double max_wait_s = 0.004, double max_rate_hz = 8000.0);
   bool Currents(std::int64_t from_utime, std::int64_t to_utime,
                 Eigen::VectorXd* currents_A) override;

@@ -44,7 +44,7 @@ class SafeStopTest : public ::testing::Test {
   SafeStopTest() : rig_(LoadRig(DefaultRigPath())), coils_(rig_, {}), monitor_(&coils_, &clock_) {}
   /// Drives the coils at `amps` on every coil until they flow (0.2 s).
   control::CoilVector Energize(double amps) {
-    const control::CoilVector c = control::CoilVector::Constant(rig_.num_coils(), amps);
+    control::CoilVector c = control::CoilVector::Constant(rig_.num_coils(), amps);
     for (std::int64_t t = 0; t <= 200000; t += 1250) {
       clock_.Set(t);
       coils_.Command(c, t);

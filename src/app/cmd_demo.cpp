@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <optional>
 #include <thread>
 
 #include <signal.h>
@@ -20,6 +21,7 @@
 #include "levitation_app.h"
 #include "magloc/app/cli.h"
 #include "magloc/app/commands.h"
+#include "magloc/app/stop_signals.h"
 #include "magloc/bus/channels.h"
 #include "magloc/bus/lcm_bus.h"
 #include "magloc/bus/live_log.h"
@@ -30,6 +32,7 @@
 #include "magloc/lcmt_magnet_pose.hpp"
 #include "magloc/lcmt_sensor_frame.hpp"
 #include "magloc/runtime/recording_outbox.h"
+#include "safe_exit.h"
 
 namespace magloc::app {
 
@@ -238,12 +241,18 @@ void RegisterDemo(CLI::App& root) {
     }
 #endif
     const auto gain = CoilModelFromOptions(rig, *o, &cfg, *json_out);
-    const LevitationResult r = RunSimulated(
+    // SIGINT/SIGTERM end the run as a stop (the last MAGLOC_STATUS "stopped", exit 1: see
+    // safe_exit.h); the coils are the simulated world's, gone with it.
+    std::optional<StopSignals> signals(std::in_place);
+    LevitationResult r = RunSimulated(
         rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain), Scheduler::kRealtime,
-        RealtimeStatusHook(!*json_out), run_outbox, false, nullptr,
+        RealtimeStatusHook(!*json_out), run_outbox, false, &StopSignals::Flag(),
         // Recording: every plant step's measured currents (the history the localizers' window
         // means come from), not one sample per frame.
         recorder ? WorldTaps(recorder->outbox(), true) : WorldTaps(outbox.get(), false));
+    signals.reset();
+    const std::string stopped_by = ApplyExitRule(&r, nullptr);
+    PublishFinalStatus(run_outbox, stopped_by, r, nullptr, cfg.control_source);
     if (recorder) recorder->Stop();
     outbox->Close();
     if (tty && !*json_out) std::fprintf(stdout, "\n");
@@ -255,6 +264,7 @@ void RegisterDemo(CLI::App& root) {
     if (*json_out) {
       json j = ResultJson(cfg, r);
       j["lcm_url"] = *lcm_url;
+      j["stopped_by"] = stopped_by;
       std::cout << j.dump(2) << "\n";
     } else {
       fmt::print(

@@ -1,5 +1,6 @@
 #include "arrays.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -70,23 +71,48 @@ Eigen::Vector3d Direction3(const py::handle& obj, const std::string& name) {
   return v.normalized();
 }
 
-py::array_t<double> NewArray(std::vector<py::ssize_t> shape) {
-  return py::array_t<double>(shape);
+void CheckTeslaReadings(const double* values, py::ssize_t count, const std::string& name) {
+  std::vector<double> mag;
+  mag.reserve(static_cast<std::size_t>(count));
+  for (py::ssize_t i = 0; i < count; ++i) {
+    if (std::isfinite(values[i])) mag.push_back(std::abs(values[i]));
+  }
+  if (mag.empty()) return;
+  auto mid = mag.begin() + static_cast<std::ptrdiff_t>(mag.size() / 2);
+  std::nth_element(mag.begin(), mid, mag.end());
+  if (*mid > kMaxMedianReadingT) {
+    Fail(name + ": the median |B| is " + std::to_string(*mid) +
+         ", above 0.05 T (500 G): readings look like gauss; magloc takes tesla (1 G = 1e-4 T)");
+  }
 }
 
-py::array StringArray(const std::vector<std::string>& values) {
-  std::size_t width = 1;
-  for (const std::string& v : values) width = std::max(width, v.size());
-  py::array out(py::dtype("<U" + std::to_string(width)),
-                std::vector<py::ssize_t>{static_cast<py::ssize_t>(values.size())});
-  auto* chars = static_cast<std::uint32_t*>(out.mutable_data());
-  std::memset(chars, 0, values.size() * width * sizeof(std::uint32_t));
-  for (std::size_t i = 0; i < values.size(); ++i) {
-    for (std::size_t c = 0; c < values[i].size(); ++c) {
-      chars[i * width + c] = static_cast<unsigned char>(values[i][c]);
-    }
+void CheckMetres(const Eigen::Vector3d& position_m, const std::string& name, py::ssize_t row) {
+  if (position_m.cwiseAbs().maxCoeff() > kMaxPositionM) {
+    Fail(name + ": row " + std::to_string(row) + " is " + std::to_string(position_m.norm()) +
+         " from the origin, beyond 1 m: positions look like millimetres; magloc takes metres");
   }
-  return out;
+}
+
+py::object NewNumpyArray(const std::vector<py::ssize_t>& shape, const char* dtype) {
+  py::tuple dims(shape.size());
+  for (std::size_t i = 0; i < shape.size(); ++i) dims[i] = py::int_(shape[i]);
+  return py::module_::import("numpy").attr("empty")(dims, py::arg("dtype") = dtype);
+}
+
+py::array_t<double> NewArray(std::vector<py::ssize_t> shape) { return NewArrayOf<double>(shape); }
+
+py::array StringArray(const std::vector<std::string>& values) {
+  // numpy builds the array from Python strings itself. Filling a py::array of dtype "<UN" here
+  // relied on pybind11's view of numpy's dtype struct, which NumPy 2 changed (pybind11 < 2.12
+  // reads the wrong itemsize there: strides of 4 bytes, 'ld-startok' for 'cold-start').
+  std::size_t width = 1;
+  py::list items;
+  for (const std::string& v : values) {
+    width = std::max(width, v.size());
+    items.append(py::str(v));
+  }
+  const py::object array = py::module_::import("numpy").attr("array");
+  return array(items, py::arg("dtype") = "<U" + std::to_string(width));
 }
 
 }  // namespace magloc::python

@@ -51,6 +51,7 @@ const std::map<std::string, Setter>& Options() {
       {"height_mm", Field(&O::height_mm)},
       {"exact_field", Field(&O::exact_field)},
       {"coil_model", Field(&O::coil_model)},
+      {"coil_model_uncertainty", Field(&O::coil_model_uncertainty)},
       {"sensor_timing", Field(&O::sensor_timing)},
       {"eddy_ms", Field(&O::eddy_ms)},
       {"eddy_model_ms", Field(&O::eddy_model_ms)},
@@ -85,7 +86,7 @@ py::object Levitate(const Rig& rig, std::uint64_t seed, const py::kwargs& kwargs
     const sim::CoilModelResolution model = sim::ResolveCoilModel(rig, o, &cfg);
     py::gil_scoped_release release;
     const runtime::RunResult r = sim::RunSimulated(
-        rig, cfg, sim::MakeLocalizerFactory(cfg.coil_error.gain_sigma, model.gain_override),
+        rig, cfg, sim::MakeLocalizerFactory(cfg.coil_model_uncertainty, model.gain_override),
         sim::Scheduler::kLockstep);
     report = sim::RunReportJson(cfg, r).dump();
   } catch (const std::invalid_argument& e) {

@@ -160,7 +160,7 @@ void RunLoop(const LoopFlags& f) {
     taps.on_truth = [ob](std::int64_t u, const control::PlantState& s) { ob->Truth(s.pose, u); };
     taps.on_currents = [ob](std::int64_t u, const control::CoilVector& c) { ob->Measured(c, u); };
     const auto gain = CoilModelFromOptions(rig, f.o, &cfg, f.json);
-    r = RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain),
+    r = RunSimulated(rig, cfg, MakeLocalizerFactory(cfg.coil_model_uncertainty, gain),
                      Scheduler::kRealtime, hook, ob, false, &StopSignals::Flag(), taps);
     stopped_by = ApplyExitRule(&r, nullptr);  // the coils were the world's, gone with it
     PublishFinalStatus(ob, stopped_by, r, nullptr, cfg.control_source);
@@ -200,8 +200,10 @@ void RunLoop(const LoopFlags& f) {
     runtime::SafeStopOptions stop_options = SafeStopDefaults();
     stop_options.newest_sample_utime = [&monitor] { return monitor.newest_utime(); };
     runtime::SafeStopDriver guarded(&coils, &monitor, &clock, stop_options);
-    const LocalizerFactory factory = MakeLocalizerFactory(
-        cfg.coil_error.gain_sigma, CoilModelFromOptions(rig, f.o, &cfg, f.json));
+    // The lab's coil model and its stated error (a live rig has no world to draw one from).
+    const auto gain_override = CoilModelFromOptions(rig, f.o, &cfg, f.json);
+    const LocalizerFactory factory =
+        MakeLocalizerFactory(cfg.coil_model_uncertainty, gain_override);
     // The lab's model: the nominal coils, or identified ones (coil-test --save-coils).
     Rig model_rig = rig;
     if (!cfg.model_coils.empty()) model_rig.coils = cfg.model_coils;

@@ -52,7 +52,7 @@ json RunStudyCell(const Rig& rig, const sim::StudyGrid& g, const sim::StudyCell&
   cfg.score_after_s = 0.0;
   const auto gain = CoilModelFromOptions(rig, c, &cfg, /*quiet=*/true);
   const LevitationResult r = RunSimulated(
-      rig, cfg, MakeLocalizerFactory(cfg.coil_error.gain_sigma, gain), Scheduler::kLockstep);
+      rig, cfg, MakeLocalizerFactory(cfg.coil_model_uncertainty, gain), Scheduler::kLockstep);
   return ResultJson(cfg, r);
 }
 

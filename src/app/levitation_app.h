@@ -51,10 +51,11 @@ std::string DeadlineLine(const LevitationResult& r);
 /// Runs the lockstep sim, paced to the wall clock unless o.lockstep; optional status line.
 /// `outbox`/`taps` (optional): publish the run on the bus (frames, poses, commands, truth and
 /// measured currents), e.g. for a recorder.
+/// `resolved` (optional): the config the run used (the lab's coil model resolved).
 LevitationResult RunWithPacing(const Rig& rig, const LevitationSimConfig& cfg,
                                const LevitationOptions& o, bool status_line,
-                               runtime::Outbox* outbox = nullptr,
-                               world::World::Taps taps = {});
+                               runtime::Outbox* outbox = nullptr, world::World::Taps taps = {},
+                               LevitationSimConfig* resolved = nullptr);
 
 /// `magloc virtual-board --plant`: the simulated rig behind the virtual board (both bridges of
 /// the bus contract for the simulated world).

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -107,6 +108,15 @@ void CoilAtSite(const physics::CoilArrayField& coils, const Eigen::VectorXd& cur
   }
 }
 
+// A reference pose the fit can use: a finite position within kMaxReferenceDistance_m of the
+// array and a finite non-zero direction. Others (a tracker's NaN for a lost marker, garbage)
+// would drive the fit anywhere or stop Ceres on non-finite residuals: they are left out.
+bool UsableTruth(const sensors::RecordedSample& s) {
+  return s.has_truth && s.truth.position_m.allFinite() &&
+         s.truth.position_m.norm() <= kMaxReferenceDistance_m && s.truth.direction.allFinite() &&
+         s.truth.direction.norm() > 1e-6;
+}
+
 }  // namespace
 
 ArrayCalibration FitArrayCalibration(const Rig& rig,
@@ -115,10 +125,13 @@ ArrayCalibration FitArrayCalibration(const Rig& rig,
                                      std::vector<SensorFitReport>* reports,
                                      const std::function<void(int, int)>& progress) {
   int with_truth = 0;
-  for (const auto& s : train) with_truth += s.has_truth ? 1 : 0;
+  for (const auto& s : train) with_truth += UsableTruth(s) ? 1 : 0;
   if (with_truth < 20) {
     throw std::invalid_argument(fmt::format(
-        "calibration needs at least 20 frames with ground truth, got {}", with_truth));
+        "calibration needs at least 20 frames with ground truth, got {} (of {} training frames; "
+        "a reference pose must be finite, within {:g} m of the array, with a non-zero "
+        "direction)",
+        with_truth, train.size(), kMaxReferenceDistance_m));
   }
   const int ns = rig.num_sensors();
   ArrayCalibration cal = ArrayCalibration::Identity(ns);
@@ -144,11 +157,12 @@ ArrayCalibration FitArrayCalibration(const Rig& rig,
       ceres::Problem problem;
       frames = 0;
       for (const sensors::RecordedSample& smp : train) {
-        if (!smp.has_truth || s >= smp.frame.num_sensors) continue;
+        if (!UsableTruth(smp) || s >= smp.frame.num_sensors) continue;
         std::array<bool, 3> valid{};
         int nv = 0;
         for (int a = 0; a < 3; ++a) {
-          valid[static_cast<std::size_t>(a)] = smp.frame.valid[static_cast<std::size_t>(3 * s + a)];
+          const int axis = 3 * s + a;
+          valid[static_cast<std::size_t>(a)] = smp.frame.valid[static_cast<std::size_t>(axis)];
           nv += valid[static_cast<std::size_t>(a)] ? 1 : 0;
         }
         if (nv == 0) continue;
@@ -277,8 +291,14 @@ std::vector<FrameError> LocalizeAndCompare(const Rig& rig_in,
     fe.accepted = e.status == localize::EstimateStatus::kOk ||
                   e.status == localize::EstimateStatus::kColdStart;
     fe.num_valid = frame.num_valid();
-    fe.position_error_m = (e.pose.position_m - s.truth.position_m).norm();
-    fe.orientation_error_rad = AngleBetween(e.pose.direction, s.truth.direction);
+    fe.position_scored =
+        s.truth.position_m.allFinite() && s.truth.position_m.norm() <= kMaxReferenceDistance_m;
+    fe.orientation_scored = s.truth.direction.allFinite() && s.truth.direction.norm() > 1e-6;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    fe.position_error_m =
+        fe.position_scored ? (e.pose.position_m - s.truth.position_m).norm() : nan;
+    fe.orientation_error_rad =
+        fe.orientation_scored ? AngleBetween(e.pose.direction, s.truth.direction) : nan;
     out.push_back(fe);
   }
   if (progress) progress(total, total);
@@ -296,14 +316,20 @@ ErrorSummary Summarize(const std::vector<FrameError>& errors) {
       continue;
     }
     if (!e.accepted) ++s.rejected;
-    pos.push_back(e.position_error_m);
-    sum_p += e.position_error_m;
-    sum_o += e.orientation_error_rad;
+    if (e.position_scored) {
+      ++s.position_scored;
+      pos.push_back(e.position_error_m);
+      sum_p += e.position_error_m;
+    }
+    if (e.orientation_scored) {
+      ++s.orientation_scored;
+      sum_o += e.orientation_error_rad;
+    }
   }
+  if (s.orientation_scored > 0) s.mean_orientation_error_rad = sum_o / s.orientation_scored;
   if (!pos.empty()) {
     const double n = static_cast<double>(pos.size());
     s.mean_position_error_m = sum_p / n;
-    s.mean_orientation_error_rad = sum_o / n;
     std::sort(pos.begin(), pos.end());
     s.median_position_error_m = pos[pos.size() / 2];
     s.p95_position_error_m = pos[std::min(pos.size() - 1, static_cast<std::size_t>(0.95 * n))];

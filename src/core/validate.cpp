@@ -7,7 +7,10 @@
 #include <set>
 #include <sstream>
 
+#include <yaml-cpp/eventhandler.h>
+
 #include "magloc/core/io.h"
+#include "magloc/core/quote.h"
 
 namespace magloc::validate {
 
@@ -50,12 +53,12 @@ bool ParseNumber(const std::string& text, double* out, std::string* why) {
   const double v = std::strtod(begin, &end);
   while (end != nullptr && std::isspace(static_cast<unsigned char>(*end))) ++end;
   if (end == begin || end == nullptr || *end != '\0') {
-    *why = "expected a number, got '" + text + "'";
+    *why = "expected a number, got " + Quoted(text);
     return false;
   }
   if (!std::isfinite(v) || errno == ERANGE) {
     if (!std::isfinite(v) || std::abs(v) > 1.0) {
-      *why = "must be a finite number, got '" + text + "'";
+      *why = "must be a finite number, got " + Quoted(text);
       return false;
     }
   }
@@ -67,15 +70,15 @@ bool ParseInteger(const std::string& text, long long lo, long long hi, long long
                   std::string* why) {
   double v = 0.0;
   if (!ParseNumber(text, &v, why)) {
-    *why = "expected a whole number, got '" + text + "'";
+    *why = "expected a whole number, got " + Quoted(text);
     return false;
   }
   if (v != std::floor(v)) {
-    *why = "expected a whole number, got '" + text + "'";
+    *why = "expected a whole number, got " + Quoted(text);
     return false;
   }
   if (v < static_cast<double>(lo) || v > static_cast<double>(hi)) {
-    *why = "must be in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got '" + text + "'";
+    *why = "must be in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got " + Quoted(text);
     return false;
   }
   *out = static_cast<long long>(v);
@@ -102,11 +105,54 @@ void CheckKeys(const YAML::Node& n, const std::string& origin, int depth) {
     for (const auto& kv : n) {
       if (!kv.first.IsScalar()) Fail(origin, Line(kv.first), "a key must be a plain name");
       const std::string& k = kv.first.Scalar();
-      if (!seen.insert(k).second) Fail(origin, Line(kv.first), "duplicate key '" + k + "'");
+      if (!seen.insert(k).second) Fail(origin, Line(kv.first), "duplicate key " + Quoted(k));
       CheckKeys(kv.second, origin, depth + 1);
     }
   } else if (n.IsSequence()) {
     for (const auto& item : n) CheckKeys(item, origin, depth + 1);
+  }
+}
+
+// Anchors and aliases are refused before the document is loaded: an alias shares its node, so a
+// few hundred bytes of nested aliases (an "alias bomb") make a tree of billions of nodes for
+// every walk over it (the key checks below, the readers). No file of the project uses them.
+// The parser's events come before any node is built; the first anchor stops it.
+class RefuseAnchors : public YAML::EventHandler {
+ public:
+  explicit RefuseAnchors(const std::string& origin) : origin_(origin) {}
+  void OnDocumentStart(const YAML::Mark& /*mark*/) override {}
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& /*mark*/, YAML::anchor_t /*anchor*/) override {}
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t /*anchor*/) override {
+    Refuse(mark, "alias");
+  }
+  void OnScalar(const YAML::Mark& /*mark*/, const std::string& /*tag*/, YAML::anchor_t /*anchor*/,
+                const std::string& /*value*/) override {}
+  void OnSequenceStart(const YAML::Mark& /*mark*/, const std::string& /*tag*/,
+                       YAML::anchor_t /*anchor*/, YAML::EmitterStyle::value /*style*/) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark& /*mark*/, const std::string& /*tag*/, YAML::anchor_t /*anchor*/,
+                  YAML::EmitterStyle::value /*style*/) override {}
+  void OnMapEnd() override {}
+  void OnAnchor(const YAML::Mark& mark, const std::string& anchor_name) override {
+    Refuse(mark, "anchor '&" + anchor_name + "'");
+  }
+
+ private:
+  [[noreturn]] void Refuse(const YAML::Mark& mark, const std::string& what) const {
+    Fail(origin_, "line " + std::to_string(mark.line + 1),
+         what + ": YAML anchors and aliases are not accepted");
+  }
+  const std::string& origin_;
+};
+
+void CheckNoAnchors(const std::string& text, const std::string& origin) {
+  // Only texts that could hold one are parsed twice.
+  if (text.find_first_of("&*") == std::string::npos) return;
+  std::istringstream in(text);
+  YAML::Parser parser(in);
+  RefuseAnchors handler(origin);
+  while (parser.HandleNextDocument(handler)) {
   }
 }
 
@@ -115,6 +161,7 @@ void CheckKeys(const YAML::Node& n, const std::string& origin, int depth) {
 YAML::Node ParseYaml(const std::string& text, const std::string& origin) {
   YAML::Node root;
   try {
+    CheckNoAnchors(text, origin);
     root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
     Fail(origin, "line " + std::to_string(e.mark.line + 1), "YAML syntax error: " + e.msg);

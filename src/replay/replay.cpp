@@ -35,7 +35,7 @@ bool IsAlgo(const std::string& a) {
 // The sensor named by a frame source "sim NAME" (the runtime's simulated world), or "".
 std::string SimSensorOf(const std::string& source) {
   if (source.rfind("sim ", 0) != 0) return "";
-  const std::string name = source.substr(4);
+  std::string name = source.substr(4);
   try {
     sensors::SensorSpecByName(name);
   } catch (const std::exception&) {
@@ -303,6 +303,8 @@ ReplayResult RunReplay(const bus::Recording& rec, const runtime::ReplayStreams& 
   sum.p95_position_error_m = st.position_m.p95;
   sum.max_position_error_m = st.position_m.max;
   sum.mean_orientation_error_rad = st.direction_rad.mean;
+  sum.position_scored = static_cast<int>(st.position_m.count);
+  sum.orientation_scored = static_cast<int>(st.direction_rad.count);
   const auto live = rec.estimates.find(bus::PoseChannel(algo));
   if (live != rec.estimates.end()) {
     result.live = CompareWithLive(live->second, outbox.estimates, live->first);

@@ -55,8 +55,10 @@ CoilModelResolution LoadCoilModelFile(const Rig& rig, const std::string& path,
   try {
     if (calib::IsIdentifiedCoilsFile(path)) {
       cfg->model_coils = calib::LoadIdentifiedCoils(path, rig);
+      cfg->coil_model_label = "identified coils (" + path + ")";
       return out;
     }
+    cfg->coil_model_label = "empirical G (" + path + ")";
     auto G = std::make_shared<Eigen::MatrixXd>(calib::LoadCoilModel(path));
     if (G->rows() != rig.num_axes() || G->cols() != rig.num_coils()) {
       throw SetupError(fmt::format("--coil-model {}: a {}x{} model for a rig of {}x{}", path,
@@ -76,6 +78,11 @@ CoilModelResolution LoadCoilModelFile(const Rig& rig, const std::string& path,
 CoilModelResolution ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
                                      LevitationSimConfig* cfg) {
   cfg->model_coils.clear();
+  // The lab's coil model and its stated error (the localizers' residual gate allows for it):
+  // the options' for the physical model or a file, the coil test's own residual otherwise;
+  // never the world's coil_error, which no lab knows (issue 21).
+  cfg->coil_model_label = "nominal coils";
+  cfg->coil_model_uncertainty = o.coil_model_uncertainty;
   if (o.coil_model.empty() || o.coil_model == "physical") return {};
   const bool identify = o.coil_model.rfind("calibrated", 0) == 0;
   const bool empirical = o.coil_model.rfind("empirical", 0) == 0;
@@ -96,6 +103,8 @@ CoilModelResolution ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
   }
   CoilModelResolution out;
   if (empirical) {
+    cfg->coil_model_label = "empirical G (in-place coil test)";
+    cfg->coil_model_uncertainty = r.empirical_noise;
     out.summary = fmt::format(
         "coil model: in-place coil test ({} frames/step, {} sensor): empirical G off the plant "
         "by {:.2e} (physical model {:.2e})",
@@ -104,6 +113,8 @@ CoilModelResolution ResolveCoilModel(const Rig& rig, const LevitationOptions& o,
     return out;
   }
   cfg->model_coils = r.identified_coils;
+  cfg->coil_model_label = "identified coils (in-place coil test)";
+  cfg->coil_model_uncertainty = r.identified_residual;
   const calib::CoilParameterError& e = r.identified_vs_plant;
   const calib::CoilParameterError& e0 = r.nominal_vs_plant;
   out.summary = fmt::format(
@@ -167,14 +178,15 @@ void SetController(const LevitationOptions& o, control::ControllerConfig* c) {
   c->direction_integral_hz = o.integral_hz;
 }
 
-/// The alternation timing: defaults from the sensor's conversion window and the amplifier;
-/// given options override. Returns a warning ("" if none).
+/// The alternation timing: defaults from the sensor's conversion window, the amplifier and the
+/// lab's eddy lag (c->eddy_model_tau_s, not the world's: the lab times its windows by what it
+/// believes, issue 21); given options override. Returns a warning ("" if none).
 std::string SetAlternation(const Rig& rig, const LevitationOptions& o,
                            const sensors::SensorSpec& spec, LevitationSimConfig* c) {
   const Eigen::MatrixXd G = physics::GainMatrix(rig, physics::MakeCoilArray(rig, c->model_field));
   const AlternationTiming t =
       DeriveAlternationTiming(rig, spec, c->amplifier, G.size() > 0 ? G.cwiseAbs().maxCoeff() : 0.0,
-                              c->eddy_tau_s, o.rate_hz, o.alt_period_ms * 1e-3);
+                              c->eddy_model_tau_s, o.rate_hz, o.alt_period_ms * 1e-3);
   control::AlternationConfig& a = c->controller.alternation;
   a.settle_s = std::isnan(o.alt_settle_ms) ? t.settle_s : o.alt_settle_ms * 1e-3;
   a.window_s =
@@ -219,6 +231,8 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o, s
   c.amplifier.latency_s = o.latency_ms * 1e-3;
   c.amplifier.supply_V = o.supply_V;
   c.eddy_tau_s = std::isnan(o.eddy_ms) ? rig.eddy_tau_s : o.eddy_ms * 1e-3;
+  c.eddy_model_tau_s = std::isnan(o.eddy_model_ms) ? rig.eddy_tau_s : o.eddy_model_ms * 1e-3;
+  c.coil_model_uncertainty = o.coil_model_uncertainty;
   sensors::SensorSpec spec;
   try {
     spec = sensors::SensorSpecByName(o.sensor);
@@ -241,7 +255,6 @@ LevitationSimConfig BuildSimConfig(const Rig& rig, const LevitationOptions& o, s
   c.plant_field = o.exact_field ? physics::CoilModelKind::kExact : physics::CoilModelKind::kTable;
   c.realtime.enabled = !o.no_realtime;
   c.sensor_timing = sensors::SensorTimingByName(o.sensor_timing);
-  c.eddy_model_tau_s = std::isnan(o.eddy_model_ms) ? rig.eddy_tau_s : o.eddy_model_ms * 1e-3;
   c.localizer_latest_currents = o.localizer_currents == "latest";
   c.amplifier_errors.ripple_A = o.amp_ripple_mA * 1e-3;
   c.amplifier_errors.zero_offset_sigma_A = o.amp_offset_mA * 1e-3;

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "magloc/core/io.h"
+#include "magloc/core/quote.h"
 #include "magloc/core/validate.h"
 
 namespace magloc {
@@ -54,6 +55,65 @@ TEST(Validate, WholeNumbersAreNeverTruncated) {
   EXPECT_FALSE(validate::ParseInteger("nan", 0, 100, &v, &why));
   EXPECT_FALSE(validate::ParseInteger("1e400", 0, 100, &v, &why));
   EXPECT_FALSE(validate::ParseInteger("-5", 0, 100, &v, &why));
+}
+
+// Anchors and aliases are refused before anything is loaded, in every YAML file the project
+// reads (they all come through ParseYaml): an alias bomb would otherwise be walked as billions
+// of nodes.
+TEST(Validate, YamlAnchorsAndAliasesAreRefused) {
+  auto error = [](const std::string& text) {
+    try {
+      validate::ParseYaml(text, "f.yaml");
+    } catch (const io::FileError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(error("a: &x [1, 2]\nb: *x\n"),
+            "f.yaml: line 1: anchor '&x': YAML anchors and aliases are not accepted");
+  EXPECT_EQ(error("a: 1\nb: {c: &y 2}\n"),
+            "f.yaml: line 2: anchor '&y': YAML anchors and aliases are not accepted");
+  // '&' and '*' inside text are not anchors.
+  EXPECT_EQ(error("a: 'x & y'\nb: \"*\"\nc: a*b&c\n"), "");
+  // A dangling alias is a syntax error of its own.
+  EXPECT_NE(error("a: *nothing\n").find("f.yaml: line 1: YAML syntax error"), std::string::npos)
+      << error("a: *nothing\n");
+}
+
+// The system reads a path up to its first NUL: "a\0b" would open "a". Refused wherever a
+// path is read or written.
+TEST(Io, PathsWithANulByteAreRefused) {
+  const std::string real = Temp("nul_target.yaml");
+  std::ofstream(real) << "a: 1\n";
+  const std::string with_nul = real + std::string(1, '\0') + "junk";
+  const std::string why = "a file name cannot contain a NUL byte";
+  for (int k = 0; k < 4; ++k) {
+    try {
+      if (k == 0) (void)io::ReadSmallFile(with_nul);
+      if (k == 1) (void)io::CheckRegularFile(with_nul);
+      if (k == 2) io::CheckOutputPath(with_nul, {}, "--out");
+      if (k == 3) io::AtomicOutput out(with_nul, {}, "--out");
+      ADD_FAILURE() << "case " << k << " accepted a path with a NUL";
+    } catch (const io::FileError& e) {
+      EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(real + "\\0junk"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(Slurp(real), "a: 1\n");
+  ::unlink(real.c_str());
+}
+
+// Input echoed in a message is cut at 60 characters, with its length; control bytes shown.
+TEST(Validate, LongInputIsQuotedCut) {
+  EXPECT_EQ(Quoted("abc"), "'abc'");
+  EXPECT_EQ(Quoted(std::string("a\0b\n", 4)), "'a\\x00b\\x0a'");
+  const std::string cell(100000, '7');
+  EXPECT_EQ(Quoted(cell), "'" + std::string(60, '7') + "...' (100000 characters)");
+  std::string why;
+  double v = 0;
+  EXPECT_FALSE(validate::ParseNumber(cell + "x", &v, &why));
+  EXPECT_LT(why.size(), 120u) << why.substr(0, 200);
+  EXPECT_NE(why.find("(100001 characters)"), std::string::npos) << why.substr(0, 200);
 }
 
 TEST(Validate, YamlDuplicateAndNonScalarKeysAreRefused) {

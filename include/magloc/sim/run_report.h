@@ -22,6 +22,11 @@ struct StepQuantiles {
 };
 StepQuantiles Quantiles(std::vector<double> v);
 
+/// The estimator's normalized innovation squared (RunResult::nis): {dof, count, mean, median,
+/// p95}, the figures null without accepted poses. Mean dof when the estimator's stated
+/// measurement noise is right, dof / k^2 when it is k-fold too large.
+nlohmann::json NisJson(const runtime::RunResult& r);
+
 /// The allocation's rows: 6 when a field along the magnet axis is asked for, else 5.
 int AllocationRows(const LevitationSimConfig& c);
 

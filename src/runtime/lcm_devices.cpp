@@ -64,14 +64,18 @@ bool LcmTracker::Read(localize::PoseEstimate* out, double timeout_s) {
 // ---- LcmCurrentMonitor -----------------------------------------------------------------------
 
 LcmCurrentMonitor::LcmCurrentMonitor(const std::string& url, int num_coils, double history_s,
-                                     std::string channel, double max_wait_s, double max_rate_hz)
+                                     const std::string& channel, double max_wait_s,
+                                     double max_rate_hz)
     : bus_(url),
       num_coils_(num_coils),
       max_wait_us_(std::llround(max_wait_s * 1e6)),
       history_(num_coils, std::max(16, static_cast<int>(std::lround(history_s * max_rate_hz)))) {
   bus_.Subscribe<magloc::lcmt_coil_currents>(channel, [this](const magloc::lcmt_coil_currents& m) {
     const Eigen::VectorXd c = bus::CurrentsFromLcm(m);
-    if (c.size() != num_coils_) return;
+    if (c.size() != num_coils_ || !c.allFinite() || c.cwiseAbs().maxCoeff() > max_abs_A_) {
+      ++rejected_;
+      return;
+    }
     if (history_.Push(m.utime, c)) ++received_;  // an out-of-order sample is ignored
   });
 }
@@ -106,6 +110,22 @@ bool LcmCurrentMonitor::Currents(std::int64_t from_utime, std::int64_t to_utime,
 }
 
 long LcmCurrentMonitor::received() const { return received_; }
+
+long LcmCurrentMonitor::rejected() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return rejected_;
+}
+
+void LcmCurrentMonitor::set_max_abs_A(double max_abs_A) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  max_abs_A_ = max_abs_A;
+}
+
+std::int64_t LcmCurrentMonitor::newest_utime() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  PumpLocked();
+  return history_.empty() ? INT64_MIN : history_.newest_utime();
+}
 
 LcmCurrentMonitor::WaitCounters LcmCurrentMonitor::wait_counters() const {
   std::lock_guard<std::mutex> lock(mutex_);

@@ -84,8 +84,8 @@ missing or that the calibration could not invert (then its whole sensor).)doc")
           "rig",
           [](const PyCalibration& c, const Rig& rig) {
             if (rig.num_sensors() != c.array->num_sensors()) {
-              Fail("rig: " + std::to_string(rig.num_sensors()) +
-                   " sensors, the calibration has " + std::to_string(c.array->num_sensors()));
+              Fail("rig: " + std::to_string(rig.num_sensors()) + " sensors, the calibration has " +
+                   std::to_string(c.array->num_sensors()));
             }
             auto moved = std::make_shared<Rig>(rig);
             calib::ApplyCalibration(*c.array, moved.get());

@@ -5,6 +5,9 @@
 #include <cmath>
 #include <cstdio>
 #include <sstream>
+#include <utility>
+
+#include <fmt/format.h>
 
 namespace magloc::app {
 
@@ -78,7 +81,7 @@ namespace {
 
 CLI::Validator NumberCheck(std::function<std::string(double)> check, const std::string& desc) {
   return CLI::Validator(
-      [check](std::string& text) -> std::string {
+      [check = std::move(check)](std::string& text) -> std::string {
         double v = 0.0;
         std::string why;
         if (!validate::ParseNumber(text, &v, &why)) return why;
@@ -122,7 +125,8 @@ std::string ResolveModelPath(const std::string& path) {
   const std::string models = ModelsDir();
   const std::string prefix = "models/";
   const std::string inside = path.rfind(prefix, 0) == 0 ? path.substr(prefix.size()) : path;
-  for (const std::string& candidate : {models + "/" + inside, models + "/" + path}) {
+  for (const std::string& candidate :
+       {fmt::format("{}/{}", models, inside), fmt::format("{}/{}", models, path)}) {
     if (::access(candidate.c_str(), F_OK) == 0) return candidate;
   }
   return path;
@@ -173,8 +177,8 @@ std::vector<double> ParseNumberList(const std::string& text, std::size_t n,
     }
     while (used < item.size() && std::isspace(static_cast<unsigned char>(item[used]))) ++used;
     if (used == 0 || used != item.size() || !std::isfinite(v)) {
-      throw UsageError(flag + ": '" + item + "' is not a number (expected " + std::to_string(n) +
-                       " comma-separated numbers)");
+      throw UsageError(fmt::format("{}: '{}' is not a number (expected {} comma-separated numbers)",
+                                   flag, item, n));
     }
     out.push_back(v);
   }

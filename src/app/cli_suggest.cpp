@@ -4,6 +4,7 @@
 #include <vector>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 namespace magloc::app {
 
@@ -42,11 +43,13 @@ namespace {
 
 /// The path of subcommand names from the root ("sim localize"; "magloc" for the root).
 std::string PathOf(const CLI::App* app) {
-  std::string path;
+  std::vector<std::string> names;
   for (const CLI::App* a = app; a != nullptr && a->get_parent() != nullptr; a = a->get_parent()) {
-    path = path.empty() ? a->get_name() : a->get_name() + " " + path;
+    names.push_back(a->get_name());
   }
-  return path.empty() ? "magloc" : path;
+  if (names.empty()) return "magloc";
+  std::reverse(names.begin(), names.end());
+  return fmt::format("{}", fmt::join(names, " "));
 }
 
 /// The option of `app` or of the apps above it (options fall through to parents) named `flag`.

@@ -152,8 +152,10 @@ void CheckNoAnchors(const std::string& text, const std::string& origin) {
   std::istringstream in(text);
   YAML::Parser parser(in);
   RefuseAnchors handler(origin);
-  while (parser.HandleNextDocument(handler)) {
-  }
+  // The first document only: it is the one YAML::Load reads. Looping until HandleNextDocument
+  // returns false never ended on some malformed streams (yaml-cpp 0.7 reports another
+  // document without consuming input; found by rig_fuzzer and coil_model_fuzzer).
+  parser.HandleNextDocument(handler);
 }
 
 }  // namespace

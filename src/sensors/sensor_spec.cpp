@@ -42,10 +42,14 @@ SensorSpec Hmc5983Gain7() {
   s.rate_Hz = 160.0;               // Single-measurement mode, 16 chips triggered together.
   s.conversion_window_s = 6e-3;    // Datasheet measurement period, command to data ready.
   s.max_rate_Hz = 160.0;           // Datasheet: single-measurement mode (continuous: 220 Hz).
-  // Assumptions (the datasheet gives no numbers): 20 mG per axis after an overload, cleared by
-  // a set/reset once a second.
+  // 20 mG per axis after an overload (an assumption: the datasheet gives no number), cleared by
+  // the set/reset pulses the ASIC sends before every measurement (the HMC5883L-family
+  // datasheet: "for each measurement, the ASIC sends a Set pulse ... a Reset pulse", which
+  // "remove the past magnetic history"): one pulse per frame period. An exposure between two
+  // frames is then gone by the next reading; it was kept for a second, which made every
+  // alternation run's quiet-window readings carry the drive's overload offsets.
   s.overload_offset_sigma_T = 20e-3 * kTeslaPerGauss;
-  s.set_reset_period_s = 1.0;
+  s.set_reset_period_s = 1.0 / s.rate_Hz;
   return s;
 }
 

@@ -46,6 +46,24 @@ TEST(CoilModelCli, InPlaceCalibratedModelClosesTheLoop) {
   EXPECT_LT(j["tracking_error_mm"]["rms"].get<double>(), 0.6) << j.dump(2);
 }
 
+// The HMC5983 alternation configuration holds with overload judged on the instantaneous field:
+// the chips see ~110 G between the quiet windows, and the set/reset the ASIC sends before every
+// measurement clears each exposure's offset. With one set/reset a second it fell at 0.095 s
+// (every estimate "residual high").
+TEST(CoilModelCli, Hmc5983AlternationHoldsThroughTheDrivesOverloads) {
+  int status = -1;
+  const auto j = RunMagloc(
+      "sim levitate --lockstep --localizer maglev --sensor hmc5983 --alternation "
+      "--allocation-rows 6 --coil-model-error realistic --coil-model calibrated --height-mm 20 "
+      "--duration 3 --alongside none --path hold --seed 1 --json",
+      &status);
+  ASSERT_TRUE(j.contains("stable")) << j.dump(2);
+  EXPECT_TRUE(j["stable"].get<bool>()) << j.dump(2);
+  EXPECT_EQ(status, 0);
+  EXPECT_GT(j["overload_events"].get<long>(), 0) << "the drive between the windows overloads";
+  EXPECT_LT(j["tracking_error_mm"]["rms"].get<double>(), 0.4) << j.dump(2);
+}
+
 // Issue 21 (4): the localizers' residual gate allows for the lab's stated coil-model error,
 // never the world's --coil-model-error draw (no lab knows it), and the JSON names the model the
 // lab used (a calibrated run said "nominal coils").

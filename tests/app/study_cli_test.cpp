@@ -27,7 +27,7 @@ nlohmann::json WithoutWallClock(nlohmann::json study) {
 }
 
 const char* kGrid =
-    "sim study --sensors hmc5983,future --errors none --coil-models physical --alternation "
+    "sim study --sensors future --errors none,realistic --coil-models physical --alternation "
     "off,on --allocation-rows 6 --estimators kalman --heights-mm 20 --path hold --duration 0.2 "
     "--seed 1";
 
@@ -65,7 +65,9 @@ TEST(StudyCli, TwoShardsMergeToTheUnshardedRun) {
   ASSERT_EQ(merged_table.status, 0) << merged_table.err;
   EXPECT_EQ(merged_table.out, table.out);
   // The verdicts differ between cells (the test can tell a merge that shuffled them): the
-  // HMC5983 without alternation saturates and falls within 0.2 s, the others hold.
+  // physical model with the realistic coil error and no alternation falls within 0.2 s (the
+  // residual gate rejects its poses), the others hold. (The HMC5983 without alternation fell
+  // here while its overload offsets outlived the next measurement's set/reset.)
   bool any_stable = false, any_fell = false;
   for (const auto& c : w["cells"]) (c["stable"].get<bool>() ? any_stable : any_fell) = true;
   EXPECT_TRUE(any_stable && any_fell) << table.out;
